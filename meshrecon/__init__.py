@@ -1,0 +1,69 @@
+"""meshrecon: smooth, watertight template meshes from segmentation labels.
+
+Graph Harmonic Deformation (GHD) of a template, fitted to dense or sparse label slices
+through a differentiable voxelization, with analytic gradients in NumPy/SciPy.
+Units are millimetres in scanner (world) coordinates at every public boundary.
+"""
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
+from . import geometry, testing
+from .ghd import GHDParams, ghd_vertices, ghd_vertices_vjp, project_displacement
+from .harmonics import HarmonicBasis, harmonic_basis, laplacian_eigenbasis, load_basis, save_basis
+from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
+from .laplacian import (
+    cotangent_laplacian,
+    inverse_edge_length_laplacian,
+    mixed_laplacian,
+    symmetric_normalized,
+    unweighted_laplacian,
+)
+from .rotation import quaternion_from_axis_angle, quaternion_from_matrix, rotation_matrix, rotation_matrix_vjp
+from .templates import LVShape, Template, load_template, lv_template
+from .testing import check_gradient, check_vjp
+from .topology import MeshReport, mesh_report, oriented_closed_mesh
+
+try:
+    __version__ = _version("meshrecon")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.1.0.dev0"
+
+__all__ = [
+    "__version__",
+    "geometry",
+    "testing",
+    "GHDParams",
+    "ghd_vertices",
+    "ghd_vertices_vjp",
+    "project_displacement",
+    "HarmonicBasis",
+    "harmonic_basis",
+    "laplacian_eigenbasis",
+    "load_basis",
+    "save_basis",
+    "LabelVolume",
+    "Mesh",
+    "read_label_volumes",
+    "read_labels",
+    "read_mesh",
+    "write_labels",
+    "write_mesh",
+    "cotangent_laplacian",
+    "inverse_edge_length_laplacian",
+    "mixed_laplacian",
+    "symmetric_normalized",
+    "unweighted_laplacian",
+    "quaternion_from_axis_angle",
+    "quaternion_from_matrix",
+    "rotation_matrix",
+    "rotation_matrix_vjp",
+    "LVShape",
+    "Template",
+    "load_template",
+    "lv_template",
+    "check_gradient",
+    "check_vjp",
+    "MeshReport",
+    "mesh_report",
+    "oriented_closed_mesh",
+]

@@ -1,0 +1,278 @@
+"""Label volumes (NIfTI or ``.npy``) with their voxel-to-world affine in millimetres.
+
+Every volume carries a 4x4 affine mapping voxel indices ``(i, j, k, 1)`` to scanner
+(world) coordinates in mm, so volumes from several files (a short-axis stack and
+long-axis slices) live in one world frame. Any affine is accepted: oblique, with a
+negative determinant (a left-handed voxel grid), anisotropic.
+"""
+
+from __future__ import annotations
+
+import gzip
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validate import as_finite_array, as_points
+from .atomic import atomic_path
+
+__all__ = ["LabelVolume", "read_labels", "read_label_volumes", "write_labels", "label_values_text"]
+
+_UNIT_TO_MM = {"mm": 1.0, "meter": 1000.0, "micron": 1e-3, "unknown": 1.0}
+
+
+def label_values_text(values) -> str:
+    vals = [int(v) for v in values]
+    return ", ".join(str(v) for v in vals) if vals else "(none)"
+
+
+@dataclass(frozen=True)
+class LabelVolume:
+    """An integer label volume and its voxel-to-world (mm) affine.
+
+    Attributes
+    ----------
+    labels : (I, J, K) int ndarray
+    affine : (4, 4) float ndarray
+        ``world_mm = affine @ [i, j, k, 1]``.
+    path : str
+        Source file ("" for arrays made in memory).
+    affine_source : str
+        ``"sform"``, ``"qform"`` or ``"pixdim"`` (NIfTI), ``"given"`` (``.npy``).
+    notes : tuple of str
+        Anything done to the data on reading (rounding, unit conversion, squeezing).
+    """
+
+    labels: np.ndarray
+    affine: np.ndarray
+    path: str = ""
+    affine_source: str = "given"
+    notes: tuple = field(default_factory=tuple)
+
+    @property
+    def name(self) -> str:
+        return os.path.basename(self.path) if self.path else "labels"
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(self.labels.shape)
+
+    @property
+    def spacing(self) -> np.ndarray:
+        """Voxel size along each index axis, mm."""
+        return np.linalg.norm(self.affine[:3, :3], axis=0)
+
+    @property
+    def values(self) -> np.ndarray:
+        """Label values present, ascending."""
+        return np.unique(self.labels)
+
+    def mask(self, value: int) -> np.ndarray:
+        """Boolean mask of ``value``; ``ValueError`` listing the values present if absent."""
+        m = self.labels == int(value)
+        if not m.any():
+            raise ValueError(
+                f"{self.name}: label value {int(value)} not present; values found: {label_values_text(self.values)}"
+            )
+        return m
+
+    def voxel_to_world(self, ijk) -> np.ndarray:
+        """World mm of (possibly fractional) voxel indices ``(N, 3)``."""
+        ijk = as_finite_array(ijk, "ijk", shape=(None, 3))
+        return ijk @ self.affine[:3, :3].T + self.affine[:3, 3]
+
+    def world_to_voxel(self, P) -> np.ndarray:
+        """Fractional voxel indices of world points ``(N, 3)``."""
+        P = as_points(P, allow_empty=True)
+        inv = np.linalg.inv(self.affine)
+        return P @ inv[:3, :3].T + inv[:3, 3]
+
+    def voxel_centres(self, mask: np.ndarray | None = None) -> np.ndarray:
+        """World mm of the centres of the voxels in ``mask`` (all voxels if None), C order."""
+        if mask is None:
+            ijk = np.indices(self.shape).reshape(3, -1).T
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != self.shape:
+                raise ValueError(f"mask: expected shape {self.shape}, got {mask.shape}")
+            ijk = np.argwhere(mask)
+        return self.voxel_to_world(ijk.astype(np.float64))
+
+    def world_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned world bounding box (mm) of the voxel centres."""
+        corners = np.array(np.meshgrid(*[[0, s - 1] for s in self.shape], indexing="ij")).reshape(3, -1).T
+        W = self.voxel_to_world(corners.astype(float))
+        return W.min(axis=0), W.max(axis=0)
+
+
+def _check_affine(A, name: str) -> np.ndarray:
+    A = as_finite_array(A, name, shape=(4, 4))
+    if not np.allclose(A[3], [0, 0, 0, 1]):
+        raise ValueError(f"{name}: last row must be [0, 0, 0, 1], got {A[3].tolist()}")
+    if abs(np.linalg.det(A[:3, :3])) < 1e-12:
+        raise ValueError(f"{name}: the 3x3 part is singular (a voxel axis has zero length)")
+    return A
+
+
+def _integral_labels(data: np.ndarray, name: str, tolerance: float) -> tuple[np.ndarray, list]:
+    notes = []
+    if np.issubdtype(data.dtype, np.integer) or data.dtype == bool:
+        return data.astype(np.int64), notes
+    if not np.all(np.isfinite(data)):
+        raise ValueError(f"{name}: label data contains NaN or inf ({int(np.sum(~np.isfinite(data)))} voxels)")
+    r = np.round(data)
+    err = np.abs(data - r)
+    worst = float(err.max()) if err.size else 0.0
+    if worst > tolerance:
+        idx = tuple(int(i) for i in np.unravel_index(np.argmax(err), data.shape))
+        raise ValueError(
+            f"{name}: labels must be integers; voxel {idx} holds {data[idx]!r} "
+            f"(off by {worst:.3g} > tolerance {tolerance}); is this an image rather than a segmentation?"
+        )
+    if worst > 0:
+        notes.append(f"rounded floating-point labels to integers (largest deviation {worst:.2e})")
+    return r.astype(np.int64), notes
+
+
+def _shape3(data: np.ndarray, name: str) -> tuple[np.ndarray, list]:
+    notes = []
+    if data.ndim == 2:
+        data = data[:, :, None]
+        notes.append("2-D image read as a single slice (I, J, 1)")
+    while data.ndim > 3 and data.shape[-1] == 1:
+        data = data[..., 0]
+        notes.append("squeezed a singleton trailing axis")
+    if data.ndim != 3:
+        raise ValueError(f"{name}: expected a 3-D label volume (or 4-D with one time point), got shape {data.shape}")
+    if data.size == 0:
+        raise ValueError(f"{name}: the volume is empty (shape {data.shape})")
+    return data, notes
+
+
+def _read_nifti(path: str, tolerance: float) -> LabelVolume:
+    import nibabel as nib
+
+    name = os.path.basename(path)
+    try:
+        img = nib.load(path)
+        hdr = img.header
+        data = np.asanyarray(img.dataobj)
+    except Exception as exc:
+        raise ValueError(f"{name}: not a readable NIfTI file ({type(exc).__name__}: {exc})") from exc
+    notes = []
+    data, n1 = _shape3(np.asarray(data), name)
+    labels, n2 = _integral_labels(data, name, tolerance)
+    notes += n1 + n2
+    sform, scode = hdr.get_sform(coded=True)
+    qform, qcode = hdr.get_qform(coded=True)
+    if scode and scode > 0:
+        A, src = np.asarray(sform, float), "sform"
+        if qcode and qcode > 0 and not np.allclose(qform, sform, atol=1e-3):
+            notes.append("sform and qform differ; used the sform (as nibabel and most viewers do)")
+    elif qcode and qcode > 0:
+        A, src = np.asarray(qform, float), "qform"
+    else:
+        A, src = np.asarray(img.affine, float), "pixdim"
+        notes.append("no sform/qform code set: affine from voxel sizes only (no orientation)")
+    unit = hdr.get_xyzt_units()[0] or "unknown"
+    factor = _UNIT_TO_MM.get(unit, 1.0)
+    if factor != 1.0:
+        A = A.copy()
+        A[:3, :] *= factor
+        notes.append(f"spatial unit {unit!r} converted to mm (x{factor:g})")
+    A = _check_affine(A, f"{name}: affine")
+    return LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes))
+
+
+def read_labels(path, spacing=None, affine=None, tolerance: float = 1e-3) -> LabelVolume:
+    """Read a label volume from ``.nii``, ``.nii.gz`` or ``.npy``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    spacing : (3,) float, optional
+        ``.npy`` only: voxel size in mm (axis-aligned affine at the origin).
+    affine : (4, 4) float, optional
+        ``.npy`` only: the voxel-to-world affine in mm.
+    tolerance : float
+        Largest accepted distance of a stored label from an integer (header scaling can
+        turn label 1 into 0.9999); beyond it the file is refused.
+
+    Returns
+    -------
+    LabelVolume
+    """
+    path = os.fspath(path)
+    name = os.path.basename(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: no such label file")
+    low = path.lower()
+    if low.endswith((".nii", ".nii.gz")):
+        if spacing is not None or affine is not None:
+            raise ValueError(f"{name}: NIfTI files carry their own affine; do not pass spacing or affine")
+        return _read_nifti(path, tolerance)
+    if not low.endswith(".npy"):
+        raise ValueError(f"{name}: unsupported label format; expected .nii, .nii.gz or .npy")
+    if (spacing is None) == (affine is None):
+        raise ValueError(f"{name}: .npy files carry no geometry; pass exactly one of spacing= (mm) or affine=")
+    try:
+        data = np.load(path, allow_pickle=False)
+    except Exception as exc:
+        raise ValueError(f"{name}: not a readable .npy file ({type(exc).__name__}: {exc})") from exc
+    data, n1 = _shape3(np.asarray(data), name)
+    labels, n2 = _integral_labels(data, name, tolerance)
+    if affine is None:
+        sp = as_finite_array(spacing, "spacing", shape=(3,))
+        if np.any(sp <= 0):
+            raise ValueError(f"spacing: expected positive voxel sizes in mm, got {sp.tolist()}")
+        affine = np.diag([*sp, 1.0])
+    A = _check_affine(affine, "affine")
+    return LabelVolume(labels=labels, affine=A, path=path, affine_source="given", notes=tuple(n1 + n2))
+
+
+def read_label_volumes(paths, **kwargs) -> list[LabelVolume]:
+    """Read several label files into one world frame (each keeps its own affine)."""
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    paths = list(paths)
+    if not paths:
+        raise ValueError("paths: expected at least one label file")
+    return [read_labels(p, **kwargs) for p in paths]
+
+
+def write_labels(path, labels, affine, force: bool = True) -> None:
+    """Write an integer label volume as NIfTI (sform and qform set, units mm) or ``.npy``.
+
+    The affine must be rigid-plus-scaling for the qform to represent it; the sform always
+    holds it exactly.
+    """
+    path = os.fspath(path)
+    labels = np.asarray(labels)
+    if labels.ndim != 3 or labels.size == 0:
+        raise ValueError(f"labels: expected a non-empty 3-D array, got shape {labels.shape}")
+    if not np.issubdtype(labels.dtype, np.integer) and labels.dtype != bool:
+        raise TypeError(f"labels: expected an integer array, got dtype {labels.dtype}")
+    A = _check_affine(affine, "affine")
+    low = path.lower()
+    if low.endswith(".npy"):
+        with atomic_path(path, force=force) as tmp:
+            with open(tmp, "wb") as fh:
+                np.save(fh, labels)
+        return
+    if not low.endswith((".nii", ".nii.gz")):
+        raise ValueError(f"{path}: expected a .nii, .nii.gz or .npy file name")
+    import nibabel as nib
+
+    lo, hi = int(labels.min()), int(labels.max())
+    dtype = np.uint8 if lo >= 0 and hi < 256 else np.int16 if -32768 <= lo and hi < 32768 else np.int32
+    img = nib.Nifti1Image(labels.astype(dtype), A)
+    img.set_sform(A, code=1)
+    img.set_qform(A, code=1)
+    img.header.set_xyzt_units("mm", "sec")
+    data = img.to_bytes()
+    if low.endswith(".gz"):
+        data = gzip.compress(data, mtime=0)
+    with atomic_path(path, force=force) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Set up meshrecon on a Debian/Ubuntu machine (or anywhere with Python >= 3.10 and pip).
+# 1. System libraries Open3D needs (USB for its device layer; Vulkan + Mesa for off-screen
+#    rendering), when apt-get is available and we are root (or have password-less sudo).
+# 2. The package itself, editable, with the test extras.
+set -euo pipefail
+cd "$(dirname "$0")"
+PYTHON=${PYTHON:-python3}
+APT_PACKAGES="libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libgomp1"
+
+if command -v apt-get >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ]; then SUDO=""; elif sudo -n true 2>/dev/null; then SUDO="sudo -n"; else SUDO=none; fi
+  if [ "$SUDO" = none ]; then
+    echo "setup: not root and no password-less sudo; skipping apt packages ($APT_PACKAGES)" >&2
+  else
+    missing=""
+    for p in $APT_PACKAGES; do
+      dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+    done
+    if [ -n "$missing" ]; then
+      echo "setup: installing system packages:$missing"
+      $SUDO apt-get update -qq
+      DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends $missing
+    fi
+  fi
+else
+  echo "setup: apt-get not found; install the equivalents of $APT_PACKAGES yourself if Open3D needs them" >&2
+fi
+
+"$PYTHON" -m pip install --disable-pip-version-check -q -e ".[dev]"
+"$PYTHON" -c "import meshrecon, igl, nlopt, open3d, nibabel, skimage; print('setup: meshrecon', meshrecon.__version__, 'ready')"
