@@ -11,6 +11,11 @@ from . import geometry, testing
 from .ghd import GHDParams, ghd_vertices, ghd_vertices_vjp, project_displacement
 from .harmonics import HarmonicBasis, harmonic_basis, laplacian_eigenbasis, load_basis, save_basis
 from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
+from .losses import bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
+from .occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, WindingNumber, sharpen
+from .rasterize import inside_mask, mesh_labels
+from .sampling import SampleSet, sample_labels
+from .slicing import plane_section, slice_contours, slice_occupancy, slice_plane
 from .laplacian import (
     cotangent_laplacian,
     inverse_edge_length_laplacian,
@@ -19,7 +24,7 @@ from .laplacian import (
     unweighted_laplacian,
 )
 from .rotation import quaternion_from_axis_angle, quaternion_from_matrix, rotation_matrix, rotation_matrix_vjp
-from .templates import LVShape, Template, load_template, lv_template
+from .templates import LVShape, Template, cavity_mesh, load_template, lv_template
 from .testing import check_gradient, check_vjp
 from .topology import MeshReport, mesh_report, oriented_closed_mesh
 
@@ -57,6 +62,25 @@ __all__ = [
     "quaternion_from_matrix",
     "rotation_matrix",
     "rotation_matrix_vjp",
+    "bce_loss",
+    "dvs_loss",
+    "slice_dice_loss",
+    "soft_dice_loss",
+    "FaceQuadrature",
+    "SignedDistance",
+    "SoftOccupancy",
+    "VertexQuadrature",
+    "WindingNumber",
+    "sharpen",
+    "inside_mask",
+    "mesh_labels",
+    "SampleSet",
+    "sample_labels",
+    "plane_section",
+    "slice_contours",
+    "slice_occupancy",
+    "slice_plane",
+    "cavity_mesh",
     "LVShape",
     "Template",
     "load_template",

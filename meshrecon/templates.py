@@ -36,6 +36,7 @@ __all__ = [
     "Template",
     "lv_template",
     "load_template",
+    "cavity_mesh",
     "MIN_FACES",
     "MAX_FACES",
 ]
@@ -360,3 +361,47 @@ def load_template(path) -> Template:
         if bad:
             raise ValueError(f"{name}: vertex property 'region' has values {sorted(bad)}; expected 0, 1 or 2")
     return Template(V=V, F=F, vertex_regions=vreg, name=os.path.splitext(name)[0], notes=tuple(notes))
+
+
+def cavity_mesh(template: Template, V=None) -> tuple[np.ndarray, np.ndarray]:
+    """The closed LV cavity: endocardial faces, flipped to face out of the cavity, closed
+    by a fan from the centroid of the endocardial basal ring (the mitral/aortic plane).
+
+    Parameters
+    ----------
+    template : Template
+        Must carry face regions (the procedural LV does).
+    V : (n, 3) float ndarray, optional
+        Deformed vertex positions with the template's connectivity (default: the template).
+
+    Returns
+    -------
+    Vc : (k + 1, 3) ndarray
+        The endocardial vertices, then the cap centre.
+    Fc : (mc, 3) int ndarray
+        Outward-oriented faces; ``enclosed_volume(Vc, Fc)`` is the cavity volume.
+    """
+    import igl
+
+    if template.face_regions is None:
+        raise ValueError(f"template {template.name!r}: has no face regions; the cavity needs the endocardium")
+    V = template.V if V is None else np.asarray(V, dtype=np.float64)
+    if V.shape != template.V.shape:
+        raise ValueError(f"V: expected shape {template.V.shape}, got {V.shape}")
+    endo = template.F[template.face_regions == REGION_ENDO]
+    used = np.unique(endo)
+    remap = np.full(template.n_vertices, -1, dtype=np.int64)
+    remap[used] = np.arange(used.size)
+    Fe = remap[endo][:, ::-1]
+    loop = np.asarray(igl.boundary_loop(np.ascontiguousarray(Fe)), dtype=np.int64)
+    if loop.size < 3:
+        raise ValueError(f"template {template.name!r}: the endocardium has no basal boundary loop")
+    Vc = np.vstack([V[used], V[used][loop].mean(axis=0)])
+    c = used.size
+    fan = np.stack([loop, np.roll(loop, -1), np.full(loop.size, c)], axis=1)
+    # orient the fan consistently with the flipped endocardium: a boundary edge (a, b) of
+    # Fe must appear as (b, a) in the cap
+    edges = {(int(x), int(y)) for f in Fe for x, y in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0]))}
+    if (int(fan[0, 0]), int(fan[0, 1])) in edges:
+        fan = fan[:, [1, 0, 2]]
+    return Vc, np.vstack([Fe, fan])

@@ -55,3 +55,24 @@ def torus(n_major: int = 24, n_minor: int = 12, R: float = 3.0, r: float = 1.0):
             a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
             F += [[a, b, c], [a, c, d]]
     return V, np.array(F)
+
+
+def deformed_template(template, seed: int = 5, amplitude: float = 3.0, n_modes: int = 16):
+    """The template pushed along random low graph-harmonic modes (a smooth random shape)."""
+    from meshrecon.ghd import GHDParams, ghd_vertices
+    from meshrecon.harmonics import harmonic_basis
+
+    basis = harmonic_basis(template.V, template.F, n_modes=n_modes)
+    p = GHDParams.identity(n_modes)
+    rng = np.random.default_rng(seed)
+    p.phi[1:] = amplitude * np.sqrt(template.n_vertices) * rng.standard_normal((n_modes - 1, 3)) / n_modes
+    return ghd_vertices(basis, p), template.F
+
+
+def band_points(V, F, n: int, width: float, seed: int = 0, margin: float = 5.0):
+    """Random points within ``width`` mm of the surface (away from the wall's medial surface)."""
+    rng = np.random.default_rng(seed)
+    P = rng.uniform(V.min(0) - margin, V.max(0) + margin, (20 * n, 3))
+    d = np.sqrt(igl.point_mesh_squared_distance(P, V, F)[0])
+    P = P[(d < width) & (d > 1e-3)]
+    return P[:n]

@@ -40,3 +40,39 @@ def scale(request):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def lv_label_volumes(template, sax_spacing=(1.5, 1.5, 8.0), n_sax=11, with_lax=True):
+    """A short-axis stack on an oblique plane (and a long-axis slice) of the template phantom.
+
+    Labels: 0 background, 1 cavity, 2 myocardium.
+    """
+    from meshrecon.rasterize import mesh_labels
+    from meshrecon.rotation import quaternion_from_axis_angle, rotation_matrix
+    from meshrecon.templates import cavity_mesh
+
+    R = rotation_matrix(quaternion_from_axis_angle([1.0, 0.4, 0.2], 0.5))
+    Vw = template.V @ R.T + np.array([12.0, -30.0, 55.0])  # the phantom in world mm
+    Vc, Fc = cavity_mesh(template, Vw)
+    meshes = [(Vw, template.F, 2), (Vc, Fc, 1)]
+    # SAX: slices perpendicular to the long axis, through-plane spacing along it
+    axis = R @ np.array([0.0, 0.0, 1.0])
+    u = R @ np.array([1.0, 0.0, 0.0])
+    v = np.cross(axis, u)
+    A = np.eye(4)
+    A[:3, 0], A[:3, 1], A[:3, 2] = u * sax_spacing[0], v * sax_spacing[1], axis * sax_spacing[2]
+    n_in = int(np.ceil(90 / sax_spacing[0]))
+    A[:3, 3] = Vw.mean(0) - A[:3, 0] * n_in / 2 - A[:3, 1] * n_in / 2 + axis * (-48.0)
+    sax = mesh_labels(meshes, A, (n_in, n_in, n_sax))
+    out = [sax]
+    if with_lax:
+        B = np.eye(4)
+        B[:3, 0], B[:3, 1], B[:3, 2] = u * 1.5, axis * 1.5, v * 8.0
+        B[:3, 3] = Vw.mean(0) - u * 1.5 * n_in / 2 + axis * (-1.5 * 40)
+        out.append(mesh_labels(meshes, B, (n_in, 70, 1)))
+    return out, Vw
+
+
+@pytest.fixture(scope="session")
+def lv_phantom(template_small):
+    return lv_label_volumes(template_small)

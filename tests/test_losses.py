@@ -1,0 +1,100 @@
+import numpy as np
+import pytest
+
+import _meshes
+from meshrecon.losses import bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
+from meshrecon.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, WindingNumber
+from meshrecon.sampling import sample_labels
+from meshrecon.testing import check_gradient
+
+
+@pytest.fixture
+def data(rng):
+    o = rng.uniform(0.05, 0.95, 40)
+    y = (rng.random(40) > 0.5).astype(float)
+    w = rng.uniform(0.5, 2.0, 40)
+    s = rng.integers(0, 4, 40)
+    return o, y, w, s
+
+
+def test_dice_values():
+    y = np.array([1.0, 1.0, 0.0, 0.0])
+    assert soft_dice_loss(y, y)[0] == pytest.approx(0.0)
+    assert soft_dice_loss(1 - y, y)[0] == pytest.approx(1.0)
+    assert soft_dice_loss(np.array([1.0, 0.0, 0.0, 0.0]), y)[0] == pytest.approx(1 - 2 / 3)
+
+
+@pytest.mark.parametrize("name", ["dice", "bce", "slice_dice"])
+def test_loss_gradients(name, data):
+    o, y, w, s = data
+    fn = {
+        "dice": lambda x: soft_dice_loss(x, y, w),
+        "bce": lambda x: bce_loss(x, y, w),
+        "slice_dice": lambda x: slice_dice_loss(x, y, s, w),
+    }[name]
+    rep = check_gradient(fn, o, full=True)
+    rep.raise_if_failed()
+
+
+def test_slice_dice_is_the_mean_of_slice_dices(data):
+    o, y, w, s = data
+    per = [soft_dice_loss(o[s == k], y[s == k], w[s == k])[0] for k in np.unique(s) if y[s == k].any()]
+    assert slice_dice_loss(o, y, s, w)[0] == pytest.approx(np.mean(per))
+
+
+def test_loss_errors(data):
+    o, y, w, s = data
+    with pytest.raises(ValueError, match="at least one positive"):
+        soft_dice_loss(o, np.zeros_like(o))
+    with pytest.raises(ValueError, match="at least one occupancy"):
+        soft_dice_loss(np.zeros(0), np.zeros(0))
+    with pytest.raises(ValueError, match="non-negative"):
+        bce_loss(o, y, -w)
+    with pytest.raises(ValueError, match=r"y: expected shape \(40\)"):
+        bce_loss(o, y[:3])
+    with pytest.raises(ValueError, match="slice_ids"):
+        slice_dice_loss(o, y, s.astype(float))
+    with pytest.raises(ValueError, match="no slice has a positive"):
+        slice_dice_loss(o, np.zeros_like(o), s)
+
+
+@pytest.fixture(scope="module")
+def dvs_case(template_small, lv_phantom):
+    vols, Vw = lv_phantom
+    samples = sample_labels(vols, target=2, margin_mm=3.0, max_points=500, seed=1)
+    # a mesh close to, but not at, the truth
+    Vd, F = _meshes.deformed_template(template_small, amplitude=1.0)
+    from meshrecon.rotation import quaternion_from_axis_angle, rotation_matrix
+
+    R = rotation_matrix(quaternion_from_axis_angle([1.0, 0.4, 0.2], 0.5))
+    return Vd @ R.T + np.array([12.5, -29.0, 54.0]), F, samples
+
+
+OCCUPANCIES = [
+    SoftOccupancy(VertexQuadrature(method="dense"), beta=6.0),
+    SoftOccupancy(VertexQuadrature(method="fmm", eps=1e-12), beta=6.0),
+    SoftOccupancy(FaceQuadrature(method="dense"), beta=6.0, kind="sigmoid"),
+    SoftOccupancy(FaceQuadrature(method="fmm", eps=1e-12), beta=6.0, kind="sigmoid"),
+    SignedDistance(tau=2.0),
+]
+
+
+@pytest.mark.parametrize("occ", OCCUPANCIES, ids=lambda o: repr(o)[:60])
+@pytest.mark.parametrize("loss", ["dice", "bce", "slice_dice"])
+def test_dvs_loss_gradient_to_vertices(occ, loss, dvs_case):
+    V, F, samples = dvs_case
+    fmm = "fmm" in repr(occ)
+    rep = check_gradient(lambda x: dvs_loss(x, F, samples, occ, loss), V, rel_step=1e-7, taylor_rel_step=1e-4,
+                         full=False, n_directions=2 if fmm else 4)
+    rep.raise_if_failed()
+    assert rep.max_rel_error <= 1e-6
+
+
+def test_dvs_loss_with_winding_number_has_zero_gradient_and_empty_set(dvs_case):
+    V, F, samples = dvs_case
+    value, dV = dvs_loss(V, F, samples, WindingNumber())
+    assert 0 < value < 1 and not np.any(dV)
+    with pytest.raises(ValueError, match="loss"):
+        dvs_loss(V, F, samples, WindingNumber(), loss="l2")
+    with pytest.raises(ValueError, match="empty"):
+        dvs_loss(V, F, samples.subset(np.zeros(samples.n_points, bool)), WindingNumber())

@@ -1,0 +1,149 @@
+import warnings
+
+import numpy as np
+import pytest
+
+import _meshes
+from meshrecon.occupancy import (
+    FaceQuadrature,
+    SignedDistance,
+    SoftOccupancy,
+    VertexQuadrature,
+    WindingNumber,
+    sharpen,
+)
+from meshrecon.testing import check_gradient, check_vjp
+
+# Small FD steps: mixed-Voronoi areas kink at right angles and the distance at the
+# medial surface; the template has angles 0.1 degrees from 90.
+FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False, n_directions=4)
+
+
+@pytest.fixture(scope="module", params=["template", "deformed"])
+def mesh(request, template_small):
+    if request.param == "template":
+        return template_small.V, template_small.F
+    return _meshes.deformed_template(template_small)
+
+
+@pytest.fixture(scope="module")
+def points(mesh):
+    return _meshes.band_points(*mesh, n=300, width=2.5)
+
+
+MODELS = [
+    VertexQuadrature(method="dense"),
+    VertexQuadrature(method="fmm", eps=1e-12),
+    VertexQuadrature(areas="barycentric", method="dense"),
+    FaceQuadrature(method="dense"),
+    FaceQuadrature(method="fmm", eps=1e-12),
+    SignedDistance(tau=1.5),
+]
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: repr(m))
+def test_occupancy_vjp(model, mesh, points):
+    V, F = mesh
+    rep = check_vjp(lambda x: model.forward(x, F, points)[0], lambda x, w: model.forward(x, F, points)[1](w), V, **FD)
+    rep.raise_if_failed()
+    assert rep.max_rel_error <= 1e-6
+
+
+@pytest.mark.parametrize("kind", ["tanh", "sigmoid", "none"])
+def test_sharpened_occupancy_vjp(kind, mesh, points):
+    V, F = mesh
+    soft = SoftOccupancy(VertexQuadrature(method="dense"), beta=8.0, kind=kind)
+    rep = check_vjp(lambda x: soft.forward(x, F, points)[0], lambda x, w: soft.forward(x, F, points)[1](w), V, **FD)
+    rep.raise_if_failed()
+
+
+@pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
+def test_quadrature_vjp_at_scales(scale):
+    V, F = _meshes.bumpy_sphere(level=2, seed=4, amplitude=0.05)
+    P = scale * np.random.default_rng(1).uniform(-1.3, 1.3, (200, 3))
+    for model in (VertexQuadrature(method="dense"), FaceQuadrature(method="dense")):
+        rep = check_vjp(lambda x: model.forward(x, F, P)[0], lambda x, w: model.forward(x, F, P)[1](w), V * scale,
+                        full=False)
+        rep.raise_if_failed()
+
+
+def test_quadratures_agree_with_winding_number_away_from_the_surface(template_2000):
+    t = template_2000
+    rng = np.random.default_rng(3)
+    P = rng.uniform(t.V.min(0) - 10, t.V.max(0) + 10, (4000, 3))
+    d = _meshes.igl.point_mesh_squared_distance(P, t.V, t.F)[0] ** 0.5
+    P = P[d > 4.0]
+    wn, _ = WindingNumber(fast=False).forward(t.V, t.F, P)
+    assert set(np.unique(np.round(wn, 6))) <= {0.0, 1.0}
+    for model in (VertexQuadrature(), FaceQuadrature()):
+        o, _ = model.forward(t.V, t.F, P)
+        # the quadrature error decays away from the surface but is not zero
+        assert np.abs(o - wn).max() < 0.1 and np.abs(o - wn).mean() < 0.01
+
+
+def test_winding_number_gradient_is_zero(template_small):
+    t = template_small
+    P = np.random.default_rng(0).uniform(-40, 40, (50, 3))
+    o, vjp = WindingNumber().forward(t.V, t.F, P)
+    assert vjp(np.ones(50)).shape == t.V.shape and not np.any(vjp(np.ones(50)))
+    o2, _ = WindingNumber(fast=False).forward(t.V, t.F, P)
+    np.testing.assert_allclose(o, o2, atol=5e-3)
+
+
+def test_signed_distance_on_a_sphere():
+    V, F = _meshes.icosphere(5, radius=20.0)
+    P = np.array([[0, 0, 15.0], [0, 0, 25.0], [22.0, 0, 0], [0, 19.0, 0]])
+    tau = 2.0
+    o, _ = SignedDistance(tau).forward(V, F, P)
+    d = np.linalg.norm(P, axis=1) - 20.0
+    np.testing.assert_allclose(o, 1 / (1 + np.exp(d / tau)), atol=2e-3)
+
+
+def test_sharpen_values_and_derivative():
+    o = np.linspace(-0.2, 1.2, 15)
+    for kind in ("tanh", "sigmoid"):
+        s, ds = sharpen(o, 12.0, kind)
+        assert s[7] == pytest.approx(0.5) and np.all(np.diff(s) > 0) and np.all((s > 0) & (s < 1))
+        rep = check_gradient(lambda x: (float(np.sum(sharpen(x, 12.0, kind)[0] ** 2)),
+                                        2 * sharpen(x, 12.0, kind)[0] * sharpen(x, 12.0, kind)[1]), o + 0.013)
+        rep.raise_if_failed()
+    np.testing.assert_allclose(sharpen(o, 6.0, "tanh")[0], sharpen(o, 12.0, "sigmoid")[0])
+
+
+def test_open_mesh_warns():
+    V, F = _meshes.icosphere(2)
+    with pytest.warns(RuntimeWarning, match="boundary edges"):
+        VertexQuadrature(method="dense").forward(V, F[1:], np.zeros((2, 3)) + 0.1)
+
+
+def test_closed_mesh_does_not_warn(template_small):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        FaceQuadrature().forward(template_small.V, template_small.F, np.zeros((3, 3)))
+
+
+def test_bad_parameters_and_inputs(template_small):
+    t = template_small
+    with pytest.raises(ValueError, match="beta: slope 10000000.0 is absurd"):
+        SoftOccupancy(VertexQuadrature(), beta=1e7)
+    with pytest.raises(ValueError, match="beta"):
+        sharpen(np.zeros(3), -1.0)
+    with pytest.raises(ValueError, match="kind"):
+        sharpen(np.zeros(3), 1.0, "relu")
+    with pytest.raises(ValueError, match="tau: a band of 1e-06 mm is absurd"):
+        SignedDistance(tau=1e-6)
+    with pytest.raises(ValueError, match="tau"):
+        SignedDistance(tau=-1.0)
+    with pytest.raises(ValueError, match="areas"):
+        VertexQuadrature(areas="cotan")
+    with pytest.raises(ValueError, match="method"):
+        FaceQuadrature(method="gpu")
+    with pytest.raises(ValueError, match="P: expected finite values"):
+        VertexQuadrature().forward(t.V, t.F, np.array([[0.0, np.nan, 0.0]]))
+    with pytest.raises(ValueError, match="P: expected at least one point"):
+        SignedDistance().forward(t.V, t.F, np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="indices must lie in"):
+        FaceQuadrature().forward(t.V, t.F + 10_000, np.zeros((1, 3)))
+    o, vjp = VertexQuadrature().forward(t.V, t.F, np.zeros((4, 3)))
+    with pytest.raises(ValueError, match=r"g: expected shape \(4\)"):
+        vjp(np.ones(3))

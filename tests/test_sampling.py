@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+
+from meshrecon.io.volumes import LabelVolume
+from meshrecon.sampling import sample_labels, slice_axis
+
+
+def test_positives_are_the_target_voxel_centres(lv_phantom):
+    vols, _ = lv_phantom
+    s = sample_labels(vols, target=2, margin_mm=5.0)
+    n_myo = sum(int((v.labels == 2).sum()) for v in vols)
+    assert s.n_positive == n_myo
+    ref = np.concatenate([v.voxel_centres(v.labels == 2) for v in vols])
+    got = s.points[s.labels > 0.5]
+    assert {tuple(np.round(p, 9)) for p in got} == {tuple(np.round(p, 9)) for p in ref}
+    assert np.all(s.weights == 1.0) and s.summary()["points"] == s.n_points
+
+
+def test_negatives_lie_within_the_margin_and_include_other_labels(lv_phantom):
+    vols, _ = lv_phantom
+    s = sample_labels(vols, target=2, margin_mm=5.0)
+    pos = s.points[s.labels > 0.5]
+    lo, hi = pos.min(0) - 5.0, pos.max(0) + 5.0
+    neg = s.points[s.labels < 0.5]
+    assert np.all((neg >= lo - 1e-9) & (neg <= hi + 1e-9))
+    cavity = sum(int((v.labels == 1).sum()) for v in vols)
+    assert s.n_negative > cavity  # cavity voxels (inside the bounding box) plus background
+    wide = sample_labels(vols, target=2, margin_mm=20.0)
+    assert wide.n_negative > s.n_negative
+
+
+def test_slices_and_sources(lv_phantom):
+    vols, _ = lv_phantom
+    s = sample_labels(vols, target=[2])
+    sax, lax = vols
+    assert s.n_slices == sax.shape[2] + 1
+    assert s.slices[-1] == (1, 2, 0) and s.sources == (sax.name, lax.name)
+    assert set(np.unique(s.source_ids)) == {0, 1}
+    # every point of a slice lies on that slice's plane
+    for k in np.unique(s.slice_ids[s.source_ids == 0]):
+        pts = s.points[s.slice_ids == k]
+        ijk = sax.world_to_voxel(pts)
+        np.testing.assert_allclose(ijk[:, 2], s.slices[k][2], atol=1e-9)
+
+
+def test_ignore_labels(lv_phantom):
+    vols, _ = lv_phantom
+    s = sample_labels(vols, target=2, ignore=[1])
+    cav = np.concatenate([v.voxel_centres(v.labels == 1) for v in vols])
+    keys = {tuple(np.round(p, 9)) for p in s.points}
+    assert not any(tuple(np.round(p, 9)) in keys for p in cav[:50])
+
+
+def test_subsampling_is_seeded_and_reweighted(lv_phantom):
+    vols, _ = lv_phantom
+    full = sample_labels(vols, target=2)
+    a = sample_labels(vols, target=2, max_points=2000, seed=3)
+    b = sample_labels(vols, target=2, max_points=2000, seed=3)
+    c = sample_labels(vols, target=2, max_points=2000, seed=4)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert not np.array_equal(a.points, c.points)
+    assert a.n_points == 2000
+    np.testing.assert_allclose(np.sum(a.weights * a.labels), full.n_positive)
+    np.testing.assert_allclose(np.sum(a.weights), full.n_points)
+    d = sample_labels(vols, target=2, max_points=2000, positive_fraction=0.5)
+    assert d.n_positive == 1000
+
+
+def test_slice_axis_rules():
+    A = np.diag([1.0, 1.0, 8.0, 1.0])
+    assert slice_axis(LabelVolume(np.zeros((4, 4, 3), int), A)) == 2
+    assert slice_axis(LabelVolume(np.zeros((4, 1, 3), int), A)) == 1
+    assert slice_axis(LabelVolume(np.zeros((4, 4, 4), int), np.diag([9.0, 1.0, 1.0, 1.0]))) == 0
+
+
+def test_bad_inputs(lv_phantom):
+    vols, _ = lv_phantom
+    with pytest.raises(ValueError, match=r"target: label value\(s\) 7 not present in any input; values found: .*: 0, 1, 2"):
+        sample_labels(vols, target=7)
+    A = vols[1].affine.copy()
+    A[:3, 3] += 1000.0
+    shifted = LabelVolume(vols[1].labels, A)
+    with pytest.raises(ValueError, match="do not overlap in world space"):
+        sample_labels([vols[0], shifted], target=2)
+    with pytest.raises(ValueError, match="at least one label volume"):
+        sample_labels([], target=2)
+    with pytest.raises(TypeError, match="LabelVolume"):
+        sample_labels([np.zeros((3, 3, 3))], target=2)
+    with pytest.raises(ValueError, match="also targets"):
+        sample_labels(vols, target=2, ignore=[2])
+    with pytest.raises(TypeError, match="integers"):
+        sample_labels(vols, target=1.5)
+    with pytest.raises(ValueError, match="positive_fraction"):
+        sample_labels(vols, target=2, max_points=100, positive_fraction=1.5)
+    with pytest.raises(ValueError, match="margin_mm"):
+        sample_labels(vols, target=2, margin_mm=-1.0)
