@@ -7,10 +7,15 @@ Units are millimetres in scanner (world) coordinates at every public boundary.
 
 from importlib.metadata import PackageNotFoundError, version as _version
 
-from . import geometry, testing
+from . import geometry, phantoms, terms, testing
 from .ghd import GHDParams, ghd_vertices, ghd_vertices_vjp, project_displacement
 from .harmonics import HarmonicBasis, harmonic_basis, laplacian_eigenbasis, load_basis, save_basis
 from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
+from .align import AnatomicalFrame, anatomical_frame, initial_pose
+from .fit import DEFAULT_STAGES, FitOptions, FitResult, Stage, fit
+from .metrics import mesh_dice
+from .optimize import Constraint, OptimizeResult, minimize
+from .outputs import write_fit_outputs
 from .losses import bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
 from .occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, WindingNumber, sharpen
 from .rasterize import inside_mask, mesh_labels
@@ -62,6 +67,21 @@ __all__ = [
     "quaternion_from_matrix",
     "rotation_matrix",
     "rotation_matrix_vjp",
+    "AnatomicalFrame",
+    "anatomical_frame",
+    "initial_pose",
+    "DEFAULT_STAGES",
+    "FitOptions",
+    "FitResult",
+    "Stage",
+    "fit",
+    "mesh_dice",
+    "Constraint",
+    "OptimizeResult",
+    "minimize",
+    "write_fit_outputs",
+    "phantoms",
+    "terms",
     "bce_loss",
     "dvs_loss",
     "slice_dice_loss",

@@ -216,4 +216,6 @@ def sample_labels(
                 W[kn] = neg_idx.size / n_neg
             keep = np.sort(np.concatenate([kp, kn]))
             P, Y, S, I, W = P[keep], Y[keep], S[keep], I[keep], W[keep]
-    return SampleSet(P, Y, W, S, I, tuple(slices), tuple(v.name for v in volumes), opts)
+    names = [v.name for v in volumes]
+    names = [f"{n}[{i}]" if names.count(n) > 1 else n for i, n in enumerate(names)]
+    return SampleSet(P, Y, W, S, I, tuple(slices), tuple(names), opts)

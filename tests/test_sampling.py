@@ -34,7 +34,7 @@ def test_slices_and_sources(lv_phantom):
     s = sample_labels(vols, target=[2])
     sax, lax = vols
     assert s.n_slices == sax.shape[2] + 1
-    assert s.slices[-1] == (1, 2, 0) and s.sources == (sax.name, lax.name)
+    assert s.slices[-1] == (1, 2, 0) and s.sources == ("labels[0]", "labels[1]")  # same names made unique
     assert set(np.unique(s.source_ids)) == {0, 1}
     # every point of a slice lies on that slice's plane
     for k in np.unique(s.slice_ids[s.source_ids == 0]):

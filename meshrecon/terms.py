@@ -1,0 +1,202 @@
+"""Auxiliary differentiable terms on mesh vertices: thickness, volume, Chamfer, regularisers.
+
+Every term has the house shape ``value, dV = term(V, ..., pre)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import igl
+import numpy as np
+
+from ._validate import as_finite_array, as_mesh, as_positive_float
+from .geometry import edge_lengths, edge_lengths_vjp, enclosed_volume, enclosed_volume_vjp, mesh_edges
+from .laplacian import unweighted_laplacian
+from .templates import REGION_ENDO, REGION_EPI, Template, cavity_mesh
+
+__all__ = [
+    "ThicknessPre",
+    "thickness_precompute",
+    "wall_thickness",
+    "thickness_penalty",
+    "min_thickness_constraint",
+    "volume_term",
+    "cavity_volume",
+    "chamfer_term",
+    "laplacian_term",
+    "edge_term",
+]
+
+
+def _softplus(x):
+    return np.logaddexp(0.0, x)
+
+
+def _sigmoid(x):
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
+
+
+@dataclass(frozen=True)
+class ThicknessPre:
+    """Which vertices are measured and which faces they are measured to."""
+
+    query: np.ndarray  # endocardial vertex indices
+    faces: np.ndarray  # epicardial faces (indices into V)
+
+
+def thickness_precompute(template: Template) -> ThicknessPre:
+    """Thickness is measured from each endocardial vertex to the epicardial surface."""
+    if template.vertex_regions is None or template.face_regions is None:
+        raise ValueError(f"template {template.name!r}: thickness needs vertex and face regions")
+    q = np.flatnonzero(template.vertex_regions == REGION_ENDO)
+    f = template.F[template.face_regions == REGION_EPI]
+    if q.size == 0 or f.size == 0:
+        raise ValueError(f"template {template.name!r}: has no endocardium or no epicardium")
+    return ThicknessPre(query=q, faces=np.ascontiguousarray(f))
+
+
+def wall_thickness(V, pre: ThicknessPre):
+    """Wall thickness at the endocardial vertices and its VJP (paper eq. 6).
+
+    The thickness at ``q`` is the distance to the closest point ``p`` of the epicardium.
+    The paper adds a normal-consistency term to pick ``p`` on the *opposite* surface;
+    the template's regions say which surface is opposite, so the plain distance to the
+    epicardial faces is the same measure without the search.
+
+    Notes
+    -----
+    By the envelope theorem, ``dt/dq = u`` and ``dt/dx_j = -b_j u`` for the vertices
+    ``x_j`` of the closest face with barycentric coordinates ``b``, ``u = (q - p)/|q - p|``.
+
+    Returns
+    -------
+    t : (k,) ndarray, mm
+    vjp : callable, ``(k,) -> (n, 3)``
+    """
+    V = as_finite_array(V, "V", shape=(None, 3))
+    Q = V[pre.query]
+    sqrD, I, C = igl.point_mesh_squared_distance(Q, V, pre.faces)
+    t = np.sqrt(np.maximum(np.asarray(sqrD, float).ravel(), 0.0))
+    I = np.asarray(I, dtype=np.int64).ravel()
+    C = np.asarray(C, float)
+    tri = pre.faces[I]
+    B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(t[:, None] > 0, (Q - C) / t[:, None], 0.0)
+    n = V.shape[0]
+
+    def vjp(g):
+        g = as_finite_array(g, "g", shape=t.shape)
+        gu = g[:, None] * u
+        out = np.zeros((n, 3))
+        for k in range(3):
+            out[:, k] = np.bincount(pre.query, weights=gu[:, k], minlength=n)
+            for c in range(3):
+                out[:, k] -= np.bincount(tri[:, c], weights=B[:, c] * gu[:, k], minlength=n)
+        return out
+
+    return t, vjp
+
+
+def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: float = 0.5):
+    """Mean soft hinge ``s softplus((t_min - t) / s)`` over the endocardial vertices.
+
+    The paper penalises apical thickness below 4 mm (section 3.2); the soft hinge is
+    near zero above ``t_min`` and grows linearly below it.
+    """
+    min_mm = as_positive_float(min_mm, "min_mm")
+    s = as_positive_float(softness_mm, "softness_mm")
+    t, vjp = wall_thickness(V, pre)
+    z = (min_mm - t) / s
+    value = float(np.mean(s * _softplus(z)))
+    g = -_sigmoid(z) / t.size
+    return value, vjp(g)
+
+
+def min_thickness_constraint(V, pre: ThicknessPre, min_mm: float = 4.0, sharpness_mm: float = 0.25):
+    """``c = t_min - softmin(t) <= 0``: a smooth minimum thickness constraint (for MMA).
+
+    ``softmin(t) = -k log sum exp(-t / k)`` with ``k = sharpness_mm`` is at most the true
+    minimum, so the constraint is conservative.
+    """
+    k = as_positive_float(sharpness_mm, "sharpness_mm")
+    t, vjp = wall_thickness(V, pre)
+    z = -t / k
+    m = z.max()
+    lse = m + np.log(np.sum(np.exp(z - m)))
+    softmin = -k * lse
+    w = np.exp(z - lse)  # d softmin / dt
+    return float(min_mm - softmin), vjp(-w)
+
+
+def volume_term(V, F, target_ml: float, weight: float = 1.0):
+    """``weight * ((vol - target) / target)^2`` of the enclosed volume (paper eq. 9)."""
+    target = as_positive_float(target_ml, "target_ml") * 1000.0
+    vol = enclosed_volume(V, F)
+    r = (vol - target) / target
+    return float(weight * r * r), enclosed_volume_vjp(V, F, 2.0 * weight * r / target)
+
+
+def cavity_volume(V, template: Template):
+    """Cavity volume (mm^3) of a fit with the template's connectivity, and its gradient."""
+    Vc, Fc = cavity_mesh(template, V)
+    vol = enclosed_volume(Vc, Fc)
+    g = enclosed_volume_vjp(Vc, Fc)
+    endo = np.unique(template.F[template.face_regions == REGION_ENDO])
+    out = np.zeros_like(np.asarray(V, float))
+    out[endo] += g[:-1]
+    # the cap centre is the mean of the basal ring
+    Fe = template.F[template.face_regions == REGION_ENDO]
+    remap = np.full(template.n_vertices, -1)
+    remap[endo] = np.arange(endo.size)
+    loop = np.asarray(igl.boundary_loop(np.ascontiguousarray(remap[Fe][:, ::-1])), dtype=np.int64)
+    out[endo[loop]] += g[-1] / loop.size
+    return vol, out
+
+
+def chamfer_term(V, F, target_points, target_V, target_F, source_points: int | None = None):
+    """Symmetric squared Chamfer distance (paper eq. 12) between the mesh and a target.
+
+    ``mean_v d(v, target)^2 + mean_y d(y, mesh)^2`` with ``v`` the mesh vertices and
+    ``y`` points sampled on the target (``target_points``). Distances to surfaces use
+    libigl's AABB closest points; gradients follow the envelope theorem.
+    """
+    V, F = as_mesh(V, F)
+    Y = as_finite_array(target_points, "target_points", shape=(None, 3))
+    TV, TF = as_mesh(target_V, target_F, "target_V", "target_F")
+    d1, _, C1 = igl.point_mesh_squared_distance(V, TV, TF)
+    d1 = np.asarray(d1, float).ravel()
+    g = 2.0 * (V - np.asarray(C1)) / V.shape[0]
+    d2, I2, C2 = igl.point_mesh_squared_distance(Y, V, F)
+    d2 = np.asarray(d2, float).ravel()
+    I2 = np.asarray(I2, np.int64).ravel()
+    C2 = np.asarray(C2, float)
+    tri = F[I2]
+    B = np.asarray(igl.barycentric_coordinates(C2, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
+    gy = -2.0 * (Y - C2) / Y.shape[0]  # d |y - c|^2 / dc, spread to the face's vertices
+    for c in range(3):
+        for k in range(3):
+            g[:, k] += np.bincount(tri[:, c], weights=B[:, c] * gy[:, k], minlength=V.shape[0])
+    return float(d1.mean() + d2.mean()), g
+
+
+def laplacian_term(V, F, V0=None, weight: float = 1.0):
+    """``weight * |L (V - V0)|^2 / n`` with the unweighted graph Laplacian: smoothness of a
+    displacement field (the vertex-wise baseline's regulariser)."""
+    V, F = as_mesh(V, F)
+    D = V if V0 is None else V - as_finite_array(V0, "V0", shape=V.shape)
+    L = unweighted_laplacian(F, V.shape[0])
+    LD = L @ D
+    n = V.shape[0]
+    return float(weight * np.sum(LD * LD) / n), (2.0 * weight / n) * (L.T @ LD)
+
+
+def edge_term(V, F, rest_lengths, weight: float = 1.0):
+    """``weight * mean(((l - l0) / l0)^2)`` over the mesh edges."""
+    V, F = as_mesh(V, F)
+    l0 = as_finite_array(rest_lengths, "rest_lengths", shape=(mesh_edges(F, V.shape[0]).shape[0],))
+    ell = edge_lengths(V, F)
+    r = (ell - l0) / l0
+    k = ell.size
+    return float(weight * np.mean(r * r)), edge_lengths_vjp(V, F, 2.0 * weight * r / (l0 * k))

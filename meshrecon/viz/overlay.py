@@ -1,0 +1,89 @@
+"""Slice overlays: every input slice with its labels and the mesh's cross-section contour.
+
+The view a clinician checks first. Contours are the mesh cut by each image plane
+(:func:`meshrecon.slicing.slice_contours`), drawn in pixel coordinates over the label
+image, so what you see is exactly what the fit was compared with.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..io.atomic import atomic_path
+from ..sampling import slice_axis
+from ..slicing import slice_contours, slice_plane
+
+__all__ = ["overlay_panels", "slice_overlay"]
+
+_LABEL_COLOURS = ["#000000", "#c0392b", "#f1c40f", "#2980b9", "#8e44ad", "#16a085", "#d35400", "#7f8c8d"]
+
+
+def overlay_panels(volumes, max_panels: int = 24):
+    """The slices to draw: every slice of every input, thinned evenly beyond ``max_panels``.
+
+    Returns a list of ``(volume index, slice index)``.
+    """
+    all_panels = [(i, k) for i, v in enumerate(volumes) for k in range(v.shape[slice_axis(v)])]
+    if len(all_panels) <= max_panels:
+        return all_panels
+    idx = np.unique(np.linspace(0, len(all_panels) - 1, max_panels).round().astype(int))
+    return [all_panels[j] for j in idx]
+
+
+def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None = None, dpi: int = 80) -> str:
+    """Draw the mesh contours over the label slices and save a PNG (atomically).
+
+    Parameters
+    ----------
+    V : (n, 3) float ndarray
+        Mesh vertices in world mm.
+    F : (m, 3) int ndarray
+    volumes : sequence of LabelVolume
+    path : str
+        Output ``.png``.
+    max_panels : int
+        Largest number of panels (slices beyond it are thinned evenly).
+
+    Returns
+    -------
+    str
+        The path written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    panels = overlay_panels(volumes, max_panels)
+    n = len(panels)
+    cols = min(6, n)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.6 * rows), squeeze=False)
+    vmax = max(int(v.labels.max()) for v in volumes)
+    values = sorted({int(x) for v in volumes for x in np.unique(v.labels)})
+    lut = np.zeros(vmax + 1, dtype=int)
+    lut[values] = np.arange(len(values))
+    cmap = ListedColormap([_LABEL_COLOURS[i % len(_LABEL_COLOURS)] for i in range(len(values))])
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, (i, k) in zip(axes.ravel(), panels):
+        vol = volumes[i]
+        pl = slice_plane(vol, k)
+        img = lut[np.clip(pl.labels, 0, vmax)]
+        ax.imshow(img.T, origin="lower", cmap=cmap, vmin=0, vmax=max(len(values) - 1, 1), interpolation="nearest")
+        for _, uv in slice_contours(V, F, pl):
+            loop = np.vstack([uv, uv[:1]])
+            ax.plot(loop[:, 0], loop[:, 1], color="#2ecc71", lw=1.2)
+        ax.set_title(f"{vol.name} [{k}]", fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = os.fspath(path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=dpi)
+    plt.close(fig)
+    return path

@@ -1,0 +1,116 @@
+import json
+import os
+
+import numpy as np
+import pytest
+
+from meshrecon.cli import main
+from meshrecon.io.meshes import read_mesh
+from meshrecon.io.volumes import read_labels
+from meshrecon.metrics import mesh_dice
+from meshrecon.samples import sample_folder, sample_paths
+
+
+@pytest.fixture(scope="module")
+def samples():
+    return sample_paths()
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory, samples):
+    out = tmp_path_factory.mktemp("fit") / "out"
+    rc = main(["fit", samples["ed_sax"], samples["ed_lax_4ch"], "--preset", "ukbb", "--quiet", "--out", str(out)])
+    return rc, out
+
+
+def test_shipped_samples_are_the_phantoms():
+    assert os.path.isdir(sample_folder())
+    for name, p in sample_paths().items():
+        assert os.path.getsize(p) < 1_000_000, name
+
+
+def test_fit_writes_all_outputs(fitted, samples):
+    rc, out = fitted
+    assert rc == 0
+    assert sorted(os.listdir(out)) == ["mesh.ply", "overlay.png", "params.npz", "report.json"]
+    with open(out / "report.json") as fh:
+        rep = json.load(fh)
+    assert rep["dice"]["overall"] > 0.95 and rep["gar"] >= 0.9 and rep["mesh"]["watertight"]
+    assert set(rep["dice"]["per_input"]) == {"ed_sax.nii.gz", "ed_lax_4ch.nii.gz"}
+    assert rep["options"]["myo"] == 2 and rep["options"]["cavity"] == 1 and rep["options"]["rv"] == 3
+    assert {"meshrecon", "numpy", "nlopt", "libigl"} <= set(rep["versions"])
+    assert rep["volumes"]["myocardium_ml"] > 50 and rep["volumes"]["cavity_ml"] > 50
+    assert all(s["seconds"] >= 0 for s in rep["stages"]) and "total" in rep["seconds"]
+    m = read_mesh(out / "mesh.ply")
+    assert "region" in m.vertex_attributes
+    # world mm: the mesh overlays the input
+    truth = read_labels(samples["ed_dense_truth"])
+    assert mesh_dice(m.V, m.F, truth, 2) > 0.93
+    p = np.load(out / "params.npz")
+    assert p["phi"].shape[1] == 3 and abs(np.linalg.norm(p["q"]) - 1) < 1e-9 and str(p["basis_id"])
+    png = (out / "overlay.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+
+
+def test_existing_output_needs_force(fitted, samples, capsys):
+    rc, out = fitted
+    before = (out / "report.json").read_bytes()
+    assert main(["fit", samples["ed_sax"], "--myo", "2", "--quiet", "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "report.json").read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--myo", "9"], "label value 9 not present"),
+        (["--cavity", "1"], "--myo: the myocardium label value is required"),
+        (["--myo", "2", "--template", "nope.ply"], "no such mesh file"),
+        (["--myo", "2", "--faces", "10"], "faces"),
+    ],
+)
+def test_bad_input_exits_nonzero_and_writes_nothing(tmp_path, samples, capsys, args, message):
+    out = tmp_path / "o"
+    assert main(["fit", samples["ed_sax"], *args, "--quiet", "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists() and os.listdir(tmp_path) == []
+
+
+def test_unreadable_input(tmp_path, capsys):
+    bad = tmp_path / "x.nii.gz"
+    bad.write_bytes(b"garbage")
+    assert main(["fit", str(bad), "--myo", "2", "--out", str(tmp_path / "o")]) == 2
+    assert "not a readable NIfTI" in capsys.readouterr().err
+
+
+def test_interrupted_fit_leaves_nothing(tmp_path, samples, monkeypatch, capsys):
+    import meshrecon.fit as fitmod
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fitmod, "fit", interrupted)
+    assert main(["fit", samples["ed_sax"], "--myo", "2", "--quiet", "--out", str(tmp_path / "o")]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+
+
+def test_interrupt_while_writing_leaves_nothing(tmp_path, samples, monkeypatch):
+    import meshrecon.viz.overlay as ov
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ov, "slice_overlay", boom)
+    assert main(["fit", samples["ed_sax"], "--myo", "2", "--quiet", "--out", str(tmp_path / "o")]) == 130
+    assert os.listdir(tmp_path) == []
+
+
+def test_demo_runs_end_to_end(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "3-D Dice against the dense truth" in out and "GAR" in out and "time" in out
+    assert (tmp_path / "meshrecon-demo" / "mesh.ply").exists()
+    assert main(["demo", "--quiet"]) == 0  # a second run picks a new folder
+    assert (tmp_path / "meshrecon-demo-2" / "report.json").exists()

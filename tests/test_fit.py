@@ -1,0 +1,101 @@
+"""End-to-end fits on the project's phantoms (the numbers the issue asks for)."""
+
+import numpy as np
+import pytest
+
+from meshrecon.fit import DEFAULT_STAGES, FitOptions, Stage, fit
+from meshrecon.io.volumes import LabelVolume
+from meshrecon.metrics import mesh_dice
+from meshrecon.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
+from meshrecon.topology import mesh_report
+
+FAST = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 30))
+
+
+@pytest.fixture(scope="module")
+def ed():
+    return end_diastole()
+
+
+@pytest.fixture(scope="module")
+def truth(ed):
+    return dense_stack(ed, spacing=(2.0, 2.0, 2.0))
+
+
+@pytest.fixture(scope="module")
+def sparse_fit(ed):
+    return fit([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3))
+
+
+def test_five_short_axis_slices(sparse_fit, truth, ed):
+    r = sparse_fit
+    assert mesh_dice(r.V, r.F, truth, 2) >= 0.93
+    rep = r.report()
+    assert rep["gar"] >= 0.9 and rep["mesh"]["watertight"] and rep["mesh"]["genus"] == 0
+    assert rep["dice"]["overall"] >= 0.95
+    assert rep["evaluations"] <= 400  # quasi-Newton: a few hundred evaluations at most
+    assert [s["name"] for s in rep["stages"]] == [s.name for s in DEFAULT_STAGES]
+    assert rep["volumes"]["myocardium_ml"] == pytest.approx(ed.myocardial_volume_ml, rel=0.08)
+    assert rep["converged"]
+
+
+def test_dense_stack(ed, truth):
+    r = fit([dense_stack(ed)], FitOptions(myo=2, cavity=1, rv=3))
+    assert mesh_dice(r.V, r.F, truth, 2) >= 0.95
+    assert r.report()["gar"] >= 0.9
+
+
+def test_short_and_long_axis_inputs_together(ed, truth):
+    vols = [sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
+    r = fit(vols, FitOptions(myo=2, cavity=1, rv=3))
+    assert mesh_dice(r.V, r.F, truth, 2) >= 0.93
+    assert len(r.report()["dice"]["per_input"]) == 3
+
+
+def test_deterministic_for_a_seed(ed):
+    vol = [sax_stack(ed, n_slices=5)]
+    a = fit(vol, FitOptions(myo=2, cavity=1, rv=3, stages=FAST))
+    b = fit(vol, FitOptions(myo=2, cavity=1, rv=3, stages=FAST))
+    np.testing.assert_array_equal(a.V, b.V)
+
+
+@pytest.mark.parametrize("kw", [dict(model="coord"), dict(optimizer="mma"), dict(optimizer="scipy"),
+                                dict(occupancy="vertex"), dict(occupancy="face")],
+                         ids=["coord", "mma", "scipy", "vertex-quadrature", "face-quadrature"])
+def test_other_models_optimisers_and_occupancies_run(ed, kw):
+    stages = FAST if kw.get("occupancy") in (None, "sdf") else (Stage("pose", 0, 4.0, 600, 8), Stage("ghd-4", 4, 2.0, 800, 8))
+    r = fit([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=stages, **kw))
+    rep = r.report()
+    assert rep["stages"][-1]["loss_end"] <= rep["stages"][0]["loss_start"]
+    assert mesh_report(r.V, r.F).closed
+    if kw.get("optimizer") == "mma":
+        assert any("constraints" in s for s in rep["stages"][1:])
+
+
+def test_bad_inputs(ed):
+    sax = sax_stack(ed, n_slices=5)
+    with pytest.raises(ValueError, match=r"--myo: label value 7 not present in any input; values found: .*0, 1, 2, 3"):
+        fit([sax], FitOptions(myo=7))
+    one = LabelVolume(sax.labels[:, :, 2:3].copy(), sax.affine)
+    with pytest.raises(ValueError, match="at least two"):
+        fit([one], FitOptions(myo=2))
+    cut = LabelVolume(sax.labels[25:, :, :].copy(), sax.affine)
+    with pytest.raises(ValueError, match="touches the field-of-view border"):
+        fit([cut], FitOptions(myo=2))
+    A = lax_slice(ed).affine.copy()
+    A[:3, 3] += 500.0
+    with pytest.raises(ValueError, match="do not overlap"):
+        fit([sax, LabelVolume(lax_slice(ed).labels, A)], FitOptions(myo=2))
+    with pytest.raises(ValueError, match="must differ"):
+        FitOptions(myo=2, cavity=2)
+    with pytest.raises(ValueError, match="optimizer"):
+        FitOptions(myo=2, optimizer="adam")
+    with pytest.raises(ValueError, match="not a valid closed surface"):
+        import tempfile, os
+        from meshrecon.io.meshes import write_mesh
+        from meshrecon.templates import lv_template
+
+        t = lv_template(800)
+        d = tempfile.mkdtemp()
+        write_mesh(os.path.join(d, "holey.obj"), t.V, t.F[5:])
+        fit([sax], FitOptions(myo=2, template=os.path.join(d, "holey.obj")))

@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+
+from meshrecon.phantoms import LABELS, dense_stack, end_diastole, end_systole, lax_slice, sax_stack, write_sample_set
+from meshrecon.io.volumes import read_labels
+from meshrecon.sampling import slice_axis
+
+
+@pytest.fixture(scope="module")
+def ed():
+    return end_diastole()
+
+
+def test_analytic_volumes_match_voxel_counts(ed):
+    d = dense_stack(ed, spacing=(1.0, 1.0, 1.0))
+    vox = float(np.prod(d.spacing)) / 1000.0
+    assert (d.labels == LABELS["cavity"]).sum() * vox == pytest.approx(ed.cavity_volume_ml, rel=0.01)
+    assert (d.labels == LABELS["myocardium"]).sum() * vox == pytest.approx(ed.myocardial_volume_ml, rel=0.01)
+    assert (d.labels == LABELS["rv"]).sum() > 0
+
+
+def test_end_systole_contracts_and_keeps_the_wall(ed):
+    es = end_systole(ed)
+    ef = 1 - es.cavity_volume_ml / ed.cavity_volume_ml
+    assert 0.45 < ef < 0.65
+    assert es.myocardial_volume_ml == pytest.approx(ed.myocardial_volume_ml, rel=1e-3)
+    assert es.endo[2] < ed.endo[2] and es.endo[0] < ed.endo[0]
+
+
+def test_sax_stack_is_sparse_oblique_and_perpendicular_to_the_long_axis(ed):
+    s = sax_stack(ed, n_slices=5, slice_spacing=16.0)
+    assert s.shape[2] == 5 and slice_axis(s) == 2
+    np.testing.assert_allclose(s.spacing, [1.5, 1.5, 16.0])
+    normal = s.affine[:3, 2] / 16.0
+    assert 0.99 < abs(normal @ ed.long_axis) < 0.9999  # tilted a few degrees
+    assert abs(normal @ np.array([0, 0, 1.0])) < 0.95  # oblique in the scanner
+    for k in range(5):
+        assert (s.labels[:, :, k] == LABELS["myocardium"]).any()
+
+
+def test_long_axis_slices_contain_the_apex(ed):
+    for view in ("4ch", "2ch"):
+        lax = lax_slice(ed, view)
+        assert lax.shape[2] == 1
+        P = lax.voxel_centres(lax.labels == LABELS["myocardium"])
+        along = (P - ed.centre) @ ed.long_axis
+        assert along.min() < -(ed.base_height + ed.epi[2]) + 3
+        assert abs(lax.affine[:3, 2] @ ed.long_axis) < 1e-9
+    with pytest.raises(ValueError, match="view"):
+        lax_slice(ed, "3ch")
+
+
+def test_breath_hold_shifts_and_label_noise_change_the_labels(ed):
+    clean = sax_stack(ed)
+    shifted = sax_stack(ed, shift_mm=4.0, seed=2)
+    noisy = sax_stack(ed, noise=0.3, seed=2)
+    np.testing.assert_array_equal(clean.affine, shifted.affine)  # the header does not know
+    assert (clean.labels != shifted.labels).mean() > 0.005
+    changed = (clean.labels != noisy.labels).mean()
+    assert 0.001 < changed < 0.05
+
+
+def test_written_sample_set_round_trips(tmp_path):
+    paths = write_sample_set(str(tmp_path / "s"))
+    assert set(paths) >= {"ed_sax", "es_sax", "ed_lax_4ch", "ed_dense_truth"}
+    v = read_labels(paths["ed_sax"])
+    ref = sax_stack(end_diastole())
+    np.testing.assert_array_equal(v.labels, ref.labels)
+    np.testing.assert_allclose(v.affine, ref.affine, atol=1e-5)
+    with pytest.raises(FileExistsError):
+        write_sample_set(str(tmp_path / "s"))

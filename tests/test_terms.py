@@ -1,0 +1,86 @@
+import numpy as np
+import pytest
+
+import _meshes
+from meshrecon.geometry import edge_lengths, enclosed_volume
+from meshrecon.terms import (
+    cavity_volume,
+    chamfer_term,
+    edge_term,
+    laplacian_term,
+    min_thickness_constraint,
+    thickness_penalty,
+    thickness_precompute,
+    volume_term,
+    wall_thickness,
+)
+from meshrecon.templates import cavity_mesh
+from meshrecon.testing import check_gradient
+
+FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False)
+
+
+@pytest.fixture(scope="module")
+def deformed(template_small):
+    return _meshes.deformed_template(template_small, amplitude=1.0)
+
+
+def test_thickness_of_the_template_matches_its_shape(template_2000):
+    t = template_2000
+    th, _ = wall_thickness(t.V, thickness_precompute(t))
+    assert th.min() > 4.0 and th.max() < 9.0
+    sh = t.shape
+    # at the equator the wall is epi_radius - endo_radius thick
+    eq = np.abs(t.V[thickness_precompute(t).query, 2] + sh.base_height) < 2.0
+    assert np.median(th[eq]) == pytest.approx(sh.epi_radius - sh.endo_radius, abs=0.3)
+
+
+@pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
+def test_term_gradients(deformed, template_small, scale):
+    V, F = deformed
+    t = template_small
+    pre = thickness_precompute(t)
+    Vs = V * scale
+    terms = {
+        "thickness_penalty": lambda x: thickness_penalty(x, pre, min_mm=7.0 * scale, softness_mm=0.5 * scale),
+        "min_thickness": lambda x: min_thickness_constraint(x, pre, 4.0 * scale, 0.25 * scale),
+        "volume": lambda x: volume_term(x, F, 120.0 * scale**3),
+        "cavity_volume": lambda x: cavity_volume(x, t),
+        "chamfer": lambda x: chamfer_term(x, F, scale * (t.V[::3] + 0.3), scale * t.V, t.F),
+        "laplacian": lambda x: laplacian_term(x, F, scale * t.V),
+        "edges": lambda x: edge_term(x, F, scale * edge_lengths(t.V, t.F)),
+    }
+    for name, fn in terms.items():
+        rep = check_gradient(fn, Vs, name=name, **FD)
+        rep.raise_if_failed()
+
+
+def test_cavity_volume_matches_the_cavity_mesh(template_2000):
+    t = template_2000
+    vol, _ = cavity_volume(t.V, t)
+    Vc, Fc = cavity_mesh(t)
+    assert vol == pytest.approx(enclosed_volume(Vc, Fc))
+    assert vol / 1000 == pytest.approx(t.shape.cavity_volume_ml, rel=0.02)  # inscribed polyhedron
+
+
+def test_analytic_values(template_small):
+    t = template_small
+    v = enclosed_volume(t.V, t.F) / 1000.0
+    assert volume_term(t.V, t.F, v)[0] == pytest.approx(0.0, abs=1e-20)
+    assert laplacian_term(t.V, t.F, t.V)[0] == 0.0
+    assert edge_term(t.V, t.F, edge_lengths(t.V, t.F))[0] == 0.0
+    assert chamfer_term(t.V, t.F, t.V, t.V, t.F)[0] == pytest.approx(0.0, abs=1e-18)
+    shifted = chamfer_term(t.V + [0.0, 0.0, 0.5], t.F, t.V, t.V, t.F)[0]
+    assert 0 < shifted <= 2 * 0.25 + 1e-9
+
+
+def test_bad_inputs(template_small):
+    from meshrecon.templates import Template
+
+    bare = Template(V=template_small.V, F=template_small.F)
+    with pytest.raises(ValueError, match="regions"):
+        thickness_precompute(bare)
+    with pytest.raises(ValueError, match="min_mm"):
+        thickness_penalty(template_small.V, thickness_precompute(template_small), min_mm=-1.0)
+    with pytest.raises(ValueError, match="target_ml"):
+        volume_term(template_small.V, template_small.F, 0.0)
