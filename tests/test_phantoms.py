@@ -69,3 +69,13 @@ def test_written_sample_set_round_trips(tmp_path):
     np.testing.assert_allclose(v.affine, ref.affine, atol=1e-5)
     with pytest.raises(FileExistsError):
         write_sample_set(str(tmp_path / "s"))
+
+
+def test_shipped_samples_regenerate_identically():
+    from meshrecon.samples import sample_folder
+    import os
+
+    v = read_labels(os.path.join(sample_folder(), "ed_sax.nii.gz"))
+    np.testing.assert_array_equal(v.labels, sax_stack(end_diastole()).labels)
+    es = read_labels(os.path.join(sample_folder(), "es_sax.nii.gz"))
+    np.testing.assert_array_equal(es.labels, sax_stack(end_systole(end_diastole())).labels)
