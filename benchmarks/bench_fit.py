@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import time
 
-from meshrecon.fit import FitOptions, fit
+from meshrecon.fit import FitOptions, fit_labels
 from meshrecon.metrics import mesh_dice
 from meshrecon.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
 
@@ -27,7 +27,7 @@ def main():
     }
     for name, vols in cases.items():
         t0 = time.perf_counter()
-        r = fit(vols, FitOptions(myo=2, cavity=1, rv=3))
+        r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
         sec = time.perf_counter() - t0
         rep = r.report()
         print(json.dumps({

@@ -12,7 +12,7 @@ from .ghd import GHDParams, ghd_vertices, ghd_vertices_vjp, project_displacement
 from .harmonics import HarmonicBasis, harmonic_basis, laplacian_eigenbasis, load_basis, save_basis
 from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
 from .align import AnatomicalFrame, anatomical_frame, initial_pose
-from .fit import DEFAULT_STAGES, FitOptions, FitResult, Stage, fit
+from .fit import DEFAULT_STAGES, FitOptions, FitResult, Stage, fit_labels
 from .metrics import mesh_dice
 from .optimize import Constraint, OptimizeResult, minimize
 from .outputs import write_fit_outputs
@@ -74,7 +74,7 @@ __all__ = [
     "FitOptions",
     "FitResult",
     "Stage",
-    "fit",
+    "fit_labels",
     "mesh_dice",
     "Constraint",
     "OptimizeResult",

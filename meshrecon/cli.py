@@ -67,7 +67,7 @@ def _print_summary(report, out, seconds, truth_dice=None):
 def _run_fit(inputs, options, out, force, truth=None):
     import time
 
-    from .fit import fit
+    from .fit import fit_labels
     from .io.volumes import read_label_volumes
     from .outputs import write_fit_outputs
 
@@ -77,7 +77,7 @@ def _run_fit(inputs, options, out, force, truth=None):
     if os.path.exists(out) and not force:  # fail before the work, not after
         raise FileExistsError(f"{out}: exists; pass --force to replace it")
     volumes = read_label_volumes(inputs)
-    result = fit(volumes, options)
+    result = fit_labels(volumes, options)
     report = write_fit_outputs(result, volumes, out, force=force)
     truth_dice = None
     if truth is not None:

@@ -38,7 +38,7 @@ from .templates import Template, load_template, lv_template
 from .terms import laplacian_term, min_thickness_constraint, thickness_penalty, thickness_precompute
 from .topology import mesh_report
 
-__all__ = ["Stage", "DEFAULT_STAGES", "FitOptions", "FitResult", "fit", "OCCUPANCIES", "PRESETS"]
+__all__ = ["Stage", "DEFAULT_STAGES", "FitOptions", "FitResult", "fit_labels", "OCCUPANCIES", "PRESETS"]
 
 #: Label conventions of public datasets: (myocardium, cavity, right ventricle).
 PRESETS = {"acdc": (2, 3, 1), "ukbb": (2, 1, 3), "mmwhs": (205, 500, 600)}
@@ -82,7 +82,7 @@ DEFAULT_STAGES = (
 
 @dataclass(frozen=True)
 class FitOptions:
-    """Options of :func:`fit` (all recorded in the report)."""
+    """Options of :func:`fit_labels` (all recorded in the report)."""
 
     myo: int
     cavity: int | None = None
@@ -279,7 +279,7 @@ def _stage_samples(samples: SampleSet, max_points, seed):
     return replace(sub, weights=w)
 
 
-def fit(volumes, options: FitOptions) -> FitResult:
+def fit_labels(volumes, options: FitOptions) -> FitResult:
     """Fit the template to label volumes; see the module notes for the method.
 
     Parameters

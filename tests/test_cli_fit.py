@@ -89,7 +89,7 @@ def test_interrupted_fit_leaves_nothing(tmp_path, samples, monkeypatch, capsys):
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(fitmod, "fit", interrupted)
+    monkeypatch.setattr(fitmod, "fit_labels", interrupted)
     assert main(["fit", samples["ed_sax"], "--myo", "2", "--quiet", "--out", str(tmp_path / "o")]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert os.listdir(tmp_path) == []

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshrecon.fit import DEFAULT_STAGES, FitOptions, Stage, fit
+from meshrecon.fit import DEFAULT_STAGES, FitOptions, Stage, fit_labels
 from meshrecon.io.volumes import LabelVolume
 from meshrecon.metrics import mesh_dice
 from meshrecon.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
@@ -24,7 +24,7 @@ def truth(ed):
 
 @pytest.fixture(scope="module")
 def sparse_fit(ed):
-    return fit([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3))
+    return fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3))
 
 
 def test_five_short_axis_slices(sparse_fit, truth, ed):
@@ -40,22 +40,22 @@ def test_five_short_axis_slices(sparse_fit, truth, ed):
 
 
 def test_dense_stack(ed, truth):
-    r = fit([dense_stack(ed)], FitOptions(myo=2, cavity=1, rv=3))
+    r = fit_labels([dense_stack(ed)], FitOptions(myo=2, cavity=1, rv=3))
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.95
     assert r.report()["gar"] >= 0.9
 
 
 def test_short_and_long_axis_inputs_together(ed, truth):
     vols = [sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
-    r = fit(vols, FitOptions(myo=2, cavity=1, rv=3))
+    r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.93
     assert len(r.report()["dice"]["per_input"]) == 3
 
 
 def test_deterministic_for_a_seed(ed):
     vol = [sax_stack(ed, n_slices=5)]
-    a = fit(vol, FitOptions(myo=2, cavity=1, rv=3, stages=FAST))
-    b = fit(vol, FitOptions(myo=2, cavity=1, rv=3, stages=FAST))
+    a = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3, stages=FAST))
+    b = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3, stages=FAST))
     np.testing.assert_array_equal(a.V, b.V)
 
 
@@ -64,7 +64,7 @@ def test_deterministic_for_a_seed(ed):
                          ids=["coord", "mma", "scipy", "vertex-quadrature", "face-quadrature"])
 def test_other_models_optimisers_and_occupancies_run(ed, kw):
     stages = FAST if kw.get("occupancy") in (None, "sdf") else (Stage("pose", 0, 4.0, 600, 8), Stage("ghd-4", 4, 2.0, 800, 8))
-    r = fit([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=stages, **kw))
+    r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=stages, **kw))
     rep = r.report()
     assert rep["stages"][-1]["loss_end"] <= rep["stages"][0]["loss_start"]
     assert mesh_report(r.V, r.F).closed
@@ -75,17 +75,17 @@ def test_other_models_optimisers_and_occupancies_run(ed, kw):
 def test_bad_inputs(ed):
     sax = sax_stack(ed, n_slices=5)
     with pytest.raises(ValueError, match=r"--myo: label value 7 not present in any input; values found: .*0, 1, 2, 3"):
-        fit([sax], FitOptions(myo=7))
+        fit_labels([sax], FitOptions(myo=7))
     one = LabelVolume(sax.labels[:, :, 2:3].copy(), sax.affine)
     with pytest.raises(ValueError, match="at least two"):
-        fit([one], FitOptions(myo=2))
+        fit_labels([one], FitOptions(myo=2))
     cut = LabelVolume(sax.labels[25:, :, :].copy(), sax.affine)
     with pytest.raises(ValueError, match="touches the field-of-view border"):
-        fit([cut], FitOptions(myo=2))
+        fit_labels([cut], FitOptions(myo=2))
     A = lax_slice(ed).affine.copy()
     A[:3, 3] += 500.0
     with pytest.raises(ValueError, match="do not overlap"):
-        fit([sax, LabelVolume(lax_slice(ed).labels, A)], FitOptions(myo=2))
+        fit_labels([sax, LabelVolume(lax_slice(ed).labels, A)], FitOptions(myo=2))
     with pytest.raises(ValueError, match="must differ"):
         FitOptions(myo=2, cavity=2)
     with pytest.raises(ValueError, match="optimizer"):
@@ -98,4 +98,4 @@ def test_bad_inputs(ed):
         t = lv_template(800)
         d = tempfile.mkdtemp()
         write_mesh(os.path.join(d, "holey.obj"), t.V, t.F[5:])
-        fit([sax], FitOptions(myo=2, template=os.path.join(d, "holey.obj")))
+        fit_labels([sax], FitOptions(myo=2, template=os.path.join(d, "holey.obj")))
