@@ -13,7 +13,9 @@ from .harmonics import HarmonicBasis, harmonic_basis, laplacian_eigenbasis, load
 from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
 from .align import AnatomicalFrame, anatomical_frame, initial_pose
 from .fit import DEFAULT_STAGES, FitOptions, FitResult, Stage, fit_labels
-from .metrics import mesh_dice
+from .metrics import evaluation_report, label_surface, mesh_dice, mesh_quality, slice_dices, surface_distances
+from .baselines import interpolate_mask, marching_cubes_mesh, mask_surface, taubin_smooth
+from .clinical import clinical_measures, strains, volumes
 from .optimize import Constraint, OptimizeResult, minimize
 from .outputs import write_fit_outputs
 from .losses import bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
@@ -76,6 +78,18 @@ __all__ = [
     "Stage",
     "fit_labels",
     "mesh_dice",
+    "evaluation_report",
+    "label_surface",
+    "mesh_quality",
+    "slice_dices",
+    "surface_distances",
+    "interpolate_mask",
+    "marching_cubes_mesh",
+    "mask_surface",
+    "taubin_smooth",
+    "clinical_measures",
+    "strains",
+    "volumes",
     "Constraint",
     "OptimizeResult",
     "minimize",

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+import numpy as np
+
 __all__ = ["main", "build_parser"]
 
 
@@ -120,6 +122,143 @@ def _cmd_demo(args) -> int:
     return _run_fit([paths["ed_sax"]], options, out, args.force, truth=truth)
 
 
+def _write_json_or_print(obj, out=None):
+    from .outputs import json_safe
+
+    text = json.dumps(json_safe(obj), indent=2, allow_nan=False)
+    if out:
+        from .io.atomic import atomic_path
+
+        with atomic_path(out) as tmp:
+            with open(tmp, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+    print(text)
+
+
+def _cmd_evaluate(args) -> int:
+    from .io.meshes import read_mesh
+    from .io.volumes import read_label_volumes, read_labels
+    from .metrics import evaluation_report
+
+    mesh = read_mesh(args.mesh)
+    truth = read_labels(args.truth)
+    truth.mask(args.label)  # a clear error if the label is absent
+    slices = read_label_volumes(args.slices) if args.slices else None
+    rep = evaluation_report(mesh.V, mesh.F, truth, args.label, slices=slices, n_points=args.points, seed=args.seed)
+    rep.update({"mesh": args.mesh, "truth": args.truth, "label": args.label})
+    _write_json_or_print(rep, args.json)
+    return 0
+
+
+def _cmd_baseline(args) -> int:
+    from .baselines import marching_cubes_mesh, taubin_smooth
+    from .io.meshes import write_mesh
+    from .io.volumes import read_label_volumes
+
+    if args.method == "coord":
+        from .fit import FitOptions
+
+        myo, cavity, rv = _labels(args)
+        options = FitOptions(myo=myo, cavity=cavity, rv=rv, model="coord", progress=not args.quiet)
+        return _run_fit(args.inputs, options, args.out, args.force)
+    myo, _, _ = _labels(args)
+    vols = read_label_volumes(args.inputs)
+    stack = max(vols, key=lambda v: int(np.prod(v.shape)))
+    V, F = marching_cubes_mesh(stack, myo)
+    if args.smooth:
+        V, F = taubin_smooth(V, F, iterations=args.iterations)
+    write_mesh(args.out, V, F, force=args.force)
+    from .metrics import mesh_quality
+
+    q = mesh_quality(V, F)
+    print(f"wrote {args.out}: marching cubes{' + Taubin' if args.smooth else ''} of {stack.name}, "
+          f"{q['vertices']} vertices, {q['faces']} faces, GAR {q['gar']:.4f}, genus {q['genus']}")
+    return 0
+
+
+def _load_fit(folder):
+    import os
+
+    from .io.meshes import read_mesh
+
+    path = os.path.join(folder, "mesh.ply")
+    m = read_mesh(path)
+    if "region" not in m.vertex_attributes:
+        raise ValueError(f"{path}: has no vertex 'region' property; clinical measures need a meshrecon fit")
+    return m
+
+
+def _cmd_clinical(args) -> int:
+    from .clinical import clinical_measures
+
+    ed, es = _load_fit(args.ed), _load_fit(args.es)
+    if ed.F.shape != es.F.shape or not np.array_equal(ed.F, es.F):
+        raise ValueError(f"{args.ed} and {args.es}: the two fits do not share the template connectivity")
+    reg = np.asarray(ed.vertex_attributes["region"], dtype=np.int64)
+    frames = tv = None
+    tpl = _template_with_connectivity(ed.F, _requested_faces(args.ed))
+    if tpl is not None:
+        frames, tv = tpl.frames, tpl.V
+    out = clinical_measures(ed.V, es.V, ed.F, reg, frames, tv)
+    if tpl is None:
+        out["strain_unavailable"] = "the fits do not use the canonical template, whose frames give the directions"
+    if args.csv:
+        from .io.atomic import atomic_path
+
+        with atomic_path(args.csv, force=args.force) as tmp:
+            with open(tmp, "w", encoding="utf-8") as fh:
+                fh.write(",".join(out) + "\n" + ",".join(str(v) for v in out.values()) + "\n")
+    _write_json_or_print(out)
+    return 0
+
+
+def _requested_faces(folder):
+    """The template face count a fit asked for, from its report.json (None if unknown)."""
+    import os
+
+    try:
+        with open(os.path.join(folder, "report.json"), encoding="utf-8") as fh:
+            opts = json.load(fh).get("options", {})
+        return int(opts["faces"]) if opts.get("template") == "lv" else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _template_with_connectivity(F, requested=None):
+    """The canonical template whose faces are ``F`` (trying the requested face count first), or None."""
+    from .templates import lv_template
+
+    m = int(F.shape[0])
+    candidates = sorted({m, *range(max(500, m - 80), m + 81, 2)}, key=lambda k: abs(k - m))
+    if requested:
+        candidates.insert(0, requested)
+    for n in candidates:
+        try:
+            t = lv_template(n)
+        except ValueError:
+            continue
+        if t.F.shape == F.shape and np.array_equal(t.F, F):
+            return t
+    return None
+
+
+def _cmd_benchmark(args) -> int:
+    import os
+
+    from .comparison import comparison_rows, rows_to_markdown, write_table
+
+    def show(r):
+        if not args.quiet:
+            print(f"  {r['case']:14s} {r['method']:13s} Dice {r['dice_3d']:.3f}  GAR {r['gar']:.3f}  {r['seconds']:.1f} s",
+                  flush=True)
+
+    rows = comparison_rows(cases=args.cases, progress=show)
+    paths = write_table(rows, args.out)
+    print(rows_to_markdown(rows))
+    print("wrote " + ", ".join(os.path.relpath(p) for p in paths.values()))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     from .templates import MAX_FACES, MIN_FACES
@@ -163,6 +302,44 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--quiet", action="store_true", help="no progress bars")
     d.add_argument("--force", action="store_true", help="replace an existing output folder")
     d.set_defaults(func=_cmd_demo)
+
+    e = sub.add_parser("evaluate", help="Dice, Chamfer, Hausdorff and quality of a mesh against a label volume")
+    e.add_argument("mesh", help="mesh file (world mm)")
+    e.add_argument("--truth", required=True, help="label volume (.nii/.nii.gz) to compare with")
+    e.add_argument("--label", required=True, type=int, help="label value of the structure")
+    e.add_argument("--slices", nargs="*", help="label files whose planes get a 2-D Dice each")
+    e.add_argument("--points", type=int, default=20000, help="points sampled per surface for distances")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--json", help="also write the JSON to this file")
+    e.set_defaults(func=_cmd_evaluate)
+
+    b = sub.add_parser("baseline", help="baseline reconstructions: marching cubes (mc) or vertex-wise DVS (coord)")
+    b.add_argument("method", choices=["mc", "coord"])
+    b.add_argument("inputs", nargs="+", metavar="INPUT")
+    b.add_argument("--myo", type=int, help="myocardium label value")
+    b.add_argument("--cavity", type=int)
+    b.add_argument("--rv", type=int)
+    b.add_argument("--preset", choices=["acdc", "ukbb", "mmwhs"])
+    b.add_argument("--smooth", action="store_true", help="mc: Taubin smoothing (Open3D)")
+    b.add_argument("--iterations", type=int, default=30, help="mc: Taubin iterations (default 30)")
+    b.add_argument("--quiet", action="store_true")
+    b.add_argument("--force", action="store_true")
+    b.add_argument("--out", required=True, help="mc: mesh file; coord: output folder")
+    b.set_defaults(func=_cmd_baseline)
+
+    c = sub.add_parser("clinical", help="EDV, ESV, EF, mass and global strains from an ED and an ES fit")
+    c.add_argument("--ed", required=True, help="output folder of the end-diastole fit")
+    c.add_argument("--es", required=True, help="output folder of the end-systole fit")
+    c.add_argument("--csv", help="also write one CSV row here")
+    c.add_argument("--force", action="store_true")
+    c.set_defaults(func=_cmd_clinical)
+
+    m = sub.add_parser("benchmark", help="the comparison table on the phantoms (Markdown and CSV)")
+    m.add_argument("--out", default="benchmark", help="folder for comparison.md and comparison.csv (default ./benchmark)")
+    m.add_argument("--cases", nargs="+", default=["sparse-5", "sparse-5+2lax", "dense"],
+                   choices=["sparse-5", "sparse-5+2lax", "dense"])
+    m.add_argument("--quiet", action="store_true")
+    m.set_defaults(func=_cmd_benchmark)
     return p
 
 

@@ -98,7 +98,7 @@ class FitOptions:
     max_points: int = 16000
     thickness_mm: float = 4.0
     thickness_weight: float = 0.05
-    shape_prior: float = 1e-3
+    shape_prior: float = 3e-4
     smooth_weight: float = 0.5
     allow_border: bool = False
     progress: bool = False

@@ -1,20 +1,44 @@
-"""Agreement of a mesh with label volumes."""
+"""How good is a mesh: overlap with labels, surface distances, triangle quality.
+
+* :func:`mesh_dice`: 3-D Dice of the inside of a closed mesh (generalized winding
+  number at voxel centres, world mm) against a label volume; :func:`slice_dices`: the
+  2-D Dice on every image plane of short- and long-axis inputs.
+* :func:`surface_distances`: Chamfer (the paper's squared form, eq. 12, and the mean
+  distance in mm), Hausdorff (eq. 13) and HD95 between two surfaces: Open3D samples
+  each surface with a fixed seed and measures the samples' exact distance to the other
+  surface. A label volume is turned into its surface by
+  marching cubes first (:func:`label_surface`). An empty mesh or reference is an
+  error, never a distance of 0.
+* :func:`mesh_quality`: GAR, angle range, watertight, manifold, self-intersections
+  (Open3D), genus.
+
+:func:`evaluation_report` gathers them as JSON-safe numbers (``None`` with a reason where
+a number does not exist).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._validate import as_mesh
+from ._validate import as_int_in_range, as_mesh
+from .geometry import good_angle_ratio, triangle_angles
 from .io.volumes import LabelVolume
 from .rasterize import inside_mask
+from .sampling import slice_axis
+from .slicing import slice_plane
+from .topology import mesh_report
 
-__all__ = ["mesh_dice"]
+__all__ = ["mesh_dice", "slice_dices", "surface_distances", "label_surface", "mesh_quality", "evaluation_report"]
+
+
+def _dice(a: np.ndarray, b: np.ndarray):
+    den = int(a.sum()) + int(b.sum())
+    return float(2.0 * np.sum(a & b) / den) if den else None
 
 
 def mesh_dice(V, F, volume: LabelVolume, label: int, margin_mm: float = 5.0) -> float:
     """3-D Dice of the inside of a closed mesh against ``volume == label`` at voxel centres.
 
-    Inside/outside is the generalized winding number at each voxel centre (world mm).
     Only voxels within ``margin_mm`` of the bounding box of the mesh and the label are
     tested (the others are outside both).
     """
@@ -27,4 +51,136 @@ def mesh_dice(V, F, volume: LabelVolume, label: int, margin_mm: float = 5.0) -> 
     near = np.all((P >= lo) & (P <= hi), axis=1)
     inside = np.zeros(y.shape, bool)
     inside[near] = inside_mask(V, F, P[near])
-    return float(2.0 * np.sum(inside & y) / (inside.sum() + y.sum()))
+    return _dice(inside, y)
+
+
+def slice_dices(V, F, volumes, label: int) -> list[dict]:
+    """2-D Dice of the mesh on every image plane that holds ``label``.
+
+    Returns a list of ``{"input", "slice", "dice"}``.
+    """
+    V, F = as_mesh(V, F)
+    if isinstance(volumes, LabelVolume):
+        volumes = [volumes]
+    out = []
+    for i, vol in enumerate(volumes):
+        ax = slice_axis(vol)
+        for k in range(vol.shape[ax]):
+            pl = slice_plane(vol, k)
+            y = pl.labels.reshape(-1) == int(label)
+            if not y.any():
+                continue
+            inside = inside_mask(V, F, pl.pixels.reshape(-1, 3))
+            out.append({"input": vol.name if vol.path else f"input{i}", "slice": k, "dice": _dice(inside, y)})
+    return out
+
+
+def label_surface(volume: LabelVolume, label: int):
+    """The surface of ``volume == label`` by marching cubes, in world mm, outward.
+
+    The mask is padded by one voxel so the surface closes at the volume border.
+    """
+    from .baselines import mask_surface
+
+    return mask_surface(volume.mask(label).astype(float), volume.affine, level=0.5)
+
+
+def _points_on(V, F, n: int, seed: int) -> np.ndarray:
+    import open3d as o3d
+
+    V, F = as_mesh(V, F)
+    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(V), o3d.utility.Vector3iVector(F.astype(np.int32)))
+    o3d.utility.random.seed(int(seed))
+    pc = m.sample_points_uniformly(number_of_points=int(n))
+    P = np.asarray(pc.points)
+    if P.shape[0] == 0:
+        raise ValueError("mesh: Open3D sampled no points (zero area?)")
+    return P
+
+
+def _distances_to_mesh(P, V, F) -> np.ndarray:
+    """Exact point-to-triangle distances with Open3D's raycasting scene (float32)."""
+    import open3d as o3d
+
+    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(V), o3d.utility.Vector3iVector(F.astype(np.int32)))
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(m))
+    d = scene.compute_distance(o3d.core.Tensor(np.asarray(P, dtype=np.float32))).numpy().astype(np.float64)
+    if d.shape != (P.shape[0],) or not np.all(np.isfinite(d)):
+        raise ValueError("surface_distances: Open3D returned no or non-finite distances")
+    return d
+
+
+def surface_distances(V, F, ref_V, ref_F, n_points: int = 20000, seed: int = 0) -> dict:
+    """Chamfer, Hausdorff and HD95 between two surfaces (mm).
+
+    Points are sampled uniformly by area on each surface with Open3D (seeded); each
+    point's distance to the *other surface* (not to its samples, which would add the
+    sampling gap) comes from Open3D's raycasting scene.
+
+    Parameters
+    ----------
+    V, F : the mesh
+    ref_V, ref_F : the reference surface
+    n_points : int
+        Points sampled on each surface.
+    seed : int
+
+    Returns
+    -------
+    dict with ``chamfer_sq_mm2`` (eq. 12), ``chamfer_mm`` (mean of the two mean
+    distances), ``hausdorff_mm`` (eq. 13), ``hd95_mm`` (the larger 95th percentile).
+    """
+    V, F = as_mesh(V, F, "mesh: vertices", "mesh: faces")
+    ref_V, ref_F = as_mesh(ref_V, ref_F, "reference: vertices", "reference: faces")
+    n_points = as_int_in_range(n_points, "n_points", 10)
+    A = _points_on(V, F, n_points, seed)
+    B = _points_on(ref_V, ref_F, n_points, seed + 1)
+    dab = _distances_to_mesh(A, ref_V, ref_F)
+    dba = _distances_to_mesh(B, V, F)
+    return {
+        "chamfer_sq_mm2": float(np.mean(dab**2) + np.mean(dba**2)),
+        "chamfer_mm": float(0.5 * (dab.mean() + dba.mean())),
+        "hausdorff_mm": float(max(dab.max(), dba.max())),
+        "hd95_mm": float(max(np.percentile(dab, 95), np.percentile(dba, 95))),
+        "n_points": int(n_points),
+        "seed": int(seed),
+    }
+
+
+def mesh_quality(V, F) -> dict:
+    """Triangle quality and topology of a mesh."""
+    import open3d as o3d
+
+    V, F = as_mesh(V, F)
+    r = mesh_report(V, F)
+    th = np.degrees(triangle_angles(V, F))
+    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(V), o3d.utility.Vector3iVector(F.astype(np.int32)))
+    return {
+        "gar": good_angle_ratio(V, F),
+        "min_angle_deg": float(th.min()),
+        "max_angle_deg": float(th.max()),
+        "watertight": bool(r.watertight),
+        "manifold": bool(r.manifold),
+        "self_intersecting": bool(m.is_self_intersecting()),
+        "genus": r.genus,
+        "vertices": int(V.shape[0]),
+        "faces": int(F.shape[0]),
+    }
+
+
+def evaluation_report(V, F, truth: LabelVolume, label: int, slices=None, n_points: int = 20000, seed: int = 0) -> dict:
+    """Dice, distances to the truth's surface, and quality, as JSON-safe numbers."""
+    rep = {"dice_3d": mesh_dice(V, F, truth, label)}
+    try:
+        RV, RF = label_surface(truth, label)
+        rep.update(surface_distances(V, F, RV, RF, n_points=n_points, seed=seed))
+    except ValueError as exc:
+        rep.update({k: None for k in ("chamfer_sq_mm2", "chamfer_mm", "hausdorff_mm", "hd95_mm")})
+        rep["distances_unavailable"] = str(exc)
+    if slices is not None:
+        sd = slice_dices(V, F, slices, label)
+        rep["slice_dice"] = sd
+        rep["slice_dice_mean"] = float(np.mean([s["dice"] for s in sd])) if sd else None
+    rep["quality"] = mesh_quality(V, F)
+    return rep

@@ -1,0 +1,65 @@
+import csv
+import json
+import os
+
+import pytest
+
+from meshrecon.cli import main
+from meshrecon.io.meshes import read_mesh
+from meshrecon.samples import sample_paths
+
+
+@pytest.fixture(scope="module")
+def fits(tmp_path_factory):
+    p = sample_paths()
+    root = tmp_path_factory.mktemp("clin")
+    for phase in ("ed", "es"):
+        rc = main(["fit", p[f"{phase}_sax"], p[f"{phase}_lax_4ch"], p[f"{phase}_lax_2ch"], "--preset", "ukbb",
+                   "--quiet", "--out", str(root / phase)])
+        assert rc == 0
+    return root
+
+
+def test_evaluate_prints_json(fits, capsys, tmp_path):
+    p = sample_paths()
+    out = tmp_path / "e.json"
+    assert main(["evaluate", str(fits / "ed" / "mesh.ply"), "--truth", p["ed_dense_truth"], "--label", "2",
+                 "--slices", p["ed_lax_4ch"], "--json", str(out)]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["dice_3d"] > 0.93 and rep["hd95_mm"] < 3 and rep["quality"]["watertight"]
+    assert json.loads(out.read_text()) == rep
+    assert main(["evaluate", str(fits / "ed" / "mesh.ply"), "--truth", p["ed_dense_truth"], "--label", "9"]) == 2
+    assert "label value 9 not present" in capsys.readouterr().err
+
+
+def test_clinical_prints_json_and_csv(fits, capsys, tmp_path):
+    c = tmp_path / "c.csv"
+    assert main(["clinical", "--ed", str(fits / "ed"), "--es", str(fits / "es"), "--csv", str(c)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert 50 < out["ef_pct"] < 58 and out["gls_pct"] < 0 and out["gcs_pct"] < 0
+    with c.open() as fh:
+        row = next(csv.DictReader(fh))
+    assert float(row["edv_ml"]) == pytest.approx(out["edv_ml"])
+    assert main(["clinical", "--ed", str(fits / "ed"), "--es", str(tmp_path)]) != 0
+
+
+def test_baselines_from_the_command_line(tmp_path, capsys):
+    p = sample_paths()
+    assert main(["baseline", "mc", p["ed_sax"], "--myo", "2", "--smooth", "--out", str(tmp_path / "mc.ply")]) == 0
+    assert "Taubin" in capsys.readouterr().out
+    assert read_mesh(tmp_path / "mc.ply").F.shape[0] > 1000
+    assert main(["baseline", "coord", p["ed_sax"], "--preset", "ukbb", "--quiet", "--out", str(tmp_path / "coord")]) == 0
+    with open(tmp_path / "coord" / "report.json") as fh:
+        assert json.load(fh)["options"]["model"] == "coord"
+
+
+def test_benchmark_writes_markdown_and_csv(tmp_path, capsys):
+    assert main(["benchmark", "--cases", "sparse-5", "--quiet", "--out", str(tmp_path / "b")]) == 0
+    md = (tmp_path / "b" / "comparison.md").read_text()
+    with (tmp_path / "b" / "comparison.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["method"] for r in rows] == ["Interp+MC", "Interp+MC+SM", "Coord+DVS", "GHD+DVS"]
+    ghd = next(r for r in rows if r["method"] == "GHD+DVS")
+    sm = next(r for r in rows if r["method"] == "Interp+MC+SM")
+    assert float(ghd["dice_3d"]) >= float(sm["dice_3d"]) + 0.05 and float(ghd["gar"]) >= 0.9
+    assert "| sparse-5 | GHD+DVS |" in md

@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+
+from meshrecon.clinical import clinical_measures, face_regions_from_vertices, strains, volumes
+from meshrecon.fit import FitOptions, fit_labels
+from meshrecon.phantoms import dense_stack, end_diastole, end_systole, lax_slice, sax_stack
+
+
+def test_face_regions_are_recovered_from_vertex_regions(template_2000):
+    t = template_2000
+    np.testing.assert_array_equal(face_regions_from_vertices(t.F, t.vertex_regions), t.face_regions)
+
+
+def test_volumes_of_the_template(template_2000):
+    t = template_2000
+    v = volumes(t.V, t.F, t.vertex_regions)
+    assert v["cavity_ml"] == pytest.approx(t.shape.cavity_volume_ml, rel=0.02)
+    assert v["myocardium_ml"] == pytest.approx(t.shape.myocardial_volume_ml, rel=0.01)
+    assert v["myocardial_mass_g"] == pytest.approx(1.05 * v["myocardium_ml"])
+
+
+def test_strains_of_a_known_deformation(template_2000):
+    t = template_2000
+    Ves = t.V * np.array([0.8, 0.8, 0.85])  # radial -20 %, axial -15 %
+    s = strains(t.V, Ves, t.F, t.vertex_regions, t.frames, t.V)
+    assert s["gcs_endo_pct"] == pytest.approx(-20.0, abs=0.1)  # circumference scales with the radius
+    assert -20.0 < s["gls_endo_pct"] < -15.0  # meridians mix radial and axial shortening
+    none = strains(t.V, t.V + 3.0, t.F, t.vertex_regions, t.frames, t.V)  # a translation: no strain
+    assert abs(none["gls_pct"]) < 1e-9 and abs(none["gcs_pct"]) < 1e-9
+
+
+@pytest.mark.parametrize("case", ["sax+lax", "dense"])
+def test_ef_volumes_and_strains_on_phantoms(case):
+    ed = end_diastole()
+    es = end_systole(ed)
+
+    def inputs(p):
+        if case == "dense":
+            return [dense_stack(p)]
+        return [sax_stack(p, n_slices=5), lax_slice(p, "4ch"), lax_slice(p, "2ch")]
+
+    o = FitOptions(myo=2, cavity=1, rv=3)
+    a, b = fit_labels(inputs(ed), o), fit_labels(inputs(es), o)
+    t = a.template
+    m = clinical_measures(a.V, b.V, t.F, t.vertex_regions, t.frames, t.V)
+    true_ef = 100 * (1 - es.cavity_volume_ml / ed.cavity_volume_ml)
+    assert m["ef_pct"] == pytest.approx(true_ef, abs=2.0)
+    assert m["edv_ml"] == pytest.approx(ed.cavity_volume_ml, rel=0.03)
+    assert m["esv_ml"] == pytest.approx(es.cavity_volume_ml, rel=0.03)
+    # the phantom shortens by 12 % along the axis and 28 % radially at the endocardium
+    assert -25 < m["gls_pct"] < -8 and -35 < m["gcs_pct"] < -15
+    assert m["gcs_midwall_pct"] > m["gcs_endo_pct"]  # the endocardium shortens most
+
+
+def test_inside_out_mesh_is_refused(template_2000):
+    t = template_2000
+    with pytest.raises(ValueError, match="inside out"):
+        clinical_measures(t.V, t.V, t.F[:, ::-1], t.vertex_regions)
