@@ -35,10 +35,17 @@ from .optimize import Constraint, minimize
 from .rasterize import inside_mask
 from .sampling import SampleSet, sample_labels, slice_axis
 from .templates import Template, load_template, lv_template
-from .terms import laplacian_term, min_thickness_constraint, thickness_penalty, thickness_precompute
+from .terms import (
+    cavity_volume,
+    chamfer_term,
+    laplacian_term,
+    min_thickness_constraint,
+    thickness_penalty,
+    thickness_precompute,
+)
 from .topology import mesh_report
 
-__all__ = ["Stage", "DEFAULT_STAGES", "FitOptions", "FitResult", "fit_labels", "OCCUPANCIES", "PRESETS"]
+__all__ = ["Stage", "DEFAULT_STAGES", "FitOptions", "FitResult", "fit_labels", "fit_mesh", "OCCUPANCIES", "PRESETS"]
 
 #: Label conventions of public datasets: (myocardium, cavity, right ventricle).
 PRESETS = {"acdc": (2, 3, 1), "ukbb": (2, 1, 3), "mmwhs": (205, 500, 600)}
@@ -99,6 +106,8 @@ class FitOptions:
     thickness_mm: float = 4.0
     thickness_weight: float = 0.05
     shape_prior: float = 3e-4
+    cavity_volume_ml: tuple | None = None
+    volume_weight: float = 1.0
     smooth_weight: float = 0.5
     allow_border: bool = False
     progress: bool = False
@@ -119,6 +128,10 @@ class FitOptions:
         for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv")):
             if v is not None and (isinstance(v, bool) or not float(v).is_integer()):
                 raise TypeError(f"{name}: expected an integer label value, got {v!r}")
+        if self.cavity_volume_ml is not None:
+            lo, hi = self.cavity_volume_ml
+            if not (0 < float(lo) <= float(hi)):
+                raise ValueError(f"cavity_volume_ml: expected bounds 0 < low <= high (ml), got {self.cavity_volume_ml}")
         vals = [v for v in (self.myo, self.cavity, self.rv) if v is not None]
         if len(set(vals)) != len(vals):
             raise ValueError(f"labels: myo, cavity and rv must differ, got {self.myo}, {self.cavity}, {self.rv}")
@@ -244,7 +257,10 @@ class _Objective:
     """Data + thickness terms on vertices, for a sample subset and a softness."""
 
     def __init__(self, template, samples, options, softness, thickness_pre):
+        self.template = template
         self.F = template.F
+        self.bounds = options.cavity_volume_ml if options.optimizer != "mma" else None
+        self.w_v = options.volume_weight
         self.samples = samples
         self.occ = _occupancy(options.occupancy, softness)
         self.w_t = options.thickness_weight if options.optimizer != "mma" else 0.0
@@ -259,6 +275,14 @@ class _Objective:
             tv, tg = thickness_penalty(V, self.pre, self.t_min)
             value += self.w_t * tv
             dV += self.w_t * tg
+        if self.bounds is not None and self.template.face_regions is not None:
+            vol, vg = cavity_volume(V, self.template)
+            lo, hi = (1000.0 * b for b in self.bounds)
+            excess = (lo - vol) / lo if vol < lo else (vol - hi) / hi if vol > hi else 0.0
+            if excess:
+                sign = -1.0 / lo if vol < lo else 1.0 / hi
+                value += self.w_v * excess * excess
+                dV += (2.0 * self.w_v * excess * sign) * vg
         return value, dV
 
 
@@ -385,6 +409,22 @@ def _fit_modes(basis, params, obj, options, st, K, pre, label):
         if thick(x0)[0] > 0:  # MMA needs a feasible start: fall back to the penalty
             constraints = []
             obj.w_t = options.thickness_weight
+    if options.optimizer == "mma" and options.cavity_volume_ml is not None and obj.template.face_regions is not None:
+        lo, hi = (1000.0 * b for b in options.cavity_volume_ml)
+
+        def vol_c(x, sign, bound):
+            p = unpack(x)
+            v, dV = cavity_volume(ghd_vertices(basis, p), obj.template)
+            # sign * (v - bound) / bound <= 0
+            return sign * (v - bound) / bound, c * ghd_vertices_vjp(basis, p, (sign / bound) * dV).phi[:K].ravel()
+
+        cons = [Constraint(lambda x: vol_c(x, -1.0, lo), f"cavity>={lo / 1000:g}ml", tol=1e-6),
+                Constraint(lambda x: vol_c(x, 1.0, hi), f"cavity<={hi / 1000:g}ml", tol=1e-6)]
+        x0 = params.phi[:K].ravel() / c
+        if all(cc.fun(x0)[0] <= 0 for cc in cons):
+            constraints += cons
+        else:  # infeasible start: the penalty brings it inside first
+            obj.bounds = options.cavity_volume_ml
     x0 = params.phi[:K].ravel() / c
     res = minimize(f, x0, method=options.optimizer, maxeval=st.maxeval, ftol_rel=FTOL_REL, constraints=constraints,
                    progress=label)
@@ -405,3 +445,57 @@ def _fit_coord(basis, params, V_coord, obj, options, st, label):
     method = "lbfgs" if options.optimizer == "mma" else options.optimizer
     res = minimize(f, V0.ravel(), method=method, maxeval=st.maxeval, ftol_rel=FTOL_REL, progress=label)
     return res.x.reshape(-1, 3), res
+
+
+def fit_mesh(template: Template, target_V, target_F, n_modes: int = 49, n_points: int = 5000, maxeval: int = 150,
+             optimizer: str = "lbfgs", model: str = "ghd", smooth_weight: float = 0.5, seed: int = 0, pose=None):
+    """Mesh-to-mesh fitting with the symmetric Chamfer loss (paper section 4.1, Table 1).
+
+    Deforms ``template`` (GHD coefficients, or vertex positions for ``model="coord"``
+    with a Laplacian regulariser) to minimise :func:`meshrecon.terms.chamfer_term`
+    against ``n_points`` seeded samples of the target surface. ``pose`` is an optional
+    starting similarity ``(q, s, t)`` (default: identity).
+
+    Returns
+    -------
+    V : (n, 3) ndarray
+    result : meshrecon.optimize.OptimizeResult
+    """
+    from .rotation import IDENTITY_QUATERNION
+
+    TV, TF = np.asarray(target_V, float), np.asarray(target_F, np.int64)
+    rng = np.random.default_rng(seed)
+    A = np.linalg.norm(np.cross(TV[TF[:, 1]] - TV[TF[:, 0]], TV[TF[:, 2]] - TV[TF[:, 0]]), axis=1)
+    f = rng.choice(TF.shape[0], n_points, p=A / A.sum())
+    u, v = rng.random(n_points), rng.random(n_points)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    X = TV[TF[f]]
+    Y = X[:, 0] + u[:, None] * (X[:, 1] - X[:, 0]) + v[:, None] * (X[:, 2] - X[:, 0])
+    q, s, t = pose if pose is not None else (IDENTITY_QUATERNION.copy(), 1.0, np.zeros(3))
+    F = template.F
+    if model == "coord":
+        V0 = s * (template.V @ __import__("meshrecon.rotation", fromlist=["rotation_matrix"]).rotation_matrix(q).T) + t
+
+        def fc(x):
+            V = x.reshape(-1, 3)
+            cv, cg = chamfer_term(V, F, Y, TV, TF)
+            lv, lg = laplacian_term(V, F, V0, weight=smooth_weight)
+            return cv + lv, (cg + lg).ravel()
+
+        res = minimize(fc, V0.ravel(), method=optimizer, maxeval=maxeval, ftol_rel=1e-9)
+        return res.x.reshape(-1, 3), res
+    basis = harmonic_basis(template.V, F, n_modes=min(n_modes, template.n_vertices - 1))
+    K = basis.n_modes
+    c = np.sqrt(basis.n_vertices)
+
+    def unpack(x):
+        return GHDParams(c * x.reshape(K, 3), q, s, t)
+
+    def fg(x):
+        p = unpack(x)
+        cv, cg = chamfer_term(ghd_vertices(basis, p), F, Y, TV, TF)
+        return cv, c * ghd_vertices_vjp(basis, p, cg).phi.ravel()
+
+    res = minimize(fg, np.zeros(3 * K), method=optimizer, maxeval=maxeval, ftol_rel=1e-9)
+    return ghd_vertices(basis, unpack(res.x)), res

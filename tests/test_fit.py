@@ -99,3 +99,27 @@ def test_bad_inputs(ed):
         d = tempfile.mkdtemp()
         write_mesh(os.path.join(d, "holey.obj"), t.V, t.F[5:])
         fit_labels([sax], FitOptions(myo=2, template=os.path.join(d, "holey.obj")))
+
+
+def test_cavity_volume_bounds_pull_the_cavity_into_range(ed):
+    free = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3)).report()["volumes"]["cavity_ml"]
+    lo = free + 6.0
+    r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, cavity_volume_ml=(lo, lo + 5.0)))
+    bounded = r.report()["volumes"]["cavity_ml"]
+    assert bounded > free + 3.0
+    with pytest.raises(ValueError, match="cavity_volume_ml"):
+        FitOptions(myo=2, cavity_volume_ml=(10.0, 5.0))
+
+
+def test_mesh_to_mesh_chamfer_fit_ghd_beats_vertex_wise():
+    from meshrecon.fit import fit_mesh
+    from meshrecon.geometry import good_angle_ratio
+    from meshrecon.templates import LVShape, lv_template
+
+    t = lv_template(1500)
+    target = lv_template(2500, LVShape(endo_radius=24, endo_length=62, epi_radius=32, epi_length=69, base_height=12))
+    TV = target.V * np.array([1.0, 1.1, 1.0])
+    Vg, rg = fit_mesh(t, TV, target.F, n_modes=36, maxeval=100)
+    Vc, rc = fit_mesh(t, TV, target.F, model="coord", maxeval=100)
+    assert rg.fun < 0.05 and rg.fun < rc.fun  # GHD converges further with the same budget (paper Fig. 4)
+    assert good_angle_ratio(Vg, t.F) >= 0.95
