@@ -345,6 +345,7 @@ def fit_labels(volumes, options: FitOptions) -> FitResult:
             "points": sub.n_points, "softness_mm": st.softness, "n_evals": res.n_evals, "code": res.code,
             "message": res.message, "converged": res.converged, "seconds": round(res.seconds, 3),
             "loss_start": round(float(res.history[0]), 6) if res.history else None, "loss_end": round(float(res.fun), 6),
+            "history": [round(float(h), 7) for h in res.history],
             **({"constraints": res.constraint_values} if res.constraint_values else {}),
         })
     V = ghd_vertices(basis, params) if V_coord is None else V_coord

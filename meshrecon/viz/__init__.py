@@ -1,6 +1,13 @@
-"""Pictures of fits: slice overlays (matplotlib). Imported on use; ``import meshrecon``
-never loads matplotlib."""
+"""Pictures of fits, imported on use (``import meshrecon`` never loads matplotlib or plotly).
 
+* :func:`slice_overlay`: every input slice with its labels and the mesh contour.
+* :func:`render_mesh`, :func:`mode_gallery`, :func:`convergence_plot`: static PNGs
+  (matplotlib, CPU only).
+* :func:`mesh_figure`: interactive plotly figure coloured by a per-vertex field.
+"""
+
+from .interactive import mesh_figure
 from .overlay import overlay_panels, slice_overlay
+from .plots import convergence_plot, mode_gallery, render_mesh
 
-__all__ = ["overlay_panels", "slice_overlay"]
+__all__ = ["overlay_panels", "slice_overlay", "render_mesh", "mode_gallery", "convergence_plot", "mesh_figure"]
