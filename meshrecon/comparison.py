@@ -112,13 +112,9 @@ def rows_to_csv(rows) -> str:
 
 def comparison_figure(rows, path) -> str:
     """Bar chart of 3-D Dice and GAR per method and case (PNG, atomic)."""
-    import matplotlib
+    from .viz.plots import pyplot, save_png
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    from .io.atomic import atomic_path
-
+    plt = pyplot()
     cases = list(dict.fromkeys(r["case"] for r in rows))
     methods = list(dict.fromkeys(r["method"] for r in rows))
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
@@ -134,11 +130,7 @@ def comparison_figure(rows, path) -> str:
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    with atomic_path(os.fspath(path)) as tmp:
-        with open(tmp, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=90)
-    plt.close(fig)
-    return os.fspath(path)
+    return save_png(fig, path, 90)
 
 
 def write_table(rows, folder) -> dict:

@@ -7,13 +7,11 @@ image, so what you see is exactly what the fit was compared with.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-from ..io.atomic import atomic_path
 from ..sampling import slice_axis
 from ..slicing import slice_contours, slice_plane
+from .plots import pyplot, save_png
 
 __all__ = ["overlay_panels", "slice_overlay"]
 
@@ -51,11 +49,9 @@ def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None =
     str
         The path written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
+
+    plt = pyplot()
 
     panels = overlay_panels(volumes, max_panels)
     n = len(panels)
@@ -81,9 +77,4 @@ def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None =
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path = os.fspath(path)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi)

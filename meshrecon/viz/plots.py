@@ -15,7 +15,8 @@ from ..io.atomic import atomic_path
 __all__ = ["render_mesh", "mode_gallery", "convergence_plot"]
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -53,8 +54,9 @@ def _draw(ax, V, F, field=None, cmap="coolwarm", elev=15, azim=-60, clim=None):
     ax.set_axis_off()
 
 
-def _save(fig, path, dpi):
-    plt = _pyplot()
+def save_png(fig, path, dpi) -> str:
+    """Save a figure as PNG atomically and close it."""
+    plt = pyplot()
     path = os.fspath(path)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -66,7 +68,7 @@ def _save(fig, path, dpi):
 def render_mesh(V, F, path, field=None, cmap="coolwarm", title=None, views=((15, -60), (15, 30)), dpi=90,
                 clim=None) -> str:
     """Render a mesh (optionally coloured by a per-vertex field) to a PNG, from a few views."""
-    plt = _pyplot()
+    plt = pyplot()
     V, F = np.asarray(V, float), np.asarray(F, np.int64)
     fig = plt.figure(figsize=(3.2 * len(views), 3.4))
     for i, (elev, azim) in enumerate(views):
@@ -75,7 +77,7 @@ def render_mesh(V, F, path, field=None, cmap="coolwarm", title=None, views=((15,
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)
 
 
 def mode_gallery(basis, path, modes=range(1, 10), amplitude_mm: float = 8.0, dpi=80) -> str:
@@ -86,7 +88,7 @@ def mode_gallery(basis, path, modes=range(1, 10), amplitude_mm: float = 8.0, dpi
     """
     from ..geometry import vertex_normals
 
-    plt = _pyplot()
+    plt = pyplot()
     modes = list(modes)
     n = vertex_normals(basis.V0, basis.F)
     cols = min(5, len(modes))
@@ -100,12 +102,12 @@ def mode_gallery(basis, path, modes=range(1, 10), amplitude_mm: float = 8.0, dpi
         _draw(ax, basis.V0 + d[:, None] * n, basis.F, d, "coolwarm", 10, -60, (-lim, lim))
         ax.set_title(f"mode {k}  (eigenvalue {basis.eigenvalues[k]:.3g})", fontsize=7)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)
 
 
 def convergence_plot(report: dict, path, dpi=90) -> str:
     """Objective per evaluation, stage by stage, from a fit report."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3))
     start = 0
     for st in report["stages"]:
@@ -118,4 +120,4 @@ def convergence_plot(report: dict, path, dpi=90) -> str:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)
