@@ -17,7 +17,6 @@ for a given seed.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import asdict, dataclass, field, replace
 
@@ -462,7 +461,7 @@ def fit_mesh(template: Template, target_V, target_F, n_modes: int = 49, n_points
     V : (n, 3) ndarray
     result : meshrecon.optimize.OptimizeResult
     """
-    from .rotation import IDENTITY_QUATERNION
+    from .rotation import IDENTITY_QUATERNION, rotation_matrix
 
     TV, TF = np.asarray(target_V, float), np.asarray(target_F, np.int64)
     rng = np.random.default_rng(seed)
@@ -476,7 +475,7 @@ def fit_mesh(template: Template, target_V, target_F, n_modes: int = 49, n_points
     q, s, t = pose if pose is not None else (IDENTITY_QUATERNION.copy(), 1.0, np.zeros(3))
     F = template.F
     if model == "coord":
-        V0 = s * (template.V @ __import__("meshrecon.rotation", fromlist=["rotation_matrix"]).rotation_matrix(q).T) + t
+        V0 = s * (template.V @ rotation_matrix(q).T) + t
 
         def fc(x):
             V = x.reshape(-1, 3)

@@ -31,6 +31,7 @@ import igl
 import numpy as np
 
 from ._validate import as_finite_array, as_mesh, as_points, as_positive_float
+from .closest import closest_points, scatter_barycentric
 from .dipoles import DEFAULT_EPS, dipole_sum, dipole_sum_vjp
 from .geometry import (
     face_area_vectors,
@@ -222,30 +223,18 @@ class SignedDistance:
     def forward(self, V, F, P):
         V, F, P = _inputs(V, F, P)
         _warn_if_open(F, V)
-        sqrD, I, C = igl.point_mesh_squared_distance(P, V, F)
-        I = np.asarray(I, dtype=np.int64).ravel()
-        C = np.asarray(C, dtype=np.float64)
-        dist = np.sqrt(np.maximum(np.asarray(sqrD, dtype=np.float64).ravel(), 0.0))
+        cp = closest_points(P, V, F)
         inside = np.asarray(igl.fast_winding_number(V, F, P)) > 0.5
         s = np.where(inside, -1.0, 1.0)
-        d = s * dist
+        d = s * cp.distance
         o = 0.5 * (1.0 + np.tanh(-d / (2.0 * self.tau)))  # sigmoid(-d / tau), overflow-free
-        tri = F[I]
-        B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            u = np.where(dist[:, None] > 0, (P - C) / dist[:, None], 0.0)
+        u = cp.directions(P)
         n = V.shape[0]
 
         def vjp(g):
             g = as_finite_array(g, "g", shape=(P.shape[0],))
             gd = -g * o * (1.0 - o) / self.tau  # d o / d d
-            coef = (-gd * s)[:, None] * u  # dd/dx_i = -b_i s u
-            out = np.zeros((n, 3))
-            for c in range(3):
-                w = B[:, c : c + 1] * coef
-                for k in range(3):
-                    out[:, k] += np.bincount(tri[:, c], weights=w[:, k], minlength=n)
-            return out
+            return scatter_barycentric(cp, (-gd * s)[:, None] * u, n)  # dd/dx_i = -b_i s u
 
         return o, vjp
 

@@ -45,7 +45,6 @@ def plane_section(V, F, origin, normal) -> list[np.ndarray]:
     if faces.size == 0:
         return []
     # for each crossing face: the half-edge going - -> + (entry) and + -> - (exit)
-    entry, exit_ = {}, {}
     nxt = {}
     for f in faces:
         tri = F[f]

@@ -11,6 +11,7 @@ import igl
 import numpy as np
 
 from ._validate import as_finite_array, as_mesh, as_positive_float
+from .closest import closest_points, scatter_barycentric
 from .geometry import edge_lengths, edge_lengths_vjp, enclosed_volume, enclosed_volume_vjp, mesh_edges
 from .laplacian import unweighted_laplacian
 from .templates import REGION_ENDO, REGION_EPI, Template, cavity_mesh
@@ -76,24 +77,17 @@ def wall_thickness(V, pre: ThicknessPre):
     """
     V = as_finite_array(V, "V", shape=(None, 3))
     Q = V[pre.query]
-    sqrD, I, C = igl.point_mesh_squared_distance(Q, V, pre.faces)
-    t = np.sqrt(np.maximum(np.asarray(sqrD, float).ravel(), 0.0))
-    I = np.asarray(I, dtype=np.int64).ravel()
-    C = np.asarray(C, float)
-    tri = pre.faces[I]
-    B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = np.where(t[:, None] > 0, (Q - C) / t[:, None], 0.0)
+    cp = closest_points(Q, V, pre.faces)
+    t = cp.distance
+    u = cp.directions(Q)
     n = V.shape[0]
 
     def vjp(g):
         g = as_finite_array(g, "g", shape=t.shape)
         gu = g[:, None] * u
-        out = np.zeros((n, 3))
+        out = -scatter_barycentric(cp, gu, n)
         for k in range(3):
-            out[:, k] = np.bincount(pre.query, weights=gu[:, k], minlength=n)
-            for c in range(3):
-                out[:, k] -= np.bincount(tri[:, c], weights=B[:, c] * gu[:, k], minlength=n)
+            out[:, k] += np.bincount(pre.query, weights=gu[:, k], minlength=n)
         return out
 
     return t, vjp
@@ -155,7 +149,7 @@ def cavity_volume(V, template: Template):
     return vol, out
 
 
-def chamfer_term(V, F, target_points, target_V, target_F, source_points: int | None = None):
+def chamfer_term(V, F, target_points, target_V, target_F):
     """Symmetric squared Chamfer distance (paper eq. 12) between the mesh and a target.
 
     ``mean_v d(v, target)^2 + mean_y d(y, mesh)^2`` with ``v`` the mesh vertices and
@@ -165,20 +159,11 @@ def chamfer_term(V, F, target_points, target_V, target_F, source_points: int | N
     V, F = as_mesh(V, F)
     Y = as_finite_array(target_points, "target_points", shape=(None, 3))
     TV, TF = as_mesh(target_V, target_F, "target_V", "target_F")
-    d1, _, C1 = igl.point_mesh_squared_distance(V, TV, TF)
-    d1 = np.asarray(d1, float).ravel()
-    g = 2.0 * (V - np.asarray(C1)) / V.shape[0]
-    d2, I2, C2 = igl.point_mesh_squared_distance(Y, V, F)
-    d2 = np.asarray(d2, float).ravel()
-    I2 = np.asarray(I2, np.int64).ravel()
-    C2 = np.asarray(C2, float)
-    tri = F[I2]
-    B = np.asarray(igl.barycentric_coordinates(C2, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
-    gy = -2.0 * (Y - C2) / Y.shape[0]  # d |y - c|^2 / dc, spread to the face's vertices
-    for c in range(3):
-        for k in range(3):
-            g[:, k] += np.bincount(tri[:, c], weights=B[:, c] * gy[:, k], minlength=V.shape[0])
-    return float(d1.mean() + d2.mean()), g
+    to_target = closest_points(V, TV, TF)
+    g = 2.0 * (V - to_target.points) / V.shape[0]
+    to_mesh = closest_points(Y, V, F)
+    g += scatter_barycentric(to_mesh, -2.0 * (Y - to_mesh.points) / Y.shape[0], V.shape[0])  # d |y - c|^2 / dc
+    return float(np.mean(to_target.distance**2) + np.mean(to_mesh.distance**2)), g
 
 
 def laplacian_term(V, F, V0=None, weight: float = 1.0):
