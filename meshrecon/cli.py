@@ -52,7 +52,10 @@ def _labels(args):
 def _print_summary(report, out, seconds, truth_dice=None):
     d = report["dice"]
     v = report["volumes"]
-    print(f"wrote {out}/ (mesh.ply, report.json, params.npz, overlay.png)")
+    files = ["mesh.ply", "report.json", "params.npz", "overlay.png"] + (["render.png"] if "render" in report["outputs"] else [])
+    print(f"wrote {out}/ ({', '.join(files)})")
+    if report["outputs"].get("render_note"):
+        print(f"  render.png drawn with matplotlib: {report['outputs']['render_note']}", file=sys.stderr)
     print(f"  Dice on the labelled points: {d['overall']:.4f}  per input: "
           + ", ".join(f"{k} {x:.4f}" for k, x in d["per_input"].items() if x is not None))
     if truth_dice is not None:
@@ -66,7 +69,7 @@ def _print_summary(report, out, seconds, truth_dice=None):
     print(f"  time {seconds:.1f} s")
 
 
-def _run_fit(inputs, options, out, force, truth=None):
+def _run_fit(inputs, options, out, force, truth=None, render=False):
     import time
 
     from .fit import fit_labels
@@ -80,7 +83,7 @@ def _run_fit(inputs, options, out, force, truth=None):
         raise FileExistsError(f"{out}: exists; pass --force to replace it")
     volumes = read_label_volumes(inputs)
     result = fit_labels(volumes, options)
-    report = write_fit_outputs(result, volumes, out, force=force)
+    report = write_fit_outputs(result, volumes, out, force=force, render=render)
     truth_dice = None
     if truth is not None:
         from .metrics import mesh_dice
@@ -97,7 +100,7 @@ def _cmd_fit(args) -> int:
     options = FitOptions(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces, modes=args.modes,
                          optimizer=args.optimizer, occupancy=args.occupancy, seed=args.seed,
                          allow_border=args.allow_border, progress=not args.quiet, model=args.model)
-    return _run_fit(args.inputs, options, args.out, args.force)
+    return _run_fit(args.inputs, options, args.out, args.force, render=args.render)
 
 
 def _cmd_demo(args) -> int:
@@ -119,7 +122,46 @@ def _cmd_demo(args) -> int:
     from .io.volumes import read_labels
 
     truth = read_labels(paths["ed_dense_truth"])
-    return _run_fit([paths["ed_sax"]], options, out, args.force, truth=truth)
+    return _run_fit([paths["ed_sax"]], options, out, args.force, truth=truth, render=not args.no_render)
+
+
+def _cmd_render(args) -> int:
+    from .io.meshes import read_mesh
+    from .viz.offscreen import RenderingUnavailable, render_offscreen
+    from .viz.plots import render_mesh
+
+    mesh = read_mesh(args.mesh)
+    field = None
+    if args.field is not None:
+        if args.field not in mesh.vertex_attributes:
+            have = ", ".join(sorted(mesh.vertex_attributes)) or "none"
+            raise ValueError(f"--field: {args.mesh} has no vertex property {args.field!r} (it has: {have})")
+        field = mesh.vertex_attributes[args.field]
+    views = [tuple(map(float, v.split(","))) for v in args.views]
+    if args.backend in ("auto", "open3d"):
+        try:
+            render_offscreen(mesh.V, mesh.F, args.out, field=field, cmap=args.cmap, views=views,
+                             width=args.size[0], height=args.size[1])
+            print(f"wrote {args.out} (Open3D, {len(views)} view(s) of {args.size[0]} x {args.size[1]})")
+            return 0
+        except RenderingUnavailable as exc:
+            if args.backend == "open3d":
+                raise
+            print(f"meshrecon render: falling back to matplotlib: {exc}", file=sys.stderr)
+    render_mesh(mesh.V, mesh.F, args.out, field=field, cmap=args.cmap, views=views)
+    print(f"wrote {args.out} (matplotlib, {len(views)} view(s))")
+    return 0
+
+
+def _view(text: str) -> str:
+    parts = text.split(",")
+    try:
+        if len(parts) == 2:
+            [float(x) for x in parts]
+            return text
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"expected ELEVATION,AZIMUTH in degrees (e.g. 15,-60), got {text!r}")
 
 
 def _write_json_or_print(obj, out=None):
@@ -294,6 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--allow-border", action="store_true", help="fit even if the myocardium touches the image border")
     f.add_argument("--quiet", action="store_true", help="no progress bars")
     f.add_argument("--force", action="store_true", help="replace an existing output folder")
+    f.add_argument("--render", action="store_true", help="also write render.png (Open3D off-screen; matplotlib if unavailable)")
     f.add_argument("--out", required=True, help="output folder")
     f.set_defaults(func=_cmd_fit)
 
@@ -301,7 +344,20 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", help="output folder (default: a new ./meshrecon-demo*)")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
     d.add_argument("--force", action="store_true", help="replace an existing output folder")
+    d.add_argument("--no-render", action="store_true", help="skip render.png (the Open3D off-screen picture)")
     d.set_defaults(func=_cmd_demo)
+
+    r = sub.add_parser("render", help="render a mesh to PNG off-screen (Open3D; matplotlib if unavailable)")
+    r.add_argument("mesh", help="mesh file (.ply .obj .off .stl)")
+    r.add_argument("--out", required=True, help="PNG file")
+    r.add_argument("--field", help="colour by this PLY vertex property (e.g. region)")
+    r.add_argument("--cmap", default="coolwarm", help="matplotlib colour map of --field (default coolwarm)")
+    r.add_argument("--views", nargs="+", type=_view, default=["15,-60", "15,30"], metavar="ELEV,AZIM",
+                   help="camera elevation,azimuth in degrees about world +z (default: 15,-60 15,30)")
+    r.add_argument("--size", nargs=2, type=int, default=[480, 400], metavar=("W", "H"), help="pixels per view")
+    r.add_argument("--backend", choices=["auto", "open3d", "matplotlib"], default="auto",
+                   help="auto: Open3D, falling back to matplotlib with a message (default)")
+    r.set_defaults(func=_cmd_render)
 
     e = sub.add_parser("evaluate", help="Dice, Chamfer, Hausdorff and quality of a mesh against a label volume")
     e.add_argument("mesh", help="mesh file (world mm)")

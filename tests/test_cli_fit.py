@@ -112,5 +112,10 @@ def test_demo_runs_end_to_end(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     assert "3-D Dice against the dense truth" in out and "GAR" in out and "time" in out
     assert (tmp_path / "meshrecon-demo" / "mesh.ply").exists()
-    assert main(["demo", "--quiet"]) == 0  # a second run picks a new folder
+    assert "render.png" in out
+    rep = json.loads((tmp_path / "meshrecon-demo" / "report.json").read_text())
+    assert rep["outputs"]["render"] == "render.png" and rep["outputs"]["render_backend"] == "open3d"
+    assert (tmp_path / "meshrecon-demo" / "render.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["demo", "--quiet", "--no-render"]) == 0  # a second run picks a new folder
     assert (tmp_path / "meshrecon-demo-2" / "report.json").exists()
+    assert not (tmp_path / "meshrecon-demo-2" / "render.png").exists()
