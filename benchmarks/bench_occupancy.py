@@ -17,6 +17,7 @@ import time
 import igl
 import numpy as np
 
+from meshrecon.dipoles import chosen_method, compiled_info
 from meshrecon.losses import soft_dice_loss
 from meshrecon.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from meshrecon.templates import lv_template
@@ -65,10 +66,14 @@ def main():
             sec = best_of(lambda: value_and_gradient(m, V, F, P, y), args.repeat)
             times[name].append(sec)
             inner = getattr(m, "model", m)
+            sources = {"vertex": V.shape[0], "face": F.shape[0]}.get(name)
+            method = chosen_method(inner.method, sources, n) if sources else "aabb"
+            extra = {"fmm": {"eps": getattr(inner, "eps", None)},
+                     "compiled": {k: v for k, v in compiled_info().items() if k != "available"}}.get(method, {})
             print(json.dumps({
                 "name": f"occupancy_value_and_gradient/{name}",
                 "faces": int(F.shape[0]), "vertices": int(V.shape[0]), "points": n,
-                "method": getattr(inner, "method", "aabb"), "eps": getattr(inner, "eps", None),
+                "method": method, **extra,
                 "seconds": round(sec, 4), "seconds_fast_winding_number": round(t_fwn, 4),
                 "ratio_to_fast_winding_number": round(sec / t_fwn, 2),
             }), flush=True)

@@ -10,29 +10,52 @@ normals). This module evaluates it and its vector-Jacobian product
     dL/dm_s = 1/(4 pi) sum_q w_q K(x_s - q),          K(r) = r / |r|^3,
     dL/dx_s = 1/(4 pi) sum_q w_q J(x_s - q) m_s,      J(r) = I/|r|^3 - 3 r r^T / |r|^5,
 
-for a cotangent ``w`` (``dL/do``), by two strategies with the same numbers:
+for a cotangent ``w`` (``dL/do``), by three strategies with the same numbers:
 
 * ``"dense"``: direct summation in NumPy, chunked over queries so memory stays bounded
   (about ``chunk * n_sources * 8`` bytes a temporary); the reference.
+* ``"compiled"``: the same direct summation in C (``meshrecon/_dipole_kernels.c``, built by
+  ``pip install``; AVX-512 or AVX2 where the CPU has them, OpenMP threads over the cores,
+  ``OMP_NUM_THREADS`` honoured), called through ctypes. It differs from ``"dense"`` by
+  rounding only (relative differences ~1e-15: the order of the sums, and ``1/sqrt`` by a
+  hardware estimate refined with Newton steps to full double precision). Optional: where no compiler was available at install
+  time, :func:`compiled_available` is false and ``"auto"`` never picks it.
 * ``"fmm"``: the Laplace fast multipole method of FMM3D (``fmm3dpy``). The forward is
   the potential of dipoles ``-m_s`` at the queries; the adjoint is the field (gradient)
   and Hessian at the sources of charges ``w_q`` at the queries:
   ``dL/dm = -grad Psi`` and ``dL/dx = -Hess(Psi) m`` with ``Psi = sum_q w_q / (4 pi r)``.
   ``eps`` is FMM3D's requested relative precision.
 
-``"auto"`` uses dense below ``DENSE_MAX_PAIRS`` source-query pairs and FMM above (the
-crossover measured by ``benchmarks/bench_occupancy.py``). A query that coincides with a
+``"auto"`` (:func:`chosen_method`) uses the compiled sums unless both the sources and the
+queries number more than ``FMM_MIN_SIDE``, then FMM; without the compiled kernel, dense
+NumPy up to ``DENSE_MAX_PAIRS`` pairs and FMM above. The crossovers are measured by
+``benchmarks/bench_dipoles.py``: on 2 cores with AVX-512 the compiled forward + adjoint
+costs about 1.4 ns a pair, FMM3D (``eps=1e-6``) tens of microseconds a point, and the
+compiled sum still won at 32 000 sources x 400 000 points (17.6 s vs 31.4 s). A query that coincides with a
 source skips that source (as FMM3D does): the kernel is singular there.
+
+Why a compiled direct sum rather than the FMM: the PyPI build of FMM3D is single-threaded
+with about 0.1 s of fixed cost a call; for the 4 000 vertices of an 8 000-face template and
+50 000 points it takes 0.7 s (forward) + 0.9 s (adjoint with Hessians) at ``eps=1e-6``. The
+direct sum is 2e8 pairs, a few nanoseconds each on one core when vectorised: exact, and
+faster until both sides reach tens of thousands.
 """
 
 from __future__ import annotations
+
+import ctypes
+import importlib.util
 
 import numpy as np
 
 from ._validate import as_finite_array, as_points, as_positive_float
 
 __all__ = [
+    "FMM_MIN_SIDE",
+    "chosen_method",
     "DENSE_MAX_PAIRS",
+    "compiled_available",
+    "compiled_info",
     "DEFAULT_EPS",
     "dipole_sum",
     "dipole_sum_vjp",
@@ -40,17 +63,67 @@ __all__ = [
 
 #: Source-query pairs up to which ``method="auto"`` sums directly.
 DENSE_MAX_PAIRS = 4_000_000
+#: ``method="auto"`` uses FMM instead of the compiled sums only when both the sources and
+#: the queries number more than this.
+FMM_MIN_SIDE = 50_000
 #: Default FMM precision.
 DEFAULT_EPS = 1e-6
 _FOUR_PI = 4.0 * np.pi
 _CHUNK_ELEMENTS = 2_000_000  # pairs per dense chunk (about 16 MB a temporary)
 
 
-def _choose(method: str, n_sources: int, n_queries: int) -> str:
-    if method not in ("auto", "dense", "fmm"):
-        raise ValueError(f"method: expected 'auto', 'dense' or 'fmm', got {method!r}")
+METHODS = ("auto", "dense", "compiled", "fmm")
+_LIB = None
+
+
+def _library():
+    """The compiled kernels through ctypes, or ``None`` if they were not built."""
+    global _LIB
+    if _LIB is None:
+        spec = importlib.util.find_spec("meshrecon._dipole_kernels")
+        if spec is None or not spec.origin or not spec.origin.endswith((".so", ".pyd", ".dylib")):
+            _LIB = False
+        else:
+            lib = ctypes.CDLL(spec.origin)
+            dp, n = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS"), ctypes.c_ssize_t
+            lib.mr_dipole_forward.argtypes = [dp] * 6 + [n] + [dp] * 3 + [n, dp]
+            lib.mr_dipole_forward.restype = None
+            lib.mr_dipole_adjoint.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, dp, dp]
+            lib.mr_dipole_adjoint.restype = None
+            for name in ("mr_num_threads", "mr_simd_width"):
+                getattr(lib, name).argtypes = []
+                getattr(lib, name).restype = ctypes.c_int
+            _LIB = lib
+    return _LIB or None
+
+
+def compiled_available() -> bool:
+    """Whether the compiled direct sums (``method="compiled"``) were built at install time."""
+    return _library() is not None
+
+
+def compiled_info() -> dict:
+    """How the compiled sums run here: ``available``, ``threads`` (OpenMP) and ``simd_width``
+    (doubles a vector: 8 AVX-512, 4 AVX2 + FMA, 1 portable; ``MESHRECON_SIMD`` caps it)."""
+    lib = _library()
+    if lib is None:
+        return {"available": False, "threads": 0, "simd_width": 0}
+    return {"available": True, "threads": int(lib.mr_num_threads()), "simd_width": int(lib.mr_simd_width())}
+
+
+def chosen_method(method: str, n_sources: int, n_queries: int) -> str:
+    """The strategy ``method`` resolves to for ``n_sources`` sources and ``n_queries`` queries."""
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {', '.join(map(repr, METHODS))}, got {method!r}")
+    pairs = n_sources * n_queries
     if method == "auto":
-        return "dense" if n_sources * n_queries <= DENSE_MAX_PAIRS else "fmm"
+        if compiled_available():
+            return "fmm" if min(n_sources, n_queries) > FMM_MIN_SIDE else "compiled"
+        return "dense" if pairs <= DENSE_MAX_PAIRS else "fmm"
+    if method == "compiled" and not compiled_available():
+        raise RuntimeError("method='compiled': the compiled dipole kernels (meshrecon._dipole_kernels) were not "
+                           "built when meshrecon was installed (no C compiler?); reinstall with a C compiler "
+                           "(pip install -e .) or use method='auto', 'dense' or 'fmm'")
     return method
 
 
@@ -97,6 +170,26 @@ def _dense_vjp(X, M, Q, w):
     return gX / _FOUR_PI, gM / _FOUR_PI
 
 
+def _soa(A):
+    """``(k, 3)`` -> three contiguous columns."""
+    T = np.ascontiguousarray(A.T)
+    return T[0], T[1], T[2]
+
+
+def _compiled_forward(X, M, Q):
+    out = np.empty(Q.shape[0])
+    _library().mr_dipole_forward(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), Q.shape[0], out)
+    return out
+
+
+def _compiled_vjp(X, M, Q, w):
+    ns = X.shape[0]
+    gX, gM, scratch = np.empty(3 * ns), np.empty(3 * ns), np.empty(7 * ns)
+    _library().mr_dipole_adjoint(*_soa(X), *_soa(M), ns, *_soa(Q), np.ascontiguousarray(w), Q.shape[0],
+                                 gX, gM, scratch)
+    return gX.reshape(3, ns).T.copy(), gM.reshape(3, ns).T.copy()
+
+
 def _fmm(**kw):
     import fmm3dpy
 
@@ -137,9 +230,9 @@ def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS) -> np.nd
         Dipole moments.
     Q : (N, 3) float ndarray
         Query points.
-    method : {"auto", "dense", "fmm"}
+    method : {"auto", "dense", "compiled", "fmm"}
     eps : float
-        FMM precision (ignored by ``"dense"``).
+        FMM precision (ignored by the direct sums).
 
     Returns
     -------
@@ -147,8 +240,11 @@ def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS) -> np.nd
     """
     X, M, Q = _check(X, M, Q)
     eps = as_positive_float(eps, "eps")
-    if _choose(method, X.shape[0], Q.shape[0]) == "dense":
+    chosen = chosen_method(method, X.shape[0], Q.shape[0])
+    if chosen == "dense":
         return _dense_forward(X, M, Q)
+    if chosen == "compiled":
+        return _compiled_forward(X, M, Q)
     return _fmm_forward(X, M, Q, eps)
 
 
@@ -177,6 +273,9 @@ def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, p
         Q, w = Q[keep], w[keep]
     if Q.shape[0] == 0 or not np.any(w):
         return np.zeros_like(X), np.zeros_like(X)
-    if _choose(method, X.shape[0], Q.shape[0]) == "dense":
+    chosen = chosen_method(method, X.shape[0], Q.shape[0])
+    if chosen == "dense":
         return _dense_vjp(X, M, Q, w)
+    if chosen == "compiled":
+        return _compiled_vjp(X, M, Q, w)
     return _fmm_vjp(X, M, Q, w, eps)

@@ -32,7 +32,7 @@ import numpy as np
 
 from ._validate import as_finite_array, as_mesh, as_points, as_positive_float
 from .closest import closest_points, scatter_barycentric
-from .dipoles import DEFAULT_EPS, dipole_sum, dipole_sum_vjp
+from .dipoles import DEFAULT_EPS, METHODS, dipole_sum, dipole_sum_vjp
 from .geometry import (
     face_area_vectors,
     face_area_vectors_vjp,
@@ -89,8 +89,8 @@ def _warn_if_open(F: np.ndarray, V: np.ndarray) -> None:
 
 
 def _check_method(method):
-    if method not in ("auto", "dense", "fmm"):
-        raise ValueError(f"method: expected 'auto', 'dense' or 'fmm', got {method!r}")
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {', '.join(map(repr, METHODS))}, got {method!r}")
     return method
 
 
@@ -103,7 +103,7 @@ class VertexQuadrature:
     areas : {"voronoi", "barycentric"}
         Dual areas ``A*_v``: mixed Voronoi (Meyer et al. 2003, the paper's choice) or a
         third of the incident face areas.
-    method : {"auto", "dense", "fmm"}
+    method : {"auto", "dense", "compiled", "fmm"}
         Evaluation strategy of the dipole sum (see :mod:`meshrecon.dipoles`).
     eps : float
         FMM precision.

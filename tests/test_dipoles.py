@@ -3,7 +3,19 @@ import pytest
 
 import _meshes
 from meshrecon import geometry as G
-from meshrecon.dipoles import DENSE_MAX_PAIRS, _choose, dipole_sum, dipole_sum_vjp
+import subprocess
+import sys
+
+from meshrecon import dipoles
+from meshrecon.dipoles import (
+    DENSE_MAX_PAIRS,
+    FMM_MIN_SIDE,
+    chosen_method,
+    compiled_available,
+    compiled_info,
+    dipole_sum,
+    dipole_sum_vjp,
+)
 from meshrecon.testing import check_vjp
 
 
@@ -25,7 +37,35 @@ def test_fmm_agrees_with_dense_at_eps_1e9(layer):
         assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()
 
 
-@pytest.mark.parametrize("method", ["dense", "fmm"])
+def test_compiled_kernels_are_built_here():
+    # ./setup.sh builds them (pip install -e . with a C compiler); a broken build must fail
+    # a test rather than fall back silently to the slow paths.
+    info = compiled_info()
+    assert compiled_available() and info["available"] and info["threads"] >= 1 and info["simd_width"] in (1, 4, 8)
+
+
+@pytest.mark.parametrize("width", ["1", "4", "8"])
+def test_compiled_agrees_with_dense_to_rounding(layer, width, monkeypatch):
+    # every vector width the CPU has (MESHRECON_SIMD caps it; a cap above the CPU's is ignored),
+    # with source and query counts that are not multiples of the vector width (the tails)
+    monkeypatch.setenv("MESHRECON_SIMD", width)
+    X, M, Q = layer
+    X, M, Q = X[:-3], M[:-3], Q[:-5]
+    od, oc = dipole_sum(X, M, Q, "dense"), dipole_sum(X, M, Q, "compiled")
+    np.testing.assert_allclose(oc, od, rtol=0, atol=1e-13 * np.abs(od).max())
+    w = np.random.default_rng(5).standard_normal(Q.shape[0])
+    for a, b in zip(dipole_sum_vjp(X, M, Q, w, "dense"), dipole_sum_vjp(X, M, Q, w, "compiled")):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
+
+
+def test_compiled_threads_follow_omp_num_threads():
+    code = "from meshrecon.dipoles import compiled_info; print(compiled_info()['threads'])"
+    env = dict(__import__("os").environ, OMP_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert out.stdout.strip() == "1"
+
+
+@pytest.mark.parametrize("method", ["dense", "compiled", "fmm"])
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
 def test_vjp_to_sources_and_moments(method, scale, rng):
     X = scale * rng.standard_normal((25, 3))
@@ -55,6 +95,11 @@ def test_coincident_query_skips_that_source(rng):
     assert np.isfinite(full).all()
     np.testing.assert_allclose(full[0], without[0], rtol=1e-12)
     np.testing.assert_allclose(dipole_sum(X, M, Q, "fmm", eps=1e-12)[0], full[0], rtol=1e-9)
+    np.testing.assert_allclose(dipole_sum(X, M, Q, "compiled"), full, rtol=1e-13)
+    w = np.array([0.7, -1.3])
+    for a, b in zip(dipole_sum_vjp(X, M, Q, w, "dense"), dipole_sum_vjp(X, M, Q, w, "compiled")):
+        assert np.isfinite(b).all()
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-14 * np.abs(a).max())
 
 
 def test_pruning_is_exact_to_round_off(layer):
@@ -68,9 +113,17 @@ def test_pruning_is_exact_to_round_off(layer):
     assert not np.any(z[0]) and not np.any(z[1])
 
 
-def test_auto_crossover():
-    assert _choose("auto", 1000, DENSE_MAX_PAIRS // 1000) == "dense"
-    assert _choose("auto", 1000, DENSE_MAX_PAIRS // 1000 + 1) == "fmm"
+def test_auto_crossover(monkeypatch):
+    assert chosen_method("auto", 8000, 10**6) == "compiled"
+    assert chosen_method("auto", FMM_MIN_SIDE + 1, FMM_MIN_SIDE) == "compiled"
+    assert chosen_method("auto", FMM_MIN_SIDE + 1, FMM_MIN_SIDE + 1) == "fmm"
+    assert chosen_method("dense", 10**6, 10**6) == "dense"
+    monkeypatch.setattr(dipoles, "_LIB", False)  # as if installed without a C compiler
+    assert not compiled_available() and compiled_info() == {"available": False, "threads": 0, "simd_width": 0}
+    assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000) == "dense"
+    assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000 + 1) == "fmm"
+    with pytest.raises(RuntimeError, match="compiled dipole kernels.*not built.*C compiler"):
+        dipole_sum(np.zeros((2, 3)), np.ones((2, 3)), np.ones((1, 3)), "compiled")
 
 
 def test_bad_inputs(rng):

@@ -34,9 +34,11 @@ def points(mesh):
 MODELS = [
     VertexQuadrature(method="dense"),
     VertexQuadrature(method="fmm", eps=1e-12),
+    VertexQuadrature(method="compiled"),
     VertexQuadrature(areas="barycentric", method="dense"),
     FaceQuadrature(method="dense"),
     FaceQuadrature(method="fmm", eps=1e-12),
+    FaceQuadrature(method="compiled"),
     SignedDistance(tau=1.5),
 ]
 
@@ -52,7 +54,7 @@ def test_occupancy_vjp(model, mesh, points):
 @pytest.mark.parametrize("kind", ["tanh", "sigmoid", "none"])
 def test_sharpened_occupancy_vjp(kind, mesh, points):
     V, F = mesh
-    soft = SoftOccupancy(VertexQuadrature(method="dense"), beta=8.0, kind=kind)
+    soft = SoftOccupancy(VertexQuadrature(method="compiled"), beta=8.0, kind=kind)
     rep = check_vjp(lambda x: soft.forward(x, F, points)[0], lambda x, w: soft.forward(x, F, points)[1](w), V, **FD)
     rep.raise_if_failed()
 
@@ -61,7 +63,7 @@ def test_sharpened_occupancy_vjp(kind, mesh, points):
 def test_quadrature_vjp_at_scales(scale):
     V, F = _meshes.bumpy_sphere(level=2, seed=4, amplitude=0.05)
     P = scale * np.random.default_rng(1).uniform(-1.3, 1.3, (200, 3))
-    for model in (VertexQuadrature(method="dense"), FaceQuadrature(method="dense")):
+    for model in (VertexQuadrature(method="dense"), FaceQuadrature(method="compiled")):
         rep = check_vjp(lambda x: model.forward(x, F, P)[0], lambda x, w: model.forward(x, F, P)[1](w), V * scale,
                         full=False)
         rep.raise_if_failed()

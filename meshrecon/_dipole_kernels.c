@@ -1,0 +1,322 @@
+/*
+ * Direct summation of point dipoles and its exact adjoint, compiled (see meshrecon/dipoles.py).
+ *
+ *   forward:  o_q  = 1/(4 pi) sum_s <m_s, r> / |r|^3,                    r = x_s - q
+ *   adjoint:  gM_s = 1/(4 pi) sum_q w_q r / |r|^3
+ *             gX_s = 1/(4 pi) sum_q w_q (m_s / |r|^3 - 3 <r, m_s> r / |r|^5)
+ *
+ * The same numbers as the dense NumPy reference up to the order of summation. Pairs with
+ * r = 0 are skipped (the kernel is singular there). Arrays are structure-of-arrays
+ * (x, y, z separately) so the inner loops vectorise; the outer loops are split over
+ * OpenMP threads where the compiler supports it. Called from Python through ctypes; the
+ * module init below only makes the shared object a valid (empty) extension module.
+ */
+#include <Python.h>
+#include <math.h>
+#include <stddef.h>
+#include <stdlib.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+/* On x86-64 with GCC or Clang each inner loop exists three times: AVX-512 (8 doubles a
+ * vector), AVX2 + FMA (4) and the portable baseline; each call picks the best the CPU has.
+ * (GCC 12's target_clones left the forward loop scalar, hence explicit versions.) */
+#if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__)
+#define MR_DISPATCH 1
+#define MR_AVX2 __attribute__((target("avx2,fma")))
+#define MR_AVX512 __attribute__((target("avx512f")))
+#include <immintrin.h>
+#else
+#define MR_DISPATCH 0
+#endif
+
+#define MR_INV_4PI 0.07957747154594767
+
+/* Queries are processed in blocks of this many, so a block of the adjoint's query arrays
+ * (4 doubles each) stays in the L2 cache while every source of a thread runs over it. */
+#define MR_BLOCK 2048
+
+#define MR_FORWARD_ONE(NAME, ATTR)                                                                                  \
+    ATTR static double NAME(double qx, double qy, double qz, const double *restrict xs, const double *restrict ys, \
+                            const double *restrict zs, const double *restrict mx, const double *restrict my,       \
+                            const double *restrict mz, ptrdiff_t ns) {                                             \
+        double acc = 0.0;                                                                                           \
+        _Pragma("omp simd reduction(+ : acc)") for (ptrdiff_t s = 0; s < ns; ++s) {                                 \
+            double rx = xs[s] - qx, ry = ys[s] - qy, rz = zs[s] - qz;                                               \
+            double r2 = rx * rx + ry * ry + rz * rz;                                                                \
+            double inv2 = r2 > 0.0 ? 1.0 / r2 : 0.0; /* this form if-converts and vectorises */                     \
+            double t = (mx[s] * rx + my[s] * ry + mz[s] * rz) * inv2;                                               \
+            acc += t * sqrt(inv2);                                                                                  \
+        }                                                                                                           \
+        return acc * MR_INV_4PI;                                                                                    \
+    }
+
+#define MR_ADJOINT_ONE(NAME, ATTR)                                                                                   \
+    ATTR static void NAME(double x, double y, double z, double mx, double my, double mz, const double *restrict qx, \
+                          const double *restrict qy, const double *restrict qz, const double *restrict w,           \
+                          ptrdiff_t nq, double *acc) {                                                              \
+        double gmx = 0.0, gmy = 0.0, gmz = 0.0, sw3 = 0.0, cx = 0.0, cy = 0.0, cz = 0.0;                            \
+        _Pragma("omp simd reduction(+ : gmx, gmy, gmz, sw3, cx, cy, cz)") for (ptrdiff_t q = 0; q < nq; ++q) {     \
+            double rx = x - qx[q], ry = y - qy[q], rz = z - qz[q];                                                  \
+            double r2 = rx * rx + ry * ry + rz * rz;                                                                \
+            double inv2 = r2 > 0.0 ? 1.0 / r2 : 0.0;                                                                \
+            double w3 = w[q] * inv2 * sqrt(inv2); /* w / r^3 */                                                     \
+            double w5 = 3.0 * w3 * (mx * rx + my * ry + mz * rz) * inv2;                                            \
+            gmx += w3 * rx;                                                                                         \
+            gmy += w3 * ry;                                                                                         \
+            gmz += w3 * rz;                                                                                         \
+            sw3 += w3;                                                                                              \
+            cx += w5 * rx;                                                                                          \
+            cy += w5 * ry;                                                                                          \
+            cz += w5 * rz;                                                                                          \
+        }                                                                                                           \
+        acc[0] += gmx;                                                                                              \
+        acc[1] += gmy;                                                                                              \
+        acc[2] += gmz;                                                                                              \
+        acc[3] += sw3;                                                                                              \
+        acc[4] += cx;                                                                                               \
+        acc[5] += cy;                                                                                               \
+        acc[6] += cz;                                                                                               \
+    }
+
+typedef double (*mr_forward_fn)(double, double, double, const double *, const double *, const double *,
+                                const double *, const double *, const double *, ptrdiff_t);
+typedef void (*mr_adjoint_fn)(double, double, double, double, double, double, const double *, const double *,
+                              const double *, const double *, ptrdiff_t, double *);
+
+MR_FORWARD_ONE(forward_base, )
+MR_ADJOINT_ONE(adjoint_base, )
+#if MR_DISPATCH
+/* AVX2: 1/sqrt(r^2) from the single-precision estimate (12 bits) refined by three Newton
+ * steps in double (error 1e-4 -> 1e-8 -> 1e-16, i.e. to rounding), which costs less than
+ * the division and square root of the portable loops. r^2 outside [1e-30, 1e30] mm^2 gives
+ * 0 (a pair closer than 1e-15 mm counts as coincident and is skipped, like r = 0). */
+MR_AVX2 static inline __m256d rsqrt_pd(__m256d r2) {
+    const __m256d half = _mm256_set1_pd(0.5), three_halves = _mm256_set1_pd(1.5);
+    __m256d y = _mm256_cvtps_pd(_mm_rsqrt_ps(_mm256_cvtpd_ps(r2)));
+    __m256d h = _mm256_mul_pd(half, r2);
+    y = _mm256_mul_pd(y, _mm256_fnmadd_pd(h, _mm256_mul_pd(y, y), three_halves));
+    y = _mm256_mul_pd(y, _mm256_fnmadd_pd(h, _mm256_mul_pd(y, y), three_halves));
+    y = _mm256_mul_pd(y, _mm256_fnmadd_pd(h, _mm256_mul_pd(y, y), three_halves));
+    __m256d ok = _mm256_and_pd(_mm256_cmp_pd(r2, _mm256_set1_pd(1e-30), _CMP_GT_OQ),
+                               _mm256_cmp_pd(r2, _mm256_set1_pd(1e30), _CMP_LT_OQ));
+    return _mm256_and_pd(y, ok);
+}
+
+MR_AVX2 static inline double hsum_pd(__m256d v) {
+    __m128d lo = _mm256_castpd256_pd128(v), hi = _mm256_extractf128_pd(v, 1);
+    lo = _mm_add_pd(lo, hi);
+    return _mm_cvtsd_f64(_mm_add_sd(lo, _mm_unpackhi_pd(lo, lo)));
+}
+
+MR_AVX2 static double forward_avx2(double qx, double qy, double qz, const double *restrict xs,
+                                   const double *restrict ys, const double *restrict zs, const double *restrict mx,
+                                   const double *restrict my, const double *restrict mz, ptrdiff_t ns) {
+    const __m256d px = _mm256_set1_pd(qx), py = _mm256_set1_pd(qy), pz = _mm256_set1_pd(qz);
+    __m256d acc = _mm256_setzero_pd();
+    ptrdiff_t s = 0;
+    for (; s + 4 <= ns; s += 4) {
+        __m256d rx = _mm256_sub_pd(_mm256_loadu_pd(xs + s), px);
+        __m256d ry = _mm256_sub_pd(_mm256_loadu_pd(ys + s), py);
+        __m256d rz = _mm256_sub_pd(_mm256_loadu_pd(zs + s), pz);
+        __m256d r2 = _mm256_fmadd_pd(rz, rz, _mm256_fmadd_pd(ry, ry, _mm256_mul_pd(rx, rx)));
+        __m256d y = rsqrt_pd(r2);
+        __m256d u = _mm256_fmadd_pd(_mm256_loadu_pd(mz + s), rz,
+                                    _mm256_fmadd_pd(_mm256_loadu_pd(my + s), ry, _mm256_mul_pd(_mm256_loadu_pd(mx + s), rx)));
+        acc = _mm256_fmadd_pd(u, _mm256_mul_pd(y, _mm256_mul_pd(y, y)), acc);
+    }
+    double tail = s < ns ? forward_base(qx, qy, qz, xs + s, ys + s, zs + s, mx + s, my + s, mz + s, ns - s) : 0.0;
+    return hsum_pd(acc) * MR_INV_4PI + tail;
+}
+
+MR_AVX2 static void adjoint_avx2(double x, double y0, double z, double mx, double my, double mz,
+                                 const double *restrict qx, const double *restrict qy, const double *restrict qz,
+                                 const double *restrict w, ptrdiff_t nq, double *acc) {
+    const __m256d sx = _mm256_set1_pd(x), sy = _mm256_set1_pd(y0), sz = _mm256_set1_pd(z);
+    const __m256d vx = _mm256_set1_pd(mx), vy = _mm256_set1_pd(my), vz = _mm256_set1_pd(mz), three = _mm256_set1_pd(3.0);
+    __m256d gmx = _mm256_setzero_pd(), gmy = gmx, gmz = gmx, sw3 = gmx, cx = gmx, cy = gmx, cz = gmx;
+    ptrdiff_t q = 0;
+    for (; q + 4 <= nq; q += 4) {
+        __m256d rx = _mm256_sub_pd(sx, _mm256_loadu_pd(qx + q));
+        __m256d ry = _mm256_sub_pd(sy, _mm256_loadu_pd(qy + q));
+        __m256d rz = _mm256_sub_pd(sz, _mm256_loadu_pd(qz + q));
+        __m256d r2 = _mm256_fmadd_pd(rz, rz, _mm256_fmadd_pd(ry, ry, _mm256_mul_pd(rx, rx)));
+        __m256d y = rsqrt_pd(r2), y2 = _mm256_mul_pd(y, y);
+        __m256d w3 = _mm256_mul_pd(_mm256_loadu_pd(w + q), _mm256_mul_pd(y2, y));
+        __m256d u = _mm256_fmadd_pd(vz, rz, _mm256_fmadd_pd(vy, ry, _mm256_mul_pd(vx, rx)));
+        __m256d w5 = _mm256_mul_pd(_mm256_mul_pd(three, w3), _mm256_mul_pd(u, y2));
+        gmx = _mm256_fmadd_pd(w3, rx, gmx);
+        gmy = _mm256_fmadd_pd(w3, ry, gmy);
+        gmz = _mm256_fmadd_pd(w3, rz, gmz);
+        sw3 = _mm256_add_pd(sw3, w3);
+        cx = _mm256_fmadd_pd(w5, rx, cx);
+        cy = _mm256_fmadd_pd(w5, ry, cy);
+        cz = _mm256_fmadd_pd(w5, rz, cz);
+    }
+    acc[0] += hsum_pd(gmx);
+    acc[1] += hsum_pd(gmy);
+    acc[2] += hsum_pd(gmz);
+    acc[3] += hsum_pd(sw3);
+    acc[4] += hsum_pd(cx);
+    acc[5] += hsum_pd(cy);
+    acc[6] += hsum_pd(cz);
+    if (q < nq) adjoint_base(x, y0, z, mx, my, mz, qx + q, qy + q, qz + q, w + q, nq - q, acc);
+}
+
+/* AVX-512: the 14-bit estimate of 1/sqrt and two Newton steps (1e-4 -> 1e-9 -> 1e-16). */
+MR_AVX512 static inline __m512d rsqrt_pd8(__m512d r2) {
+    const __m512d half = _mm512_set1_pd(0.5), three_halves = _mm512_set1_pd(1.5);
+    __m512d y = _mm512_rsqrt14_pd(r2);
+    __m512d h = _mm512_mul_pd(half, r2);
+    y = _mm512_mul_pd(y, _mm512_fnmadd_pd(h, _mm512_mul_pd(y, y), three_halves));
+    y = _mm512_mul_pd(y, _mm512_fnmadd_pd(h, _mm512_mul_pd(y, y), three_halves));
+    __mmask8 ok = _mm512_cmp_pd_mask(r2, _mm512_set1_pd(1e-30), _CMP_GT_OQ) &
+                  _mm512_cmp_pd_mask(r2, _mm512_set1_pd(1e30), _CMP_LT_OQ);
+    return _mm512_maskz_mov_pd(ok, y);
+}
+
+MR_AVX512 static double forward_avx512(double qx, double qy, double qz, const double *restrict xs,
+                                       const double *restrict ys, const double *restrict zs,
+                                       const double *restrict mx, const double *restrict my,
+                                       const double *restrict mz, ptrdiff_t ns) {
+    const __m512d px = _mm512_set1_pd(qx), py = _mm512_set1_pd(qy), pz = _mm512_set1_pd(qz);
+    __m512d acc = _mm512_setzero_pd();
+    ptrdiff_t s = 0;
+    for (; s + 8 <= ns; s += 8) {
+        __m512d rx = _mm512_sub_pd(_mm512_loadu_pd(xs + s), px);
+        __m512d ry = _mm512_sub_pd(_mm512_loadu_pd(ys + s), py);
+        __m512d rz = _mm512_sub_pd(_mm512_loadu_pd(zs + s), pz);
+        __m512d r2 = _mm512_fmadd_pd(rz, rz, _mm512_fmadd_pd(ry, ry, _mm512_mul_pd(rx, rx)));
+        __m512d y = rsqrt_pd8(r2);
+        __m512d u = _mm512_fmadd_pd(_mm512_loadu_pd(mz + s), rz,
+                                    _mm512_fmadd_pd(_mm512_loadu_pd(my + s), ry, _mm512_mul_pd(_mm512_loadu_pd(mx + s), rx)));
+        acc = _mm512_fmadd_pd(u, _mm512_mul_pd(y, _mm512_mul_pd(y, y)), acc);
+    }
+    double tail = s < ns ? forward_base(qx, qy, qz, xs + s, ys + s, zs + s, mx + s, my + s, mz + s, ns - s) : 0.0;
+    return _mm512_reduce_add_pd(acc) * MR_INV_4PI + tail;
+}
+
+MR_AVX512 static void adjoint_avx512(double x, double y0, double z, double mx, double my, double mz,
+                                     const double *restrict qx, const double *restrict qy, const double *restrict qz,
+                                     const double *restrict w, ptrdiff_t nq, double *acc) {
+    const __m512d sx = _mm512_set1_pd(x), sy = _mm512_set1_pd(y0), sz = _mm512_set1_pd(z);
+    const __m512d vx = _mm512_set1_pd(mx), vy = _mm512_set1_pd(my), vz = _mm512_set1_pd(mz), three = _mm512_set1_pd(3.0);
+    __m512d gmx = _mm512_setzero_pd(), gmy = gmx, gmz = gmx, sw3 = gmx, cx = gmx, cy = gmx, cz = gmx;
+    ptrdiff_t q = 0;
+    for (; q + 8 <= nq; q += 8) {
+        __m512d rx = _mm512_sub_pd(sx, _mm512_loadu_pd(qx + q));
+        __m512d ry = _mm512_sub_pd(sy, _mm512_loadu_pd(qy + q));
+        __m512d rz = _mm512_sub_pd(sz, _mm512_loadu_pd(qz + q));
+        __m512d r2 = _mm512_fmadd_pd(rz, rz, _mm512_fmadd_pd(ry, ry, _mm512_mul_pd(rx, rx)));
+        __m512d y = rsqrt_pd8(r2), y2 = _mm512_mul_pd(y, y);
+        __m512d w3 = _mm512_mul_pd(_mm512_loadu_pd(w + q), _mm512_mul_pd(y2, y));
+        __m512d u = _mm512_fmadd_pd(vz, rz, _mm512_fmadd_pd(vy, ry, _mm512_mul_pd(vx, rx)));
+        __m512d w5 = _mm512_mul_pd(_mm512_mul_pd(three, w3), _mm512_mul_pd(u, y2));
+        gmx = _mm512_fmadd_pd(w3, rx, gmx);
+        gmy = _mm512_fmadd_pd(w3, ry, gmy);
+        gmz = _mm512_fmadd_pd(w3, rz, gmz);
+        sw3 = _mm512_add_pd(sw3, w3);
+        cx = _mm512_fmadd_pd(w5, rx, cx);
+        cy = _mm512_fmadd_pd(w5, ry, cy);
+        cz = _mm512_fmadd_pd(w5, rz, cz);
+    }
+    acc[0] += _mm512_reduce_add_pd(gmx);
+    acc[1] += _mm512_reduce_add_pd(gmy);
+    acc[2] += _mm512_reduce_add_pd(gmz);
+    acc[3] += _mm512_reduce_add_pd(sw3);
+    acc[4] += _mm512_reduce_add_pd(cx);
+    acc[5] += _mm512_reduce_add_pd(cy);
+    acc[6] += _mm512_reduce_add_pd(cz);
+    if (q < nq) adjoint_base(x, y0, z, mx, my, mz, qx + q, qy + q, qz + q, w + q, nq - q, acc);
+}
+#endif
+
+/* Vector width the CPU offers: 8 (AVX-512), 4 (AVX2 + FMA) or 1 (portable loops);
+ * MESHRECON_SIMD=1|4|8 caps it (for tests and comparisons). */
+int mr_simd_width(void) {
+    int width = 1;
+#if MR_DISPATCH
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) width = 4;
+    if (__builtin_cpu_supports("avx512f")) width = 8;
+#endif
+    const char *cap = getenv("MESHRECON_SIMD");
+    if (cap != NULL) {
+        int c = atoi(cap);
+        if (c >= 1 && c < width) width = c >= 8 ? 8 : (c >= 4 ? 4 : 1);
+    }
+    return width;
+}
+
+static mr_forward_fn pick_forward(void) {
+#if MR_DISPATCH
+    int width = mr_simd_width();
+    if (width == 8) return forward_avx512;
+    if (width == 4) return forward_avx2;
+#endif
+    return forward_base;
+}
+
+static mr_adjoint_fn pick_adjoint(void) {
+#if MR_DISPATCH
+    int width = mr_simd_width();
+    if (width == 8) return adjoint_avx512;
+    if (width == 4) return adjoint_avx2;
+#endif
+    return adjoint_base;
+}
+
+/* o[q] for q < nq. */
+void mr_dipole_forward(const double *xs, const double *ys, const double *zs, const double *mx, const double *my,
+                       const double *mz, ptrdiff_t ns, const double *qx, const double *qy, const double *qz,
+                       ptrdiff_t nq, double *out) {
+    mr_forward_fn one = pick_forward();
+    ptrdiff_t q;
+#pragma omp parallel for schedule(static)
+    for (q = 0; q < nq; ++q) out[q] = one(qx[q], qy[q], qz[q], xs, ys, zs, mx, my, mz, ns);
+}
+
+/* gX, gM (3 x ns, structure of arrays: gx[0..ns), gx[ns..2ns), gx[2ns..3ns)); acc is scratch
+ * of 7 * ns doubles. Query blocks are the outer loop: every thread runs its own sources
+ * (the same static share in every block) over one cached block before the next. */
+void mr_dipole_adjoint(const double *xs, const double *ys, const double *zs, const double *mx, const double *my,
+                       const double *mz, ptrdiff_t ns, const double *qx, const double *qy, const double *qz,
+                       const double *w, ptrdiff_t nq, double *gx, double *gm, double *acc) {
+    mr_adjoint_fn one = pick_adjoint();
+    for (ptrdiff_t i = 0; i < 7 * ns; ++i) acc[i] = 0.0;
+#pragma omp parallel
+    {
+        for (ptrdiff_t b = 0; b < nq; b += MR_BLOCK) {
+            ptrdiff_t n = nq - b < MR_BLOCK ? nq - b : MR_BLOCK;
+            ptrdiff_t s;
+#pragma omp for schedule(static) nowait
+            for (s = 0; s < ns; ++s)
+                one(xs[s], ys[s], zs[s], mx[s], my[s], mz[s], qx + b, qy + b, qz + b, w + b, n, acc + 7 * s);
+        }
+    }
+    for (ptrdiff_t s = 0; s < ns; ++s) {
+        const double *a = acc + 7 * s;
+        gm[s] = a[0] * MR_INV_4PI;
+        gm[ns + s] = a[1] * MR_INV_4PI;
+        gm[2 * ns + s] = a[2] * MR_INV_4PI;
+        gx[s] = (mx[s] * a[3] - a[4]) * MR_INV_4PI;
+        gx[ns + s] = (my[s] * a[3] - a[5]) * MR_INV_4PI;
+        gx[2 * ns + s] = (mz[s] * a[3] - a[6]) * MR_INV_4PI;
+    }
+}
+
+/* Threads OpenMP would use (1 without OpenMP). */
+int mr_num_threads(void) {
+#ifdef _OPENMP
+    return omp_get_max_threads();
+#else
+    return 1;
+#endif
+}
+
+static struct PyModuleDef mr_module = {PyModuleDef_HEAD_INIT, "_dipole_kernels",
+                                       "Compiled dipole sums; used through ctypes by meshrecon.dipoles.", -1, NULL,
+                                       NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__dipole_kernels(void) { return PyModule_Create(&mr_module); }

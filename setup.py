@@ -1,0 +1,32 @@
+"""Build script: the metadata is in setup.cfg; this adds the one compiled kernel.
+
+``meshrecon._dipole_kernels`` (direct dipole sums, see ``meshrecon/dipoles.py``) is
+optional: where no C compiler is available the build skips it and meshrecon falls back
+to NumPy and FMM3D for the quadrature occupancies.
+"""
+
+import sys
+
+from setuptools import Extension, setup
+
+compile_args, link_args = [], []
+if sys.platform.startswith("linux"):
+    # -fno-math-errno lets sqrt vectorise; OpenMP splits the outer loops over the cores.
+    compile_args = ["-O3", "-fno-math-errno", "-fopenmp"]
+    link_args = ["-fopenmp"]
+elif sys.platform == "darwin":
+    compile_args = ["-O3", "-fno-math-errno"]
+elif sys.platform == "win32":
+    compile_args = ["/O2", "/openmp"]
+
+setup(
+    ext_modules=[
+        Extension(
+            "meshrecon._dipole_kernels",
+            sources=["meshrecon/_dipole_kernels.c"],
+            extra_compile_args=compile_args,
+            extra_link_args=link_args,
+            optional=True,
+        )
+    ]
+)
