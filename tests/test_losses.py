@@ -75,6 +75,8 @@ OCCUPANCIES = [
     SoftOccupancy(VertexQuadrature(method="fmm", eps=1e-12), beta=6.0),
     SoftOccupancy(FaceQuadrature(method="dense"), beta=6.0, kind="sigmoid"),
     SoftOccupancy(FaceQuadrature(method="fmm", eps=1e-12), beta=6.0, kind="sigmoid"),
+    SoftOccupancy(VertexQuadrature(method="compiled"), beta=6.0, kind="sigmoid"),
+    SoftOccupancy(FaceQuadrature(method="compiled"), beta=6.0),
     SignedDistance(tau=2.0),
 ]
 
