@@ -8,22 +8,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
+from _timing import best_of
 
 from meshrecon.harmonics import laplacian_eigenbasis
 from meshrecon.laplacian import mixed_laplacian
 from meshrecon.templates import lv_template
 
 
-def best_of(fn, repeat):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main():

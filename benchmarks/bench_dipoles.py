@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
+from _timing import best_of
 
 from meshrecon import dipoles
 
@@ -31,13 +31,6 @@ def surface_points(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return X, M
 
 
-def timed(fn, repeat):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main():
@@ -61,7 +54,7 @@ def main():
                     o = dipoles.dipole_sum(X, M, Q, method, args.eps)
                     return (o, *dipoles.dipole_sum_vjp(X, M, Q, w, method, args.eps))
 
-                sec, out = timed(run, args.repeat)
+                sec, out = best_of(run, args.repeat)
                 ref = out if ref is None else ref
                 diff = max(float(np.abs(a - b).max() / np.abs(b).max()) for a, b in zip(out, ref))
                 print(json.dumps({

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import igl
 import numpy as np
+from _timing import best_of
 
 from meshrecon.dipoles import chosen_method, compiled_info
 from meshrecon.losses import soft_dice_loss
@@ -23,13 +23,6 @@ from meshrecon.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, V
 from meshrecon.templates import lv_template
 
 
-def best_of(fn, repeat):
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def value_and_gradient(model, V, F, P, y):
@@ -60,10 +53,10 @@ def main():
     for n in args.points:
         P = rng.uniform(lo, hi, (n, 3))
         y = (np.asarray(igl.fast_winding_number(V, F, P)) > 0.5).astype(float)
-        t_fwn = best_of(lambda: igl.fast_winding_number(V, F, P), max(args.repeat, 3))
+        t_fwn = best_of(lambda: igl.fast_winding_number(V, F, P), max(args.repeat, 3))[0]
         for name in args.models:
             m = models[name]
-            sec = best_of(lambda: value_and_gradient(m, V, F, P, y), args.repeat)
+            sec = best_of(lambda: value_and_gradient(m, V, F, P, y), args.repeat)[0]
             times[name].append(sec)
             inner = getattr(m, "model", m)
             sources = {"vertex": V.shape[0], "face": F.shape[0]}.get(name)

@@ -52,8 +52,8 @@ def test_reads_ascii_and_big_endian_ply_written_by_open3d(tmp_path, template_sma
     np.testing.assert_allclose(m.V, t.V, atol=1e-4)
     np.testing.assert_array_equal(m.F, t.F)
     be = tmp_path / "be.ply"
-    header = (f"ply\nformat binary_big_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
-              f"property float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n")
+    header = ("ply\nformat binary_big_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+              "property float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n")
     V, F = _meshes.tetrahedron()
     body = V.astype(">f4").tobytes() + b"".join(b"\x03" + f.astype(">i4").tobytes() for f in F)
     be.write_bytes(header.encode() + body)
