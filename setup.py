@@ -11,13 +11,14 @@ from setuptools import Extension, setup
 
 compile_args, link_args = [], []
 if sys.platform.startswith("linux"):
-    # -fno-math-errno lets sqrt vectorise; OpenMP splits the outer loops over the cores.
-    compile_args = ["-O3", "-fno-math-errno", "-fopenmp"]
-    link_args = ["-fopenmp"]
+    # -fno-math-errno lets sqrt vectorise; -fopenmp-simd honours the loops' "omp simd"
+    # pragmas without the OpenMP runtime (the threads are plain pthreads: fork-safe).
+    compile_args = ["-O3", "-fno-math-errno", "-fopenmp-simd", "-pthread"]
+    link_args = ["-pthread"]
 elif sys.platform == "darwin":
-    compile_args = ["-O3", "-fno-math-errno"]
+    compile_args = ["-O3", "-fno-math-errno", "-pthread"]
 elif sys.platform == "win32":
-    compile_args = ["/O2", "/openmp"]
+    compile_args = ["/O2"]
 
 setup(
     ext_modules=[

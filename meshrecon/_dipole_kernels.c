@@ -8,16 +8,25 @@
  * The same numbers as the dense NumPy reference up to the order of summation. Pairs with
  * r = 0 are skipped (the kernel is singular there). Arrays are structure-of-arrays
  * (x, y, z separately) so the inner loops vectorise; the outer loops are split over
- * OpenMP threads where the compiler supports it. Called from Python through ctypes; the
+ * POSIX threads (see "threads" below). Called from Python through ctypes; the
  * module init below only makes the shared object a valid (empty) extension module.
  */
 #include <Python.h>
 #include <math.h>
 #include <stddef.h>
 #include <stdlib.h>
-#ifdef _OPENMP
-#include <omp.h>
+#if defined(__unix__) || defined(__APPLE__)
+/* (Python.h defines _GNU_SOURCE on Linux, which sched_getaffinity needs.) */
+#include <pthread.h>
+#include <unistd.h>
+#ifdef __linux__
+#include <sched.h>
 #endif
+#define MR_THREADS 1
+#else
+#define MR_THREADS 0
+#endif
+#define MR_MAX_THREADS 64
 
 /* On x86-64 with GCC or Clang each inner loop exists three times: AVX-512 (8 doubles a
  * vector), AVX2 + FMA (4) and the portable baseline; each call picks the best the CPU has.
@@ -267,34 +276,104 @@ static mr_adjoint_fn pick_adjoint(void) {
     return adjoint_base;
 }
 
+/* ---- threads ------------------------------------------------------------------------
+ * Plain POSIX threads, started and joined inside each call: no pool survives a call, so a
+ * process may fork (multiprocessing) after using the sums and the child can use them too.
+ * (With OpenMP's GNU runtime a forked child hangs at its first parallel region.) */
+
+/* Threads a call uses: MESHRECON_THREADS, else OMP_NUM_THREADS, else the CPUs this process
+ * may run on; 1 where POSIX threads are unavailable. */
+int mr_num_threads(void) {
+#if MR_THREADS
+    const char *names[2] = {"MESHRECON_THREADS", "OMP_NUM_THREADS"};
+    for (int i = 0; i < 2; ++i) {
+        const char *v = getenv(names[i]);
+        if (v != NULL && atoi(v) >= 1) return atoi(v) > MR_MAX_THREADS ? MR_MAX_THREADS : atoi(v);
+    }
+#ifdef __linux__
+    cpu_set_t set;
+    if (sched_getaffinity(0, sizeof(set), &set) == 0) {
+        int n = CPU_COUNT(&set);
+        if (n >= 1) return n > MR_MAX_THREADS ? MR_MAX_THREADS : n;
+    }
+#endif
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n < 1 ? 1 : (n > MR_MAX_THREADS ? MR_MAX_THREADS : (int)n);
+#else
+    return 1;
+#endif
+}
+
+typedef struct {
+    const double *xs, *ys, *zs, *mx, *my, *mz, *qx, *qy, *qz, *w;
+    ptrdiff_t ns, nq, lo, hi; /* this thread's queries (forward) or sources (adjoint) */
+    double *out, *acc;
+    mr_forward_fn forward;
+    mr_adjoint_fn adjoint;
+} mr_job;
+
+static void *forward_range(void *arg) {
+    const mr_job *j = (const mr_job *)arg;
+    for (ptrdiff_t q = j->lo; q < j->hi; ++q)
+        j->out[q] = j->forward(j->qx[q], j->qy[q], j->qz[q], j->xs, j->ys, j->zs, j->mx, j->my, j->mz, j->ns);
+    return NULL;
+}
+
+/* Query blocks are the outer loop: the thread runs all its sources over one cached block
+ * before the next. */
+static void *adjoint_range(void *arg) {
+    const mr_job *j = (const mr_job *)arg;
+    for (ptrdiff_t b = 0; b < j->nq; b += MR_BLOCK) {
+        ptrdiff_t n = j->nq - b < MR_BLOCK ? j->nq - b : MR_BLOCK;
+        for (ptrdiff_t s = j->lo; s < j->hi; ++s)
+            j->adjoint(j->xs[s], j->ys[s], j->zs[s], j->mx[s], j->my[s], j->mz[s], j->qx + b, j->qy + b, j->qz + b,
+                       j->w + b, n, j->acc + 7 * s);
+    }
+    return NULL;
+}
+
+/* Split [0, n) over the threads (one if the work is small) and run fn on each share. */
+static void run_split(mr_job base, ptrdiff_t n, ptrdiff_t pairs, void *(*fn)(void *)) {
+    int nt = pairs < 4000000 ? 1 : mr_num_threads();
+    if (nt > n) nt = n < 1 ? 1 : (int)n;
+    mr_job jobs[MR_MAX_THREADS];
+    for (int t = 0; t < nt; ++t) {
+        jobs[t] = base;
+        jobs[t].lo = n * t / nt;
+        jobs[t].hi = n * (t + 1) / nt;
+    }
+#if MR_THREADS
+    pthread_t tid[MR_MAX_THREADS];
+    int started[MR_MAX_THREADS];
+    for (int t = 1; t < nt; ++t) started[t] = pthread_create(&tid[t], NULL, fn, &jobs[t]) == 0;
+    fn(&jobs[0]);
+    for (int t = 1; t < nt; ++t) {
+        if (started[t])
+            pthread_join(tid[t], NULL);
+        else
+            fn(&jobs[t]); /* could not start a thread: do its share here */
+    }
+#else
+    for (int t = 0; t < nt; ++t) fn(&jobs[t]);
+#endif
+}
+
 /* o[q] for q < nq. */
 void mr_dipole_forward(const double *xs, const double *ys, const double *zs, const double *mx, const double *my,
                        const double *mz, ptrdiff_t ns, const double *qx, const double *qy, const double *qz,
                        ptrdiff_t nq, double *out) {
-    mr_forward_fn one = pick_forward();
-    ptrdiff_t q;
-#pragma omp parallel for schedule(static)
-    for (q = 0; q < nq; ++q) out[q] = one(qx[q], qy[q], qz[q], xs, ys, zs, mx, my, mz, ns);
+    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, NULL, ns, nq, 0, 0, out, NULL, pick_forward(), NULL};
+    run_split(j, nq, ns * nq, forward_range);
 }
 
 /* gX, gM (3 x ns, structure of arrays: gx[0..ns), gx[ns..2ns), gx[2ns..3ns)); acc is scratch
- * of 7 * ns doubles. Query blocks are the outer loop: every thread runs its own sources
- * (the same static share in every block) over one cached block before the next. */
+ * of 7 * ns doubles. */
 void mr_dipole_adjoint(const double *xs, const double *ys, const double *zs, const double *mx, const double *my,
                        const double *mz, ptrdiff_t ns, const double *qx, const double *qy, const double *qz,
                        const double *w, ptrdiff_t nq, double *gx, double *gm, double *acc) {
-    mr_adjoint_fn one = pick_adjoint();
     for (ptrdiff_t i = 0; i < 7 * ns; ++i) acc[i] = 0.0;
-#pragma omp parallel
-    {
-        for (ptrdiff_t b = 0; b < nq; b += MR_BLOCK) {
-            ptrdiff_t n = nq - b < MR_BLOCK ? nq - b : MR_BLOCK;
-            ptrdiff_t s;
-#pragma omp for schedule(static) nowait
-            for (s = 0; s < ns; ++s)
-                one(xs[s], ys[s], zs[s], mx[s], my[s], mz[s], qx + b, qy + b, qz + b, w + b, n, acc + 7 * s);
-        }
-    }
+    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, w, ns, nq, 0, 0, NULL, acc, NULL, pick_adjoint()};
+    run_split(j, ns, ns * nq, adjoint_range);
     for (ptrdiff_t s = 0; s < ns; ++s) {
         const double *a = acc + 7 * s;
         gm[s] = a[0] * MR_INV_4PI;
@@ -304,15 +383,6 @@ void mr_dipole_adjoint(const double *xs, const double *ys, const double *zs, con
         gx[ns + s] = (my[s] * a[3] - a[5]) * MR_INV_4PI;
         gx[2 * ns + s] = (mz[s] * a[3] - a[6]) * MR_INV_4PI;
     }
-}
-
-/* Threads OpenMP would use (1 without OpenMP). */
-int mr_num_threads(void) {
-#ifdef _OPENMP
-    return omp_get_max_threads();
-#else
-    return 1;
-#endif
 }
 
 static struct PyModuleDef mr_module = {PyModuleDef_HEAD_INIT, "_dipole_kernels",

@@ -15,8 +15,9 @@ for a cotangent ``w`` (``dL/do``), by three strategies with the same numbers:
 * ``"dense"``: direct summation in NumPy, chunked over queries so memory stays bounded
   (about ``chunk * n_sources * 8`` bytes a temporary); the reference.
 * ``"compiled"``: the same direct summation in C (``meshrecon/_dipole_kernels.c``, built by
-  ``pip install``; AVX-512 or AVX2 where the CPU has them, OpenMP threads over the cores,
-  ``OMP_NUM_THREADS`` honoured), called through ctypes. It differs from ``"dense"`` by
+  ``pip install``; AVX-512 or AVX2 where the CPU has them, POSIX threads over the cores,
+  ``MESHRECON_THREADS`` or ``OMP_NUM_THREADS`` honoured; no thread pool outlives a call, so
+  it is safe to use before and after ``fork``), called through ctypes. It differs from ``"dense"`` by
   rounding only (relative differences ~1e-15: the order of the sums, and ``1/sqrt`` by a
   hardware estimate refined with Newton steps to full double precision). Optional: where no compiler was available at install
   time, :func:`compiled_available` is false and ``"auto"`` never picks it.
@@ -103,7 +104,7 @@ def compiled_available() -> bool:
 
 
 def compiled_info() -> dict:
-    """How the compiled sums run here: ``available``, ``threads`` (OpenMP) and ``simd_width``
+    """How the compiled sums run here: ``available``, ``threads`` (per call) and ``simd_width``
     (doubles a vector: 8 AVX-512, 4 AVX2 + FMA, 1 portable; ``MESHRECON_SIMD`` caps it)."""
     lib = _library()
     if lib is None:

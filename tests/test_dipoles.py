@@ -3,6 +3,7 @@ import pytest
 
 import _meshes
 from meshrecon import geometry as G
+import os
 import subprocess
 import sys
 
@@ -58,11 +59,36 @@ def test_compiled_agrees_with_dense_to_rounding(layer, width, monkeypatch):
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
 
 
-def test_compiled_threads_follow_omp_num_threads():
+@pytest.mark.parametrize("env,threads", [({"OMP_NUM_THREADS": "1"}, "1"), ({"MESHRECON_THREADS": "3"}, "3"),
+                                         ({"MESHRECON_THREADS": "2", "OMP_NUM_THREADS": "5"}, "2")])
+def test_compiled_threads_follow_the_environment(env, threads):
     code = "from meshrecon.dipoles import compiled_info; print(compiled_info()['threads'])"
-    env = dict(__import__("os").environ, OMP_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
-    assert out.stdout.strip() == "1"
+    full = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MESHRECON_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**full, **env})
+    assert out.stdout.strip() == threads
+
+
+def test_compiled_threads_agree_and_survive_fork(layer, monkeypatch):
+    X, M, Q = layer
+    w = np.random.default_rng(6).standard_normal(Q.shape[0])
+    Q4, w4 = np.tile(Q, (4, 1)), np.tile(w, 4)  # enough pairs for the calls to start threads
+    monkeypatch.setenv("MESHRECON_THREADS", "1")
+    one = (dipole_sum(X, M, Q4, "compiled"), *dipole_sum_vjp(X, M, Q4, w4, "compiled"))
+    monkeypatch.setenv("MESHRECON_THREADS", "3")
+    three = (dipole_sum(X, M, Q4, "compiled"), *dipole_sum_vjp(X, M, Q4, w4, "compiled"))
+    for a, b in zip(one, three):
+        np.testing.assert_array_equal(a, b)  # each output is summed by one thread, in one order
+    # a forked child can use the sums after the parent did (an OpenMP pool would hang it)
+    code = ("import multiprocessing as mp, numpy as np\n"
+            "from meshrecon.dipoles import dipole_sum\n"
+            "X = np.random.default_rng(0).normal(size=(2000, 3)); Q = 3 * X[:, ::-1].copy()\n"
+            "Q = np.tile(Q, (10, 1)); o = dipole_sum(X, X, Q, 'compiled')\n"
+            "def child(_): return float(dipole_sum(X, X, Q, 'compiled')[0])\n"
+            "with mp.get_context('fork').Pool(2) as p: r = p.map(child, range(2))\n"
+            "print(r == [float(o[0])] * 2)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "MESHRECON_THREADS": "2"})
+    assert out.returncode == 0 and out.stdout.strip() == "True", out.stderr
 
 
 @pytest.mark.parametrize("method", ["dense", "compiled", "fmm"])
