@@ -31,13 +31,14 @@ for a cotangent ``w`` (``dL/do``), by three strategies with the same numbers:
 queries number more than ``FMM_MIN_SIDE``, then FMM; without the compiled kernel, dense
 NumPy up to ``DENSE_MAX_PAIRS`` pairs and FMM above. The crossovers are measured by
 ``benchmarks/bench_dipoles.py``: on 2 cores with AVX-512 the compiled forward + adjoint
-costs about 1.4 ns a pair, FMM3D (``eps=1e-6``) tens of microseconds a point, and the
-compiled sum still won at 32 000 sources x 400 000 points (17.6 s vs 31.4 s). A query that coincides with a
+costs 0.9-1.4 ns a pair, FMM3D (``eps=1e-6``) tens of microseconds a point, and the
+compiled sum still won at 32 000 sources x 400 000 points (17.5 s vs 22.0 s). A query that coincides with a
 source skips that source (as FMM3D does): the kernel is singular there.
 
 Why a compiled direct sum rather than the FMM: the PyPI build of FMM3D is single-threaded
 with about 0.1 s of fixed cost a call; for the 4 000 vertices of an 8 000-face template and
-50 000 points it takes 0.7 s (forward) + 0.9 s (adjoint with Hessians) at ``eps=1e-6``. The
+50 000 points it takes 0.7 s (forward) + 0.9 s (adjoint with Hessians) at ``eps=1e-6``;
+the compiled forward + adjoint takes 0.18 s. The
 direct sum is 2e8 pairs, a few nanoseconds each on one core when vectorised: exact, and
 faster until both sides reach tens of thousands.
 """
