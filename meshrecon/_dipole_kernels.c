@@ -27,6 +27,9 @@
 #define MR_THREADS 0
 #endif
 #define MR_MAX_THREADS 64
+#if defined(_MSC_VER) && !defined(restrict)
+#define restrict __restrict
+#endif
 
 /* On x86-64 with GCC or Clang each inner loop exists three times: AVX-512 (8 doubles a
  * vector), AVX2 + FMA (4) and the portable baseline; each call picks the best the CPU has.
