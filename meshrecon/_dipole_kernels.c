@@ -27,6 +27,7 @@
 #define MR_THREADS 0
 #endif
 #define MR_MAX_THREADS 64
+#define MR_ABI_VERSION 1
 #if defined(_MSC_VER) && !defined(restrict)
 #define restrict __restrict
 #endif
@@ -387,6 +388,9 @@ void mr_dipole_adjoint(const double *xs, const double *ys, const double *zs, con
         gx[2 * ns + s] = (mz[s] * a[3] - a[6]) * MR_INV_4PI;
     }
 }
+
+/* Bumped whenever a signature changes; meshrecon.dipoles refuses a stale build. */
+int mr_abi_version(void) { return MR_ABI_VERSION; }
 
 static struct PyModuleDef mr_module = {PyModuleDef_HEAD_INIT, "_dipole_kernels",
                                        "Compiled dipole sums; used through ctypes by meshrecon.dipoles.", -1, NULL,

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib.util
+import warnings
 
 import numpy as np
 
@@ -75,27 +76,41 @@ _CHUNK_ELEMENTS = 2_000_000  # pairs per dense chunk (about 16 MB a temporary)
 
 
 METHODS = ("auto", "dense", "compiled", "fmm")
+_ABI_VERSION = 1  # must match MR_ABI_VERSION in _dipole_kernels.c
 _LIB = None
 
 
+def _load(path: str):
+    lib = ctypes.CDLL(path)
+    lib.mr_abi_version.restype = ctypes.c_int
+    found = int(lib.mr_abi_version())
+    if found != _ABI_VERSION:
+        raise OSError(f"interface version {found}, expected {_ABI_VERSION}")
+    dp, n = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS"), ctypes.c_ssize_t
+    lib.mr_dipole_forward.argtypes = [dp] * 6 + [n] + [dp] * 3 + [n, dp]
+    lib.mr_dipole_forward.restype = None
+    lib.mr_dipole_adjoint.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, dp, dp]
+    lib.mr_dipole_adjoint.restype = None
+    for name in ("mr_num_threads", "mr_simd_width"):
+        getattr(lib, name).argtypes = []
+        getattr(lib, name).restype = ctypes.c_int
+    return lib
+
+
 def _library():
-    """The compiled kernels through ctypes, or ``None`` if they were not built."""
+    """The compiled kernels through ctypes, or ``None`` if they were not built (or are stale)."""
     global _LIB
     if _LIB is None:
         spec = importlib.util.find_spec("meshrecon._dipole_kernels")
         if spec is None or not spec.origin or not spec.origin.endswith((".so", ".pyd", ".dylib")):
             _LIB = False
         else:
-            lib = ctypes.CDLL(spec.origin)
-            dp, n = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS"), ctypes.c_ssize_t
-            lib.mr_dipole_forward.argtypes = [dp] * 6 + [n] + [dp] * 3 + [n, dp]
-            lib.mr_dipole_forward.restype = None
-            lib.mr_dipole_adjoint.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, dp, dp]
-            lib.mr_dipole_adjoint.restype = None
-            for name in ("mr_num_threads", "mr_simd_width"):
-                getattr(lib, name).argtypes = []
-                getattr(lib, name).restype = ctypes.c_int
-            _LIB = lib
+            try:
+                _LIB = _load(spec.origin)
+            except (OSError, AttributeError) as exc:  # a build from an older source tree
+                warnings.warn(f"{spec.origin}: unusable compiled dipole kernels ({exc}); using NumPy/FMM3D. "
+                              "Rebuild them with: pip install -e .", RuntimeWarning, stacklevel=3)
+                _LIB = False
     return _LIB or None
 
 

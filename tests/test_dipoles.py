@@ -168,3 +168,15 @@ def test_bad_inputs(rng):
         dipole_sum_vjp(X, M, Q, np.ones(4))
     with pytest.raises(ValueError, match="prune"):
         dipole_sum_vjp(X, M, Q, np.ones(5), prune=-1.0)
+
+
+def test_a_stale_build_is_refused_with_a_warning(monkeypatch, tmp_path):
+    monkeypatch.setattr(dipoles, "_LIB", None)
+    monkeypatch.setattr(dipoles, "_ABI_VERSION", 999)  # as if the Python side were newer than the build
+    with pytest.warns(RuntimeWarning, match="unusable compiled dipole kernels.*interface version 1, expected 999"
+                                            ".*pip install -e"):
+        assert not compiled_available()
+    assert chosen_method("auto", 100, 100) == "dense"
+    monkeypatch.setattr(dipoles, "_LIB", None)
+    monkeypatch.setattr(dipoles, "_ABI_VERSION", 1)
+    assert compiled_available()
