@@ -25,6 +25,7 @@ setup(
         Extension(
             "meshrecon._dipole_kernels",
             sources=["meshrecon/_dipole_kernels.c"],
+            depends=["meshrecon/_dipole_simd.h"],
             extra_compile_args=compile_args,
             extra_link_args=link_args,
             optional=True,

@@ -123,60 +123,6 @@ MR_AVX2 static inline double hsum_pd(__m256d v) {
     return _mm_cvtsd_f64(_mm_add_sd(lo, _mm_unpackhi_pd(lo, lo)));
 }
 
-MR_AVX2 static double forward_avx2(double qx, double qy, double qz, const double *restrict xs,
-                                   const double *restrict ys, const double *restrict zs, const double *restrict mx,
-                                   const double *restrict my, const double *restrict mz, ptrdiff_t ns) {
-    const __m256d px = _mm256_set1_pd(qx), py = _mm256_set1_pd(qy), pz = _mm256_set1_pd(qz);
-    __m256d acc = _mm256_setzero_pd();
-    ptrdiff_t s = 0;
-    for (; s + 4 <= ns; s += 4) {
-        __m256d rx = _mm256_sub_pd(_mm256_loadu_pd(xs + s), px);
-        __m256d ry = _mm256_sub_pd(_mm256_loadu_pd(ys + s), py);
-        __m256d rz = _mm256_sub_pd(_mm256_loadu_pd(zs + s), pz);
-        __m256d r2 = _mm256_fmadd_pd(rz, rz, _mm256_fmadd_pd(ry, ry, _mm256_mul_pd(rx, rx)));
-        __m256d y = rsqrt_pd(r2);
-        __m256d u = _mm256_fmadd_pd(_mm256_loadu_pd(mz + s), rz,
-                                    _mm256_fmadd_pd(_mm256_loadu_pd(my + s), ry, _mm256_mul_pd(_mm256_loadu_pd(mx + s), rx)));
-        acc = _mm256_fmadd_pd(u, _mm256_mul_pd(y, _mm256_mul_pd(y, y)), acc);
-    }
-    double tail = s < ns ? forward_base(qx, qy, qz, xs + s, ys + s, zs + s, mx + s, my + s, mz + s, ns - s) : 0.0;
-    return hsum_pd(acc) * MR_INV_4PI + tail;
-}
-
-MR_AVX2 static void adjoint_avx2(double x, double y0, double z, double mx, double my, double mz,
-                                 const double *restrict qx, const double *restrict qy, const double *restrict qz,
-                                 const double *restrict w, ptrdiff_t nq, double *acc) {
-    const __m256d sx = _mm256_set1_pd(x), sy = _mm256_set1_pd(y0), sz = _mm256_set1_pd(z);
-    const __m256d vx = _mm256_set1_pd(mx), vy = _mm256_set1_pd(my), vz = _mm256_set1_pd(mz), three = _mm256_set1_pd(3.0);
-    __m256d gmx = _mm256_setzero_pd(), gmy = gmx, gmz = gmx, sw3 = gmx, cx = gmx, cy = gmx, cz = gmx;
-    ptrdiff_t q = 0;
-    for (; q + 4 <= nq; q += 4) {
-        __m256d rx = _mm256_sub_pd(sx, _mm256_loadu_pd(qx + q));
-        __m256d ry = _mm256_sub_pd(sy, _mm256_loadu_pd(qy + q));
-        __m256d rz = _mm256_sub_pd(sz, _mm256_loadu_pd(qz + q));
-        __m256d r2 = _mm256_fmadd_pd(rz, rz, _mm256_fmadd_pd(ry, ry, _mm256_mul_pd(rx, rx)));
-        __m256d y = rsqrt_pd(r2), y2 = _mm256_mul_pd(y, y);
-        __m256d w3 = _mm256_mul_pd(_mm256_loadu_pd(w + q), _mm256_mul_pd(y2, y));
-        __m256d u = _mm256_fmadd_pd(vz, rz, _mm256_fmadd_pd(vy, ry, _mm256_mul_pd(vx, rx)));
-        __m256d w5 = _mm256_mul_pd(_mm256_mul_pd(three, w3), _mm256_mul_pd(u, y2));
-        gmx = _mm256_fmadd_pd(w3, rx, gmx);
-        gmy = _mm256_fmadd_pd(w3, ry, gmy);
-        gmz = _mm256_fmadd_pd(w3, rz, gmz);
-        sw3 = _mm256_add_pd(sw3, w3);
-        cx = _mm256_fmadd_pd(w5, rx, cx);
-        cy = _mm256_fmadd_pd(w5, ry, cy);
-        cz = _mm256_fmadd_pd(w5, rz, cz);
-    }
-    acc[0] += hsum_pd(gmx);
-    acc[1] += hsum_pd(gmy);
-    acc[2] += hsum_pd(gmz);
-    acc[3] += hsum_pd(sw3);
-    acc[4] += hsum_pd(cx);
-    acc[5] += hsum_pd(cy);
-    acc[6] += hsum_pd(cz);
-    if (q < nq) adjoint_base(x, y0, z, mx, my, mz, qx + q, qy + q, qz + q, w + q, nq - q, acc);
-}
-
 /* AVX-512: the 14-bit estimate of 1/sqrt and two Newton steps (1e-4 -> 1e-9 -> 1e-16). */
 MR_AVX512 static inline __m512d rsqrt_pd8(__m512d r2) {
     const __m512d half = _mm512_set1_pd(0.5), three_halves = _mm512_set1_pd(1.5);
@@ -189,60 +135,50 @@ MR_AVX512 static inline __m512d rsqrt_pd8(__m512d r2) {
     return _mm512_maskz_mov_pd(ok, y);
 }
 
-MR_AVX512 static double forward_avx512(double qx, double qy, double qz, const double *restrict xs,
-                                       const double *restrict ys, const double *restrict zs,
-                                       const double *restrict mx, const double *restrict my,
-                                       const double *restrict mz, ptrdiff_t ns) {
-    const __m512d px = _mm512_set1_pd(qx), py = _mm512_set1_pd(qy), pz = _mm512_set1_pd(qz);
-    __m512d acc = _mm512_setzero_pd();
-    ptrdiff_t s = 0;
-    for (; s + 8 <= ns; s += 8) {
-        __m512d rx = _mm512_sub_pd(_mm512_loadu_pd(xs + s), px);
-        __m512d ry = _mm512_sub_pd(_mm512_loadu_pd(ys + s), py);
-        __m512d rz = _mm512_sub_pd(_mm512_loadu_pd(zs + s), pz);
-        __m512d r2 = _mm512_fmadd_pd(rz, rz, _mm512_fmadd_pd(ry, ry, _mm512_mul_pd(rx, rx)));
-        __m512d y = rsqrt_pd8(r2);
-        __m512d u = _mm512_fmadd_pd(_mm512_loadu_pd(mz + s), rz,
-                                    _mm512_fmadd_pd(_mm512_loadu_pd(my + s), ry, _mm512_mul_pd(_mm512_loadu_pd(mx + s), rx)));
-        acc = _mm512_fmadd_pd(u, _mm512_mul_pd(y, _mm512_mul_pd(y, y)), acc);
-    }
-    double tail = s < ns ? forward_base(qx, qy, qz, xs + s, ys + s, zs + s, mx + s, my + s, mz + s, ns - s) : 0.0;
-    return _mm512_reduce_add_pd(acc) * MR_INV_4PI + tail;
-}
+/* The vector loops, written once in _dipole_simd.h against a few macros and instantiated
+ * for each width. */
+#define MR_V __m256d
+#define MR_W 4
+#define MR_VATTR MR_AVX2
+#define MR_NAME(base) base##_avx2
+#define MR_SET1 _mm256_set1_pd
+#define MR_ZERO _mm256_setzero_pd
+#define MR_LOAD _mm256_loadu_pd
+#define MR_ADD _mm256_add_pd
+#define MR_SUB _mm256_sub_pd
+#define MR_MUL _mm256_mul_pd
+#define MR_FMADD _mm256_fmadd_pd
+#define MR_RSQRT rsqrt_pd
+#define MR_HSUM hsum_pd
+#include "_dipole_simd.h"
+#undef MR_V
+#undef MR_W
+#undef MR_VATTR
+#undef MR_NAME
+#undef MR_SET1
+#undef MR_ZERO
+#undef MR_LOAD
+#undef MR_ADD
+#undef MR_SUB
+#undef MR_MUL
+#undef MR_FMADD
+#undef MR_RSQRT
+#undef MR_HSUM
 
-MR_AVX512 static void adjoint_avx512(double x, double y0, double z, double mx, double my, double mz,
-                                     const double *restrict qx, const double *restrict qy, const double *restrict qz,
-                                     const double *restrict w, ptrdiff_t nq, double *acc) {
-    const __m512d sx = _mm512_set1_pd(x), sy = _mm512_set1_pd(y0), sz = _mm512_set1_pd(z);
-    const __m512d vx = _mm512_set1_pd(mx), vy = _mm512_set1_pd(my), vz = _mm512_set1_pd(mz), three = _mm512_set1_pd(3.0);
-    __m512d gmx = _mm512_setzero_pd(), gmy = gmx, gmz = gmx, sw3 = gmx, cx = gmx, cy = gmx, cz = gmx;
-    ptrdiff_t q = 0;
-    for (; q + 8 <= nq; q += 8) {
-        __m512d rx = _mm512_sub_pd(sx, _mm512_loadu_pd(qx + q));
-        __m512d ry = _mm512_sub_pd(sy, _mm512_loadu_pd(qy + q));
-        __m512d rz = _mm512_sub_pd(sz, _mm512_loadu_pd(qz + q));
-        __m512d r2 = _mm512_fmadd_pd(rz, rz, _mm512_fmadd_pd(ry, ry, _mm512_mul_pd(rx, rx)));
-        __m512d y = rsqrt_pd8(r2), y2 = _mm512_mul_pd(y, y);
-        __m512d w3 = _mm512_mul_pd(_mm512_loadu_pd(w + q), _mm512_mul_pd(y2, y));
-        __m512d u = _mm512_fmadd_pd(vz, rz, _mm512_fmadd_pd(vy, ry, _mm512_mul_pd(vx, rx)));
-        __m512d w5 = _mm512_mul_pd(_mm512_mul_pd(three, w3), _mm512_mul_pd(u, y2));
-        gmx = _mm512_fmadd_pd(w3, rx, gmx);
-        gmy = _mm512_fmadd_pd(w3, ry, gmy);
-        gmz = _mm512_fmadd_pd(w3, rz, gmz);
-        sw3 = _mm512_add_pd(sw3, w3);
-        cx = _mm512_fmadd_pd(w5, rx, cx);
-        cy = _mm512_fmadd_pd(w5, ry, cy);
-        cz = _mm512_fmadd_pd(w5, rz, cz);
-    }
-    acc[0] += _mm512_reduce_add_pd(gmx);
-    acc[1] += _mm512_reduce_add_pd(gmy);
-    acc[2] += _mm512_reduce_add_pd(gmz);
-    acc[3] += _mm512_reduce_add_pd(sw3);
-    acc[4] += _mm512_reduce_add_pd(cx);
-    acc[5] += _mm512_reduce_add_pd(cy);
-    acc[6] += _mm512_reduce_add_pd(cz);
-    if (q < nq) adjoint_base(x, y0, z, mx, my, mz, qx + q, qy + q, qz + q, w + q, nq - q, acc);
-}
+#define MR_V __m512d
+#define MR_W 8
+#define MR_VATTR MR_AVX512
+#define MR_NAME(base) base##_avx512
+#define MR_SET1 _mm512_set1_pd
+#define MR_ZERO _mm512_setzero_pd
+#define MR_LOAD _mm512_loadu_pd
+#define MR_ADD _mm512_add_pd
+#define MR_SUB _mm512_sub_pd
+#define MR_MUL _mm512_mul_pd
+#define MR_FMADD _mm512_fmadd_pd
+#define MR_RSQRT rsqrt_pd8
+#define MR_HSUM _mm512_reduce_add_pd
+#include "_dipole_simd.h"
 #endif
 
 /* Vector width the CPU offers: 8 (AVX-512), 4 (AVX2 + FMA) or 1 (portable loops);

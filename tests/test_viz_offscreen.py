@@ -76,6 +76,12 @@ def test_bad_inputs_are_named(template_small):
         render_offscreen(t.V, t.F, width=3)
     with pytest.raises(ValueError, match="color"):
         vertex_colors(4, color=(2.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="field: expected finite"):
+        vertex_colors(2, field=[0.0, np.nan])
+    with pytest.raises(ValueError, match="background"):
+        render_offscreen(t.V, t.F, background=(1.0, 1.0))
+    with pytest.raises(ValueError, match="supersample"):
+        render_offscreen(t.V, t.F, supersample=1.5)
     with pytest.raises(ValueError, match="up"):
         view_cameras(t.V, up=(0.0, 0.0, 0.0))
 
