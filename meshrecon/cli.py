@@ -127,8 +127,7 @@ def _cmd_demo(args) -> int:
 
 def _cmd_render(args) -> int:
     from .io.meshes import read_mesh
-    from .viz.offscreen import RenderingUnavailable, render_offscreen
-    from .viz.plots import render_mesh
+    from .viz.offscreen import render_png
 
     mesh = read_mesh(args.mesh)
     field = None
@@ -137,28 +136,23 @@ def _cmd_render(args) -> int:
             have = ", ".join(sorted(mesh.vertex_attributes)) or "none"
             raise ValueError(f"--field: {args.mesh} has no vertex property {args.field!r} (it has: {have})")
         field = mesh.vertex_attributes[args.field]
-    views = [tuple(map(float, v.split(","))) for v in args.views]
-    if args.backend in ("auto", "open3d"):
-        try:
-            render_offscreen(mesh.V, mesh.F, args.out, field=field, cmap=args.cmap, views=views,
-                             width=args.size[0], height=args.size[1])
-            print(f"wrote {args.out} (Open3D, {len(views)} view(s) of {args.size[0]} x {args.size[1]})")
-            return 0
-        except RenderingUnavailable as exc:
-            if args.backend == "open3d":
-                raise
-            print(f"meshrecon render: falling back to matplotlib: {exc}", file=sys.stderr)
-    render_mesh(mesh.V, mesh.F, args.out, field=field, cmap=args.cmap, views=views)
-    print(f"wrote {args.out} (matplotlib, {len(views)} view(s))")
+    views = args.views
+    how = render_png(mesh.V, mesh.F, args.out, field=field, cmap=args.cmap, views=views, width=args.size[0],
+                     height=args.size[1], backend=args.backend)
+    if "note" in how:
+        print(f"meshrecon render: falling back to matplotlib: {how['note']}", file=sys.stderr)
+    if how["backend"] == "open3d":
+        print(f"wrote {args.out} (Open3D, {len(views)} view(s) of {args.size[0]} x {args.size[1]})")
+    else:
+        print(f"wrote {args.out} (matplotlib, {len(views)} view(s))")
     return 0
 
 
-def _view(text: str) -> str:
+def _view(text: str) -> tuple:
     parts = text.split(",")
     try:
         if len(parts) == 2:
-            [float(x) for x in parts]
-            return text
+            return tuple(float(x) for x in parts)
     except ValueError:
         pass
     raise argparse.ArgumentTypeError(f"expected ELEVATION,AZIMUTH in degrees (e.g. 15,-60), got {text!r}")
@@ -352,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="PNG file")
     r.add_argument("--field", help="colour by this PLY vertex property (e.g. region)")
     r.add_argument("--cmap", default="coolwarm", help="matplotlib colour map of --field (default coolwarm)")
-    r.add_argument("--views", nargs="+", type=_view, default=["15,-60", "15,30"], metavar="ELEV,AZIM",
+    r.add_argument("--views", nargs="+", type=_view, default=[(15.0, -60.0), (15.0, 30.0)], metavar="ELEV,AZIM",
                    help="camera elevation,azimuth in degrees about world +z (default: 15,-60 15,30)")
     r.add_argument("--size", nargs=2, type=int, default=[480, 400], metavar=("W", "H"), help="pixels per view")
     r.add_argument("--backend", choices=["auto", "open3d", "matplotlib"], default="auto",

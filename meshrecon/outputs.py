@@ -37,18 +37,6 @@ def json_safe(obj, reason: str = "not a finite number"):
     return obj
 
 
-def _write_render(V, F, path) -> dict:
-    from .viz.offscreen import RenderingUnavailable, render_offscreen
-    from .viz.plots import render_mesh
-
-    try:
-        render_offscreen(V, F, path)
-        return {"render": os.path.basename(path), "render_backend": "open3d"}
-    except RenderingUnavailable as exc:
-        render_mesh(V, F, path)
-        return {"render": os.path.basename(path), "render_backend": "matplotlib", "render_note": str(exc)}
-
-
 def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bool = True,
                       render: bool = False) -> dict:
     """Write ``mesh.ply``, ``report.json``, ``params.npz`` and ``overlay.png`` to ``out_dir``.
@@ -87,7 +75,12 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
                           title=f"meshrecon fit: Dice {d:.3f} on the labelled points, GAR {report['gar']:.3f}")
             report["outputs"]["overlay"] = "overlay.png"
         if render:
-            report["outputs"].update(_write_render(result.V, result.F, os.path.join(tmp, "render.png")))
+            from .viz.offscreen import render_png
+
+            how = render_png(result.V, result.F, os.path.join(tmp, "render.png"))
+            report["outputs"].update({"render": "render.png", "render_backend": how["backend"]})
+            if "note" in how:
+                report["outputs"]["render_note"] = how["note"]
         with open(os.path.join(tmp, "report.json"), "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2, allow_nan=False)
         os.chmod(tmp, 0o755)

@@ -7,6 +7,7 @@ from meshrecon.viz import offscreen
 from meshrecon.viz.offscreen import (
     RenderingUnavailable,
     render_offscreen,
+    render_png,
     rendering_status,
     vertex_colors,
     view_cameras,
@@ -111,6 +112,21 @@ def test_a_crashing_renderer_becomes_a_clear_error(template_small, monkeypatch):
     assert status["available"] is False and "mesa-vulkan-drivers" in status["reason"]
     monkeypatch.undo()
     assert rendering_status(refresh=True)["available"]
+
+
+def test_render_png_falls_back_to_matplotlib_with_the_reason(template_small, monkeypatch, tmp_path):
+    t = template_small
+    assert render_png(t.V, t.F, tmp_path / "a.png", width=64, height=64) == {"backend": "open3d"}
+    assert render_png(t.V, t.F, tmp_path / "b.png", backend="matplotlib") == {"backend": "matplotlib"}
+    monkeypatch.setattr(offscreen, "WORKER_MODULE", "meshrecon.viz.no_such_worker")
+    how = render_png(t.V, t.F, tmp_path / "c.png", width=32, height=32)
+    assert how["backend"] == "matplotlib" and "mesa-vulkan-drivers" in how["note"]
+    assert (tmp_path / "c.png").read_bytes()[:8] == PNG
+    with pytest.raises(RenderingUnavailable):
+        render_png(t.V, t.F, tmp_path / "d.png", width=32, height=32, backend="open3d")
+    with pytest.raises(ValueError, match="backend: expected 'auto', 'open3d' or 'matplotlib', got 'gpu'"):
+        render_png(t.V, t.F, tmp_path / "e.png", backend="gpu")
+    assert not (tmp_path / "d.png").exists() and not (tmp_path / "e.png").exists()
 
 
 def test_a_blank_image_is_not_a_picture(template_small, monkeypatch, tmp_path):

@@ -32,6 +32,7 @@ __all__ = [
     "RenderingUnavailable",
     "RENDERING_HINT",
     "render_offscreen",
+    "render_png",
     "rendering_status",
     "vertex_colors",
     "view_cameras",
@@ -211,6 +212,37 @@ def render_offscreen(V, F, path=None, field=None, cmap: str = "coolwarm", clim=N
             with open(tmp, "wb") as fh:
                 matplotlib.image.imsave(fh, picture, format="png")
     return picture
+
+
+def render_png(V, F, path, field=None, cmap: str = "coolwarm", views=((15.0, -60.0), (15.0, 30.0)),
+               width: int = 480, height: int = 400, backend: str = "auto") -> dict:
+    """Render a mesh to a PNG with Open3D, or with matplotlib where Open3D cannot render.
+
+    ``backend="auto"`` tries :func:`render_offscreen` and falls back to
+    :func:`meshrecon.viz.render_mesh` on :class:`RenderingUnavailable`; ``"open3d"`` raises
+    it instead; ``"matplotlib"`` does not try Open3D.
+
+    Returns
+    -------
+    dict
+        ``backend`` (``"open3d"`` or ``"matplotlib"``) and, after a fallback, ``note``
+        (why Open3D could not render).
+    """
+    if backend not in ("auto", "open3d", "matplotlib"):
+        raise ValueError(f"backend: expected 'auto', 'open3d' or 'matplotlib', got {backend!r}")
+    note = None
+    if backend != "matplotlib":
+        try:
+            render_offscreen(V, F, path, field=field, cmap=cmap, views=views, width=width, height=height)
+            return {"backend": "open3d"}
+        except RenderingUnavailable as exc:
+            if backend == "open3d":
+                raise
+            note = str(exc)
+    from .plots import render_mesh
+
+    render_mesh(V, F, path, field=field, cmap=cmap, views=views)
+    return {"backend": "matplotlib", **({"note": note} if note else {})}
 
 
 def rendering_status(timeout: float | None = None, refresh: bool = False) -> dict:
