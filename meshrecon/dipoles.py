@@ -55,6 +55,7 @@ from ._validate import as_finite_array, as_points, as_positive_float
 
 __all__ = [
     "FMM_MIN_SIDE",
+    "check_method",
     "chosen_method",
     "DENSE_MAX_PAIRS",
     "compiled_available",
@@ -128,10 +129,16 @@ def compiled_info() -> dict:
     return {"available": True, "threads": int(lib.mr_num_threads()), "simd_width": int(lib.mr_simd_width())}
 
 
-def chosen_method(method: str, n_sources: int, n_queries: int) -> str:
-    """The strategy ``method`` resolves to for ``n_sources`` sources and ``n_queries`` queries."""
+def check_method(method: str) -> str:
+    """``method`` if it names a strategy, else a ValueError listing them."""
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(map(repr, METHODS))}, got {method!r}")
+    return method
+
+
+def chosen_method(method: str, n_sources: int, n_queries: int) -> str:
+    """The strategy ``method`` resolves to for ``n_sources`` sources and ``n_queries`` queries."""
+    check_method(method)
     pairs = n_sources * n_queries
     if method == "auto":
         if compiled_available():

@@ -32,7 +32,7 @@ import numpy as np
 
 from ._validate import as_finite_array, as_mesh, as_points, as_positive_float
 from .closest import closest_points, scatter_barycentric
-from .dipoles import DEFAULT_EPS, METHODS, dipole_sum, dipole_sum_vjp
+from .dipoles import DEFAULT_EPS, check_method, dipole_sum, dipole_sum_vjp
 from .geometry import (
     face_area_vectors,
     face_area_vectors_vjp,
@@ -88,12 +88,6 @@ def _warn_if_open(F: np.ndarray, V: np.ndarray) -> None:
         )
 
 
-def _check_method(method):
-    if method not in METHODS:
-        raise ValueError(f"method: expected one of {', '.join(map(repr, METHODS))}, got {method!r}")
-    return method
-
-
 @dataclass(frozen=True)
 class VertexQuadrature:
     """Paper eq. 3: dipoles ``A*_v n_v`` at the vertices.
@@ -117,7 +111,7 @@ class VertexQuadrature:
     def __post_init__(self):
         if self.areas not in ("voronoi", "barycentric"):
             raise ValueError(f"areas: expected 'voronoi' or 'barycentric', got {self.areas!r}")
-        _check_method(self.method)
+        check_method(self.method)
         as_positive_float(self.eps, "eps")
 
     def forward(self, V, F, P):
@@ -151,7 +145,7 @@ class FaceQuadrature:
     name = "face"
 
     def __post_init__(self):
-        _check_method(self.method)
+        check_method(self.method)
         as_positive_float(self.eps, "eps")
 
     def forward(self, V, F, P):
