@@ -51,7 +51,7 @@ def _unit(v):
 def _points(volumes, value):
     if value is None:
         return np.zeros((0, 3))
-    pts = [v.voxel_centres(v.labels == int(value)) for v in volumes]
+    pts = [v.voxel_to_world(v.indices_of(int(value)).astype(np.float64)) for v in volumes]
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
@@ -67,15 +67,12 @@ def _stack_axis(volumes, values):
         if sp[ax] < 2.0 * inplane:
             continue
         cents, weights = [], []
-        mask = np.isin(v.labels, values)
-        for k in range(v.shape[ax]):
-            m = np.zeros(v.shape, bool)
-            sl = [slice(None)] * 3
-            sl[ax] = k
-            m[tuple(sl)] = np.take(mask, k, axis=ax)
-            if m.sum() >= 10:
-                cents.append(v.voxel_centres(m).mean(axis=0))
-                weights.append(m.sum())
+        ijk = v.indices_of(values)
+        W = v.voxel_to_world(ijk.astype(np.float64))
+        count = np.bincount(ijk[:, ax], minlength=v.shape[ax])
+        for k in np.flatnonzero(count >= 10):
+            cents.append(W[ijk[:, ax] == k].mean(axis=0))
+            weights.append(count[k])
         if len(cents) >= 3 and (best is None or len(cents) > len(best[0])):
             best = (np.array(cents), np.array(weights, float))
     if best is None:

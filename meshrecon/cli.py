@@ -4,11 +4,34 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 
 import numpy as np
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "Interrupted"]
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM received: unwinds like Ctrl-C, so every clean-up path runs."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _on_signal(signum, frame):
+    # the first signal unwinds; further ones are ignored so the clean-up itself is not cut short
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
+    raise Interrupted(signum)
+
+
+def _check_out(path, kind, force, name="--out"):
+    """Fail before the work, not after: the output must be writable (see io.atomic.check_output)."""
+    from .io.atomic import check_output
+
+    return check_output(path, kind=kind, force=force, name=name)
 
 
 def _cmd_template(args) -> int:
@@ -16,6 +39,7 @@ def _cmd_template(args) -> int:
     from .templates import lv_template
     from .topology import mesh_report
 
+    _check_out(args.out, "file", args.force)
     t = lv_template(args.faces)
     write_mesh(args.out, t.V, t.F, {"region": t.vertex_regions} if args.out.lower().endswith(".ply") else None,
                force=args.force)
@@ -76,13 +100,12 @@ def _run_fit(inputs, options, out, force, truth=None, render=False):
     from .io.volumes import read_label_volumes
     from .outputs import write_fit_outputs
 
-    import os
-
     t0 = time.perf_counter()
-    if os.path.exists(out) and not force:  # fail before the work, not after
-        raise FileExistsError(f"{out}: exists; pass --force to replace it")
-    volumes = read_label_volumes(inputs)
+    _check_out(out, "folder", force)
+    volumes = read_label_volumes(_nifti_inputs(inputs))
     result = fit_labels(volumes, options)
+    for w in result.warnings:
+        print(f"meshrecon: warning: {w}", file=sys.stderr)
     report = write_fit_outputs(result, volumes, out, force=force, render=render)
     truth_dice = None
     if truth is not None:
@@ -93,13 +116,24 @@ def _run_fit(inputs, options, out, force, truth=None, render=False):
     return 0
 
 
+def _nifti_inputs(paths, option="INPUT"):
+    """The command line reads NIfTI only: a ``.npy`` has no voxel size or orientation."""
+    for p in paths:
+        if str(p).lower().endswith(".npy"):
+            raise ValueError(f"{option} {p}: a .npy array carries no voxel size or orientation; the command line "
+                             "reads NIfTI (.nii, .nii.gz) label files. Save it as NIfTI with its affine "
+                             "(meshrecon.io.write_labels), or fit from Python with read_labels(path, spacing=...)")
+    return paths
+
+
 def _cmd_fit(args) -> int:
     from .fit import FitOptions
 
     myo, cavity, rv = _labels(args)
     options = FitOptions(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces, modes=args.modes,
                          optimizer=args.optimizer, occupancy=args.occupancy, seed=args.seed,
-                         allow_border=args.allow_border, progress=not args.quiet, model=args.model)
+                         allow_border=args.allow_border, progress=not args.quiet, model=args.model,
+                         check=not args.skip_checks, spacing_range_mm=tuple(args.spacing_range))
     return _run_fit(args.inputs, options, args.out, args.force, render=args.render)
 
 
@@ -129,6 +163,7 @@ def _cmd_render(args) -> int:
     from .io.meshes import read_mesh
     from .viz.offscreen import render_png
 
+    _check_out(args.out, "file", True)
     mesh = read_mesh(args.mesh)
     field = None
     if args.field is not None:
@@ -176,11 +211,15 @@ def _cmd_evaluate(args) -> int:
     from .io.volumes import read_label_volumes, read_labels
     from .metrics import evaluation_report
 
+    if args.json:
+        _check_out(args.json, "file", True, "--json")
     mesh = read_mesh(args.mesh)
-    truth = read_labels(args.truth)
+    truth = read_labels(_nifti_inputs([args.truth], "--truth")[0])
     truth.mask(args.label)  # a clear error if the label is absent
-    slices = read_label_volumes(args.slices) if args.slices else None
+    slices = read_label_volumes(_nifti_inputs(args.slices, "--slices")) if args.slices else None
     rep = evaluation_report(mesh.V, mesh.F, truth, args.label, slices=slices, n_points=args.points, seed=args.seed)
+    for note in rep.get("notes", []):
+        print(f"meshrecon evaluate: warning: {note}", file=sys.stderr)
     rep.update({"mesh": args.mesh, "truth": args.truth, "label": args.label})
     _write_json_or_print(rep, args.json)
     return 0
@@ -198,7 +237,8 @@ def _cmd_baseline(args) -> int:
         options = FitOptions(myo=myo, cavity=cavity, rv=rv, model="coord", progress=not args.quiet)
         return _run_fit(args.inputs, options, args.out, args.force)
     myo, _, _ = _labels(args)
-    vols = read_label_volumes(args.inputs)
+    _check_out(args.out, "file", args.force)
+    vols = read_label_volumes(_nifti_inputs(args.inputs))
     stack = max(vols, key=lambda v: int(np.prod(v.shape)))
     V, F = marching_cubes_mesh(stack, myo)
     if args.smooth:
@@ -227,9 +267,18 @@ def _load_fit(folder):
 def _cmd_clinical(args) -> int:
     from .clinical import clinical_measures
 
+    if args.csv:
+        _check_out(args.csv, "file", args.force, "--csv")
+    import os
+
+    if os.path.realpath(args.ed) == os.path.realpath(args.es):
+        raise ValueError(f"--ed and --es: both name {args.ed}; give the end-diastole and the end-systole fit")
     ed, es = _load_fit(args.ed), _load_fit(args.es)
     if ed.F.shape != es.F.shape or not np.array_equal(ed.F, es.F):
         raise ValueError(f"{args.ed} and {args.es}: the two fits do not share the template connectivity")
+    if np.array_equal(ed.V, es.V):
+        raise ValueError(f"{args.ed} and {args.es}: the two meshes are identical; give the end-diastole and the "
+                         "end-systole fit")
     reg = np.asarray(ed.vertex_attributes["region"], dtype=np.int64)
     frames = tv = None
     tpl = _template_with_connectivity(ed.F, _requested_faces(args.ed))
@@ -297,6 +346,7 @@ def _cmd_benchmark(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
+    from .plausibility import SPACING_RANGE_MM
     from .templates import MAX_FACES, MIN_FACES
 
     p = argparse.ArgumentParser(
@@ -328,6 +378,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="occupancy model of the data term (default sdf; vertex/face: the paper's quadratures)")
     f.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
     f.add_argument("--allow-border", action="store_true", help="fit even if the myocardium touches the image border")
+    f.add_argument("--spacing-range", nargs=2, type=float, default=list(SPACING_RANGE_MM), metavar=("LO", "HI"),
+                   help=f"plausible voxel sizes in mm (default {SPACING_RANGE_MM[0]:g} {SPACING_RANGE_MM[1]:g})")
+    f.add_argument("--skip-checks", action="store_true",
+                   help="skip the plausibility checks (voxel size, heart size, label geometry)")
     f.add_argument("--quiet", action="store_true", help="no progress bars")
     f.add_argument("--force", action="store_true", help="replace an existing output folder")
     f.add_argument("--render", action="store_true", help="also write render.png (Open3D off-screen; matplotlib if unavailable)")
@@ -399,14 +453,32 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, FileNotFoundError, FileExistsError, RuntimeError, FloatingPointError) as exc:
-        print(f"meshrecon {args.command}: error: {exc}", file=sys.stderr)
+    except (ValueError, TypeError, OSError, RuntimeError, FloatingPointError) as exc:
+        print(f"meshrecon {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"meshrecon {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except MemoryError as exc:
+        print(f"meshrecon {args.command}: error: out of memory ({_one_line(exc) or 'allocation failed'}); "
+              "is an input much larger than it should be?", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"meshrecon {args.command}: interrupted ({signal.Signals(signum).name}); nothing was written",
+              file=sys.stderr)
+        return 128 + int(signum)
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _one_line(exc) -> str:
+    """An exception as one line; OS errors as ``path: reason`` rather than ``[Errno 13] ...``."""
+    text = str(exc)
+    if isinstance(exc, OSError) and exc.strerror:
+        text = f"{exc.filename}: {exc.strerror}" if exc.filename is not None else exc.strerror
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -125,6 +125,10 @@ def clinical_measures(V_ed, V_es, F, vertex_regions, frames=None, template_V=Non
     es = volumes(V_es, F, vertex_regions)
     if ed["cavity_ml"] <= 0:
         raise ValueError(f"V_ed: the cavity volume is {ed['cavity_ml']:.3g} ml; is the mesh inside out?")
+    if es["cavity_ml"] > ed["cavity_ml"]:
+        raise ValueError(
+            f"end-diastole cavity {ed['cavity_ml']:.1f} ml is smaller than end-systole {es['cavity_ml']:.1f} ml; "
+            "are --ed and --es swapped? (the ED cavity is the larger)")
     out = {
         "edv_ml": ed["cavity_ml"],
         "esv_ml": es["cavity_ml"],

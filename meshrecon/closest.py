@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import igl
 import numpy as np
 
-__all__ = ["ClosestPoints", "closest_points", "scatter_barycentric"]
+__all__ = ["ClosestPoints", "closest_points", "closest_on_triangles", "scatter_barycentric"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,56 @@ def closest_points(P, V, F) -> ClosestPoints:
     B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
     dist = np.sqrt(np.maximum(np.asarray(sqrD, dtype=np.float64).ravel(), 0.0))
     return ClosestPoints(distance=dist, points=C, corners=tri, bary=B)
+
+
+def closest_on_triangles(P, A, B, C):
+    """Closest points of ``P[i]`` on the triangles ``(A[i], B[i], C[i])``, pair by pair.
+
+    The region-by-region construction of Ericson (*Real-Time Collision Detection*, 5.1.5),
+    vectorised: vertex, edge or interior region of each triangle, then its barycentric
+    coordinates. Degenerate triangles are not expected (a template's faces are not).
+
+    Parameters
+    ----------
+    P, A, B, C : (N, 3) float ndarray
+
+    Returns
+    -------
+    points : (N, 3) float ndarray
+    bary : (N, 3) float ndarray
+        Weights of ``A, B, C`` (non-negative, summing to one).
+    """
+    ab, ac, ap = B - A, C - A, P - A
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = P - B
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = P - C
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    n = P.shape[0]
+    bary = np.zeros((n, 3))
+    done = np.zeros(n, bool)
+
+    def put(mask, u, v, w):
+        m = mask & ~done
+        bary[m, 0], bary[m, 1], bary[m, 2] = u[m], v[m], w[m]
+        done[m] = True
+
+    zero, one = np.zeros(n), np.ones(n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        put((d1 <= 0) & (d2 <= 0), one, zero, zero)  # vertex A
+        put((d3 >= 0) & (d4 <= d3), zero, one, zero)  # vertex B
+        put((d6 >= 0) & (d5 <= d6), zero, zero, one)  # vertex C
+        t = d1 / (d1 - d3)
+        put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t, t, zero)  # edge AB
+        t = d2 / (d2 - d6)
+        put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t, zero, t)  # edge AC
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), zero, 1 - t, t)  # edge BC
+        den = va + vb + vc
+        put(np.ones(n, bool), va / den, vb / den, vc / den)  # interior
+    points = bary[:, :1] * A + bary[:, 1:2] * B + bary[:, 2:] * C
+    return points, bary
 
 
 def scatter_barycentric(cp: ClosestPoints, G: np.ndarray, n: int) -> np.ndarray:

@@ -31,8 +31,16 @@ from .io.volumes import LabelVolume, label_values_text
 from .losses import soft_dice_loss
 from .occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from .optimize import Constraint, minimize
+from .plausibility import (
+    SPACING_RANGE_MM,
+    check_heart_extent,
+    check_label_geometry,
+    check_spacing,
+    check_spatial_information,
+    reader_warnings,
+)
 from .rasterize import inside_mask
-from .sampling import SampleSet, sample_labels, slice_axis
+from .sampling import SampleSet, check_overlap, sample_labels, slice_axis
 from .templates import Template, load_template, lv_template
 from .terms import (
     cavity_volume,
@@ -109,6 +117,8 @@ class FitOptions:
     volume_weight: float = 1.0
     smooth_weight: float = 0.5
     allow_border: bool = False
+    check: bool = True
+    spacing_range_mm: tuple = SPACING_RANGE_MM
     progress: bool = False
     stages: tuple = DEFAULT_STAGES
 
@@ -131,6 +141,9 @@ class FitOptions:
             lo, hi = self.cavity_volume_ml
             if not (0 < float(lo) <= float(hi)):
                 raise ValueError(f"cavity_volume_ml: expected bounds 0 < low <= high (ml), got {self.cavity_volume_ml}")
+        lo, hi = self.spacing_range_mm
+        if not 0 < float(lo) < float(hi):
+            raise ValueError(f"spacing_range_mm: expected 0 < low < high (mm), got {self.spacing_range_mm}")
         vals = [v for v in (self.myo, self.cavity, self.rv) if v is not None]
         if len(set(vals)) != len(vals):
             raise ValueError(f"labels: myo, cavity and rv must differ, got {self.myo}, {self.cavity}, {self.rv}")
@@ -151,6 +164,7 @@ class FitResult:
     options: FitOptions
     seconds: float
     inputs: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     def dice_on_samples(self) -> dict:
         """Hard Dice of the mesh on the labelled points, per input and overall."""
@@ -197,6 +211,8 @@ class FitResult:
                       "long_axis": np.round(self.frame.long_axis, 5).tolist(),
                       "septal": np.round(self.frame.septal, 5).tolist(), "notes": list(self.frame.notes)},
             "inputs": self.inputs,
+            "warnings": list(self.warnings),
+            "modes_used": int(self.basis.n_modes) if self.basis is not None else None,
             "options": _options_dict(self.options),
             "versions": {"meshrecon": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
                          "libigl": getattr(igl, "__version__", "unknown"), "nlopt": nlopt.__version__},
@@ -222,7 +238,12 @@ def _check_inputs(volumes, options: FitOptions):
     volumes = list(volumes)
     if not volumes:
         raise ValueError("inputs: expected at least one label volume")
-    present = [set(np.unique(v.labels).tolist()) for v in volumes]
+    check_spatial_information(volumes)
+    check_overlap(volumes)
+    if options.check:
+        for v in volumes:
+            check_spacing(v, options.spacing_range_mm)
+    present = [set(v.values.tolist()) for v in volumes]
     for name, val in (("myo", options.myo), ("cavity", options.cavity), ("rv", options.rv)):
         if val is not None and not any(val in p for p in present):
             found = "; ".join(f"{v.name}: {label_values_text(sorted(p))}" for v, p in zip(volumes, present))
@@ -230,18 +251,20 @@ def _check_inputs(volumes, options: FitOptions):
     planes = 0
     for v in volumes:
         ax = slice_axis(v)
-        m = v.labels == options.myo
-        planes += int(np.sum(np.any(np.moveaxis(m, ax, 0).reshape(v.shape[ax], -1), axis=1)))
-        if not options.allow_border and m.any():
-            others = [a for a in range(3) if a != ax]
-            for a in others:
-                if np.take(m, 0, axis=a).any() or np.take(m, v.shape[a] - 1, axis=a).any():
+        ijk = v.indices_of(options.myo)
+        planes += int(np.unique(ijk[:, ax]).size)
+        if not options.allow_border and ijk.size:
+            for a in (a for a in range(3) if a != ax):
+                if ijk[:, a].min() == 0 or ijk[:, a].max() == v.shape[a] - 1:
                     raise ValueError(
                         f"{v.name}: the myocardium touches the field-of-view border (image axis {a}); the anatomy "
                         "is cut off there. Crop less, or pass allow_border=True (CLI --allow-border) to fit anyway"
                     )
     if planes < 2:
         raise ValueError(f"inputs: the myocardium appears in {planes} image plane(s); a 3-D fit needs at least two")
+    if options.check:
+        check_heart_extent(volumes, options.myo)
+        check_label_geometry(volumes, options.myo, options.cavity, options.rv)
     return volumes
 
 
@@ -323,8 +346,13 @@ def fit_labels(volumes, options: FitOptions) -> FitResult:
     frame = anatomical_frame(volumes, options.myo, options.cavity, options.rv)
     q, s, t = initial_pose(template, frame)
     pre = thickness_precompute(template) if template.face_regions is not None else None
+    warnings = reader_warnings(volumes)
     n_modes = min(options.modes, template.n_vertices - 1)
     basis = harmonic_basis(template.V, template.F, n_modes=n_modes)
+    n_modes = basis.n_modes
+    if n_modes < options.modes:
+        warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
+                        f"supports {n_modes}; using {n_modes}")
     params = GHDParams(np.zeros((n_modes, 3)), q, s, t)
     stages = []
     V_coord = None
@@ -350,7 +378,7 @@ def fit_labels(volumes, options: FitOptions) -> FitResult:
     V = ghd_vertices(basis, params) if V_coord is None else V_coord
     return FitResult(V=V, F=template.F, template=template, basis=basis, params=params, frame=frame, samples=samples,
                      stages=stages, options=options, seconds=time.perf_counter() - t_start,
-                     inputs=[v.path or v.name for v in volumes])
+                     inputs=[v.path or v.name for v in volumes], warnings=warnings)
 
 
 def _fit_pose(basis, params, obj, options, st, label, radius):

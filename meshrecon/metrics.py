@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._validate import as_int_in_range, as_mesh
-from .geometry import good_angle_ratio, triangle_angles
+from .geometry import enclosed_volume, good_angle_ratio, triangle_angles
 from .io.volumes import LabelVolume
 from .rasterize import inside_mask
 from .sampling import slice_axis
@@ -169,9 +169,51 @@ def mesh_quality(V, F) -> dict:
     }
 
 
+def _check_volumetric(truth: LabelVolume, label: int) -> None:
+    ijk = truth.indices_of(label)
+    for a in range(3):
+        n = np.unique(ijk[:, a]).size
+        if n < 2:
+            raise ValueError(
+                f"{truth.name}: label {label} occupies {n} image plane(s) along axis {a}; 3-D Dice and surface "
+                "distances need a volume as the truth (compare slices with --slices instead)")
+
+
+def _check_planes_meet_mesh(V, volumes) -> None:
+    """Every slice input must have at least one plane through the mesh (same world frame)."""
+    for vol in volumes:
+        ax = slice_axis(vol)
+        n = vol.affine[:3, ax] / np.linalg.norm(vol.affine[:3, ax])
+        origin = vol.affine[:3, 3]
+        step = float(vol.affine[:3, ax] @ n)
+        h = (V - origin) @ n  # height of the vertices above plane 0
+        ks = np.arange(vol.shape[ax]) * step
+        gap = np.maximum(h.min() - ks, ks - h.max())
+        if np.all(gap > 0):
+            raise ValueError(
+                f"{vol.name}: none of its {vol.shape[ax]} image plane(s) passes through the mesh (the nearest is "
+                f"{gap.min():.1f} mm away); are the slices and the mesh in the same world frame?")
+
+
 def evaluation_report(V, F, truth: LabelVolume, label: int, slices=None, n_points: int = 20000, seed: int = 0) -> dict:
-    """Dice, distances to the truth's surface, and quality, as JSON-safe numbers."""
+    """Dice, distances to the truth's surface, and quality, as JSON-safe numbers.
+
+    A mesh whose faces point inward (negative enclosed volume) is evaluated with its faces
+    reversed, and ``notes`` says so. A truth that is not a volume (the label in a single
+    plane) and slice inputs that do not meet the mesh are refused with a ``ValueError``.
+    """
+    V, F = as_mesh(V, F)
+    truth.mask(label)
+    _check_volumetric(truth, label)
+    if slices is not None:
+        _check_planes_meet_mesh(V, [slices] if isinstance(slices, LabelVolume) else slices)
+    notes = []
+    if enclosed_volume(V, F) < 0:
+        F = np.ascontiguousarray(F[:, ::-1])
+        notes.append("the mesh's faces point inward (negative enclosed volume); evaluated with the faces reversed")
     rep = {"dice_3d": mesh_dice(V, F, truth, label)}
+    if notes:
+        rep["notes"] = notes
     try:
         RV, RF = label_surface(truth, label)
         rep.update(surface_distances(V, F, RV, RF, n_points=n_points, seed=seed))

@@ -14,9 +14,32 @@ import tempfile
 
 import numpy as np
 
+from .io.atomic import check_output
 from .io.meshes import write_mesh
 
-__all__ = ["write_fit_outputs", "json_safe"]
+__all__ = ["write_fit_outputs", "json_safe", "replace_path"]
+
+
+def replace_path(tmp: str, target: str) -> None:
+    """Move the finished ``tmp`` (file or folder) to ``target``, removing what was there.
+
+    The old ``target`` (a file or a folder) is first renamed aside and deleted only after
+    the new one is in place, so an interruption leaves either the old or the new output.
+    """
+    if not os.path.lexists(target):
+        os.rename(tmp, target)
+        return
+    old = f"{tmp}.old"
+    os.rename(target, old)
+    try:
+        os.rename(tmp, target)
+    except BaseException:
+        os.rename(old, target)
+        raise
+    if os.path.isdir(old) and not os.path.islink(old):
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.remove(old)
 
 
 def json_safe(obj, reason: str = "not a finite number"):
@@ -47,12 +70,8 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
 
     Returns the report (as written).
     """
-    out_dir = os.path.abspath(os.fspath(out_dir))
+    out_dir = check_output(out_dir, kind="folder", force=force)
     parent = os.path.dirname(out_dir)
-    if not os.path.isdir(parent):
-        raise FileNotFoundError(f"{out_dir}: parent folder {parent} does not exist")
-    if os.path.exists(out_dir) and not force:
-        raise FileExistsError(f"{out_dir}: exists; pass --force to replace it")
     tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
     try:
         t = result.template
@@ -84,14 +103,7 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
         with open(os.path.join(tmp, "report.json"), "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2, allow_nan=False)
         os.chmod(tmp, 0o755)
-        old = None
-        if os.path.exists(out_dir):
-            old = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.old.", dir=parent)
-            os.rmdir(old)
-            os.rename(out_dir, old)
-        os.rename(tmp, out_dir)
-        if old:
-            shutil.rmtree(old, ignore_errors=True)
+        replace_path(tmp, out_dir)
         return report
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

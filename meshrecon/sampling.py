@@ -13,6 +13,11 @@ image planes are sampled: voxel centres, no interpolation between slices.
 A slice is one index along an input's slice axis: the axis of length 1 for a single
 slice, otherwise the axis with the largest voxel spacing (the last on ties). Slices are
 numbered consecutively over all inputs; ``SampleSet.slices`` says which is which.
+
+Cost: one pass over each label grid to find the target voxels (slab by slab, no copy of
+the grid), then time and memory O(labelled voxels + voxels within the margin box): about
+100 bytes per such voxel. A large field of view around a small heart costs little more
+than a cropped one.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ import numpy as np
 from ._validate import as_int_in_range, as_positive_float
 from .io.volumes import LabelVolume, label_values_text
 
-__all__ = ["SampleSet", "sample_labels", "slice_axis"]
+__all__ = ["SampleSet", "sample_labels", "slice_axis", "check_overlap"]
 
 
 def slice_axis(volume: LabelVolume) -> int:
@@ -113,10 +118,28 @@ def _as_values(target, name):
     return out
 
 
-def _boxes_overlap(boxes) -> bool:
+def _index_box(volume: LabelVolume, lo, hi):
+    """``(start, stop)`` voxel index ranges covering the world box ``[lo, hi]``, or None if empty."""
+    corners = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(3, -1).T
+    ijk = volume.world_to_voxel(corners)
+    start = np.maximum(np.floor(ijk.min(axis=0)).astype(np.int64) - 1, 0)
+    stop = np.minimum(np.ceil(ijk.max(axis=0)).astype(np.int64) + 2, volume.shape)
+    if np.any(stop <= start):
+        return None
+    return start, stop
+
+
+def check_overlap(volumes) -> None:
+    """Several inputs must overlap in world space (one subject, one scanner frame)."""
+    if len(volumes) < 2:
+        return
+    boxes = [v.world_bounds() for v in volumes]
     lo = np.max([b[0] for b in boxes], axis=0)
     hi = np.min([b[1] for b in boxes], axis=0)
-    return bool(np.all(lo <= hi))
+    if not np.all(lo <= hi):
+        desc = "; ".join(f"{v.name}: {np.round(b[0], 1).tolist()}..{np.round(b[1], 1).tolist()} mm"
+                         for v, b in zip(volumes, boxes))
+        raise ValueError(f"volumes: inputs do not overlap in world space ({desc}); are they of the same subject and frame?")
 
 
 def sample_labels(
@@ -166,17 +189,13 @@ def sample_labels(
     margin = as_positive_float(margin_mm, "margin_mm", allow_zero=True)
     seed = as_int_in_range(seed, "seed", 0)
 
-    if len(volumes) > 1 and not _boxes_overlap([v.world_bounds() for v in volumes]):
-        desc = "; ".join(f"{v.name}: {np.round(v.world_bounds()[0], 1).tolist()}..{np.round(v.world_bounds()[1], 1).tolist()} mm"
-                         for v in volumes)
-        raise ValueError(f"volumes: inputs do not overlap in world space ({desc}); are they of the same subject and frame?")
+    check_overlap(volumes)
 
-    pos_mask = [np.isin(v.labels, tvals) for v in volumes]
-    if not any(m.any() for m in pos_mask):
+    pos_ijk = [v.indices_of(tvals) for v in volumes]
+    if not any(p.size for p in pos_ijk):
         found = "; ".join(f"{v.name}: {label_values_text(v.values)}" for v in volumes)
         raise ValueError(f"target: label value(s) {label_values_text(tvals)} not present in any input; values found: {found}")
-    pos_world = [v.voxel_centres(m) for v, m in zip(volumes, pos_mask)]
-    allpos = np.concatenate([p for p in pos_world if p.size])
+    allpos = np.concatenate([v.voxel_to_world(p.astype(np.float64)) for v, p in zip(volumes, pos_ijk) if p.size])
     lo, hi = allpos.min(axis=0) - margin, allpos.max(axis=0) + margin
 
     pts, lab, sid, src, slices = [], [], [], [], []
@@ -184,8 +203,15 @@ def sample_labels(
         ax = slice_axis(v)
         base = len(slices)
         slices += [(i, ax, k) for k in range(v.shape[ax])]
-        ijk = np.indices(v.shape).reshape(3, -1).T
-        flat = v.labels.reshape(-1)
+        # only the index box whose voxel centres can fall in the world box [lo, hi]: the cost
+        # follows the labelled region and its margin, not the field of view
+        box = _index_box(v, lo, hi)
+        if box is None:
+            continue
+        start, stop = box
+        sub = v.labels[tuple(slice(a, b) for a, b in zip(start, stop))]
+        ijk = np.indices(sub.shape).reshape(3, -1).T + start
+        flat = sub.reshape(-1)
         world = v.voxel_to_world(ijk.astype(np.float64))
         is_pos = np.isin(flat, tvals)
         is_neg = ~is_pos & ~np.isin(flat, ivals) & np.all((world >= lo) & (world <= hi), axis=1)

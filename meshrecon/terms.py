@@ -11,12 +11,13 @@ import igl
 import numpy as np
 
 from ._validate import as_finite_array, as_mesh, as_positive_float
-from .closest import closest_points, scatter_barycentric
+from .closest import closest_on_triangles, closest_points, scatter_barycentric
 from .geometry import edge_lengths, edge_lengths_vjp, enclosed_volume, enclosed_volume_vjp, mesh_edges
 from .laplacian import unweighted_laplacian
 from .templates import REGION_ENDO, REGION_EPI, Template, cavity_mesh
 
 __all__ = [
+    "THICKNESS_TEMPERATURE_MM",
     "ThicknessPre",
     "thickness_precompute",
     "wall_thickness",
@@ -57,65 +58,107 @@ def thickness_precompute(template: Template) -> ThicknessPre:
     return ThicknessPre(query=q, faces=np.ascontiguousarray(f))
 
 
-def wall_thickness(V, pre: ThicknessPre):
-    """Wall thickness at the endocardial vertices and its VJP (paper eq. 6).
+#: Temperature (mm) of the soft minimum over epicardial faces in :func:`wall_thickness`.
+THICKNESS_TEMPERATURE_MM = 0.1
+#: Faces farther than the nearest by more than this many temperatures carry weights below
+#: exp(-30) ~ 1e-13 and are left out.
+_SOFTMIN_CUTOFF = 30.0
 
-    The thickness at ``q`` is the distance to the closest point ``p`` of the epicardium.
-    The paper adds a normal-consistency term to pick ``p`` on the *opposite* surface;
-    the template's regions say which surface is opposite, so the plain distance to the
-    epicardial faces is the same measure without the search.
+
+def wall_thickness(V, pre: ThicknessPre, temperature_mm: float = THICKNESS_TEMPERATURE_MM):
+    """Wall thickness at the endocardial vertices and its VJP (paper eq. 6), smooth.
+
+    The paper's thickness at ``q`` is the distance to the closest point of the opposite
+    surface; the template's regions say which surface is opposite (the epicardium), so no
+    normal-consistency search is needed. The distance to the *closest* face has a kink
+    wherever two faces are equally close, and the symmetric template has such ties exactly
+    where fits start; so the thickness is a Boltzmann soft minimum of the distances
+    ``d_f`` to the nearby epicardial faces ``f``:
+
+        t = sum_f w_f d_f,   w_f = exp(-d_f / T) / sum_g exp(-d_g / T).
+
+    ``min_f d_f <= t <= min_f d_f + O(T)``: the thickness in mm, to within the temperature
+    ``T`` (default :data:`THICKNESS_TEMPERATURE_MM`). Each ``d_f`` (distance to a triangle)
+    is continuously differentiable off the triangle, so ``t`` is too.
 
     Notes
     -----
-    By the envelope theorem, ``dt/dq = u`` and ``dt/dx_j = -b_j u`` for the vertices
-    ``x_j`` of the closest face with barycentric coordinates ``b``, ``u = (q - p)/|q - p|``.
+    ``dt/dd_f = w_f (1 - (d_f - t) / T)``. By the envelope theorem, ``dd_f/dq = u_f`` and
+    ``dd_f/dx_j = -b_j u_f`` for the vertices ``x_j`` of face ``f`` with barycentric
+    coordinates ``b`` of the closest point ``p_f``, ``u_f = (q - p_f) / |q - p_f|``. Faces
+    with ``d_f > min d + 30 T`` (weights below 1e-13) are left out.
 
     Returns
     -------
     t : (k,) ndarray, mm
     vjp : callable, ``(k,) -> (n, 3)``
     """
+    from scipy.spatial import cKDTree
+
     V = as_finite_array(V, "V", shape=(None, 3))
+    T = as_positive_float(temperature_mm, "temperature_mm")
     Q = V[pre.query]
-    cp = closest_points(Q, V, pre.faces)
-    t = cp.distance
-    u = cp.directions(Q)
-    n = V.shape[0]
+    k, n = Q.shape[0], V.shape[0]
+    d_near = closest_points(Q, V, pre.faces).distance
+    tri = V[pre.faces]
+    centre = tri.mean(axis=1)
+    reach = float(np.linalg.norm(tri - centre[:, None], axis=2).max())
+    window = _SOFTMIN_CUTOFF * T
+    lists = cKDTree(centre).query_ball_point(Q, d_near + window + reach)
+    qi = np.repeat(np.arange(k), [len(x) for x in lists])
+    fi = np.fromiter((f for x in lists for f in x), dtype=np.int64, count=qi.size)
+    cp, bary = closest_on_triangles(Q[qi], tri[fi, 0], tri[fi, 1], tri[fi, 2])
+    diff = Q[qi] - cp
+    d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    keep = d <= d_near[qi] + window
+    qi, fi, bary, diff, d = qi[keep], fi[keep], bary[keep], diff[keep], d[keep]
+    e = np.exp(-(d - d_near[qi]) / T)
+    w = e / np.bincount(qi, weights=e, minlength=k)[qi]
+    t = np.bincount(qi, weights=w * d, minlength=k)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(d[:, None] > 0, diff / d[:, None], 0.0)
+    dt_dd = w * (1.0 - (d - t[qi]) / T)
+    corners = pre.faces[fi]
 
     def vjp(g):
         g = as_finite_array(g, "g", shape=t.shape)
-        gu = g[:, None] * u
-        out = -scatter_barycentric(cp, gu, n)
-        for k in range(3):
-            out[:, k] += np.bincount(pre.query, weights=gu[:, k], minlength=n)
+        G = (g[qi] * dt_dd)[:, None] * u  # cotangent of each pair's closest-point offset
+        out = np.zeros((n, 3))
+        for c in range(3):
+            out[:, c] = np.bincount(pre.query[qi], weights=G[:, c], minlength=n)
+            for j in range(3):
+                out[:, c] -= np.bincount(corners[:, j], weights=bary[:, j] * G[:, c], minlength=n)
         return out
 
     return t, vjp
 
 
-def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: float = 0.5):
+def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: float = 0.5,
+                      temperature_mm: float = THICKNESS_TEMPERATURE_MM):
     """Mean soft hinge ``s softplus((t_min - t) / s)`` over the endocardial vertices.
 
     The paper penalises apical thickness below 4 mm (section 3.2); the soft hinge is
-    near zero above ``t_min`` and grows linearly below it.
+    near zero above ``t_min`` and grows linearly below it. ``t`` is the smooth
+    :func:`wall_thickness` (soft minimum at ``temperature_mm``).
     """
     min_mm = as_positive_float(min_mm, "min_mm")
     s = as_positive_float(softness_mm, "softness_mm")
-    t, vjp = wall_thickness(V, pre)
+    t, vjp = wall_thickness(V, pre, temperature_mm)
     z = (min_mm - t) / s
     value = float(np.mean(s * _softplus(z)))
     g = -_sigmoid(z) / t.size
     return value, vjp(g)
 
 
-def min_thickness_constraint(V, pre: ThicknessPre, min_mm: float = 4.0, sharpness_mm: float = 0.25):
+def min_thickness_constraint(V, pre: ThicknessPre, min_mm: float = 4.0, sharpness_mm: float = 0.25,
+                             temperature_mm: float = THICKNESS_TEMPERATURE_MM):
     """``c = t_min - softmin(t) <= 0``: a smooth minimum thickness constraint (for MMA).
 
     ``softmin(t) = -k log sum exp(-t / k)`` with ``k = sharpness_mm`` is at most the true
     minimum, so the constraint is conservative.
     """
     k = as_positive_float(sharpness_mm, "sharpness_mm")
-    t, vjp = wall_thickness(V, pre)
+    t, vjp = wall_thickness(V, pre, temperature_mm)
     z = -t / k
     m = z.max()
     lse = m + np.log(np.sum(np.exp(z - m)))

@@ -6,7 +6,7 @@ import contextlib
 import os
 import tempfile
 
-__all__ = ["atomic_path", "check_writable"]
+__all__ = ["atomic_path", "check_writable", "check_output"]
 
 
 def _umask() -> int:
@@ -22,6 +22,42 @@ def check_writable(path: str, force: bool = True) -> None:
         raise FileNotFoundError(f"{path}: folder {folder} does not exist")
     if os.path.exists(path) and not force:
         raise FileExistsError(f"{path}: exists; pass force=True (CLI: --force) to overwrite")
+
+
+def check_output(path, kind: str = "file", force: bool = False, name: str = "--out") -> str:
+    """Check, before any work, that an output ``path`` can be written; return it absolute.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    kind : {"file", "folder"}
+        What will be written there. An existing folder where a file is expected (or a file
+        where a folder is expected, without ``force``) is refused.
+    force : bool
+        Whether an existing output may be replaced.
+    name : str
+        How the caller names the argument in messages (a CLI option, a parameter).
+
+    Raises
+    ------
+    FileNotFoundError, NotADirectoryError, PermissionError, IsADirectoryError, FileExistsError
+        Each with a message naming ``name``, the path and what is wrong.
+    """
+    path = os.path.abspath(os.fspath(path))
+    parent = os.path.dirname(path)
+    if not os.path.exists(parent):
+        raise FileNotFoundError(f"{name} {path}: folder {parent} does not exist")
+    if not os.path.isdir(parent):
+        raise NotADirectoryError(f"{name} {path}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"{name} {path}: folder {parent} is not writable")
+    if os.path.exists(path):
+        if kind == "file" and os.path.isdir(path):
+            raise IsADirectoryError(f"{name} {path}: is a folder; expected a file name")
+        if not force:
+            what = "folder" if os.path.isdir(path) else "file"
+            raise FileExistsError(f"{name} {path}: a {what} of that name exists; pass --force to replace it")
+    return path
 
 
 @contextlib.contextmanager

@@ -66,7 +66,38 @@ class LabelVolume:
     @property
     def values(self) -> np.ndarray:
         """Label values present, ascending."""
-        return np.unique(self.labels)
+        lab = self.labels
+        if lab.dtype.itemsize > 2 or lab.size <= 4096:
+            return np.unique(lab)
+        # small integer types: a histogram slab by slab instead of a sort of the whole grid
+        lo = int(np.iinfo(lab.dtype).min)
+        counts = np.zeros(int(np.iinfo(lab.dtype).max) - lo + 1, np.int64)
+        for block in self._slabs():
+            counts += np.bincount(block.reshape(-1).astype(np.intp) - lo, minlength=counts.size)
+        return (np.flatnonzero(counts) + lo).astype(lab.dtype)
+
+    def _slabs(self, voxels: int = 1 << 22):
+        """The label array in slabs along axis 0 of about ``voxels`` voxels (views)."""
+        lab = self.labels
+        step = max(1, voxels // max(1, lab.shape[1] * lab.shape[2]))
+        for i0 in range(0, lab.shape[0], step):
+            yield lab[i0 : i0 + step]
+
+    def indices_of(self, values) -> np.ndarray:
+        """``(N, 3)`` int64 voxel indices (C order) whose label is one of ``values``.
+
+        Works slab by slab, so memory is O(N + one slab) rather than a mask of the grid.
+        """
+        vals = np.atleast_1d(np.asarray(values, dtype=np.int64))
+        out, i0 = [], 0
+        for block in self._slabs():
+            hit = block == vals[0] if vals.size == 1 else np.isin(block, vals)
+            ijk = np.argwhere(hit)
+            if ijk.size:
+                ijk[:, 0] += i0
+                out.append(ijk)
+            i0 += block.shape[0]
+        return np.concatenate(out).astype(np.int64) if out else np.zeros((0, 3), np.int64)
 
     def mask(self, value: int) -> np.ndarray:
         """Boolean mask of ``value``; ``ValueError`` listing the values present if absent."""
@@ -110,15 +141,21 @@ def _check_affine(A, name: str) -> np.ndarray:
     A = as_finite_array(A, name, shape=(4, 4))
     if not np.allclose(A[3], [0, 0, 0, 1]):
         raise ValueError(f"{name}: last row must be [0, 0, 0, 1], got {A[3].tolist()}")
-    if abs(np.linalg.det(A[:3, :3])) < 1e-12:
-        raise ValueError(f"{name}: the 3x3 part is singular (a voxel axis has zero length)")
+    lengths = np.linalg.norm(A[:3, :3], axis=0)
+    if np.any(lengths == 0):
+        raise ValueError(f"{name}: voxel axis {int(np.argmin(lengths))} has zero length, a singular affine (voxel sizes {lengths.tolist()} mm)")
+    # scale-free test: the voxel axes must not be (nearly) parallel, whatever the voxel size
+    if abs(np.linalg.det(A[:3, :3] / lengths)) < 1e-9:
+        raise ValueError(f"{name}: the voxel axes are parallel (a singular affine); voxel axes {A[:3, :3].T.tolist()}")
     return A
 
 
 def _integral_labels(data: np.ndarray, name: str, tolerance: float) -> tuple[np.ndarray, list]:
     notes = []
-    if np.issubdtype(data.dtype, np.integer) or data.dtype == bool:
-        return data.astype(np.int64), notes
+    if data.dtype == bool:
+        return data.astype(np.uint8), notes
+    if np.issubdtype(data.dtype, np.integer):  # kept in its own integer type: no 8-byte copy of a large grid
+        return data, notes
     if not np.all(np.isfinite(data)):
         raise ValueError(f"{name}: label data contains NaN or inf ({int(np.sum(~np.isfinite(data)))} voxels)")
     r = np.round(data)
@@ -132,7 +169,9 @@ def _integral_labels(data: np.ndarray, name: str, tolerance: float) -> tuple[np.
         )
     if worst > 0:
         notes.append(f"rounded floating-point labels to integers (largest deviation {worst:.2e})")
-    return r.astype(np.int64), notes
+    lo, hi = (float(r.min()), float(r.max())) if r.size else (0.0, 0.0)
+    dtype = next((t for t in (np.uint8, np.int16, np.int32) if np.iinfo(t).min <= lo and hi <= np.iinfo(t).max), np.int64)
+    return r.astype(dtype), notes
 
 
 def _shape3(data: np.ndarray, name: str) -> tuple[np.ndarray, list]:
@@ -205,6 +244,8 @@ def read_labels(path, spacing=None, affine=None, tolerance: float = 1e-3) -> Lab
     """
     path = os.fspath(path)
     name = os.path.basename(path)
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{path}: is a folder, not a label file")
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path}: no such label file")
     low = path.lower()
@@ -265,8 +306,8 @@ def write_labels(path, labels, affine, force: bool = True) -> None:
     import nibabel as nib
 
     lo, hi = int(labels.min()), int(labels.max())
-    dtype = np.uint8 if lo >= 0 and hi < 256 else np.int16 if -32768 <= lo and hi < 32768 else np.int32
-    img = nib.Nifti1Image(labels.astype(dtype), A)
+    dtype = next(t for t in (np.uint8, np.int16, np.int32, np.int64) if np.iinfo(t).min <= lo and hi <= np.iinfo(t).max)
+    img = nib.Nifti1Image(labels.astype(dtype), A, dtype=dtype)
     img.set_sform(A, code=1)
     img.set_qform(A, code=1)
     img.header.set_xyzt_units("mm", "sec")

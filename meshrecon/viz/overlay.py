@@ -58,17 +58,16 @@ def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None =
     cols = min(6, n)
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.6 * rows), squeeze=False)
-    vmax = max(int(v.labels.max()) for v in volumes)
-    values = sorted({int(x) for v in volumes for x in np.unique(v.labels)})
-    lut = np.zeros(vmax + 1, dtype=int)
-    lut[values] = np.arange(len(values))
+    planes = {(i, k): slice_plane(volumes[i], k) for i, k in panels}
+    # colour index of a label = its rank among the values drawn (no table sized by the largest value)
+    values = np.unique(np.concatenate([np.unique(pl.labels) for pl in planes.values()]))
     cmap = ListedColormap([_LABEL_COLOURS[i % len(_LABEL_COLOURS)] for i in range(len(values))])
     for ax in axes.ravel():
         ax.axis("off")
     for ax, (i, k) in zip(axes.ravel(), panels):
         vol = volumes[i]
-        pl = slice_plane(vol, k)
-        img = lut[np.clip(pl.labels, 0, vmax)]
+        pl = planes[(i, k)]
+        img = np.searchsorted(values, pl.labels)
         ax.imshow(img.T, origin="lower", cmap=cmap, vmin=0, vmax=max(len(values) - 1, 1), interpolation="nearest")
         for _, uv in slice_contours(V, F, pl):
             loop = np.vstack([uv, uv[:1]])
