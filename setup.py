@@ -1,6 +1,6 @@
 """Build script: the metadata is in setup.cfg; this adds the one compiled kernel.
 
-``meshrecon._dipole_kernels`` (direct dipole sums, see ``meshrecon/dipoles.py``) is
+``meshrecon.dvs._dipole_kernels`` (direct dipole sums, see ``meshrecon/dipoles.py``) is
 optional: where no C compiler is available the build skips it and meshrecon falls back
 to NumPy and FMM3D for the quadrature occupancies.
 """
@@ -23,9 +23,9 @@ elif sys.platform == "win32":
 setup(
     ext_modules=[
         Extension(
-            "meshrecon._dipole_kernels",
-            sources=["meshrecon/_dipole_kernels.c"],
-            depends=["meshrecon/_dipole_simd.h"],
+            "meshrecon.dvs._dipole_kernels",
+            sources=["meshrecon/dvs/_dipole_kernels.c"],
+            depends=["meshrecon/dvs/_dipole_simd.h"],
             extra_compile_args=compile_args,
             extra_link_args=link_args,
             optional=True,

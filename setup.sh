@@ -3,7 +3,7 @@
 # 1. System libraries Open3D needs (USB for its device layer; Vulkan + Mesa for off-screen
 #    rendering), when apt-get is available and we are root (or have password-less sudo).
 #    A C compiler and the Python headers too, if missing, for the one compiled kernel.
-# 2. The package itself, editable, with the test extras (this compiles meshrecon/_dipole_kernels.c).
+# 2. The package itself, editable, with the test extras (this compiles meshrecon/dvs/_dipole_kernels.c).
 set -euo pipefail
 cd "$(dirname "$0")"
 PYTHON=${PYTHON:-python3}
@@ -33,4 +33,4 @@ fi
 
 "$PYTHON" -m pip install --disable-pip-version-check -q -e ".[dev]"
 "$PYTHON" -c "import meshrecon, igl, nlopt, open3d, nibabel, skimage; print('setup: meshrecon', meshrecon.__version__, 'ready')"
-"$PYTHON" -c "from meshrecon.dipoles import compiled_info as c; i = c(); print('setup: compiled dipole sums:', 'built, %(threads)d threads, %(simd_width)d-wide vectors' % i if i['available'] else 'NOT built (no C compiler?): the quadrature occupancies fall back to NumPy/FMM3D')"
+"$PYTHON" -c "from meshrecon.dvs.dipoles import compiled_info as c; i = c(); print('setup: compiled dipole sums:', 'built, %(threads)d threads, %(simd_width)d-wide vectors' % i if i['available'] else 'NOT built (no C compiler?): the quadrature occupancies fall back to NumPy/FMM3D')"

@@ -12,9 +12,9 @@ import json
 import numpy as np
 from _timing import best_of
 
-from meshrecon.harmonics import laplacian_eigenbasis
-from meshrecon.laplacian import mixed_laplacian
-from meshrecon.templates import lv_template
+from meshrecon.ghd.harmonics import laplacian_eigenbasis
+from meshrecon.ghd.laplacian import mixed_laplacian
+from meshrecon.lv.template import lv_template
 
 
 

@@ -17,7 +17,7 @@ import json
 import numpy as np
 from _timing import best_of
 
-from meshrecon import dipoles
+from meshrecon.dvs import dipoles
 
 
 def surface_points(n: int, rng) -> tuple[np.ndarray, np.ndarray]:

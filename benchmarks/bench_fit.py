@@ -12,9 +12,9 @@ from __future__ import annotations
 import json
 import time
 
-from meshrecon.fit import FitOptions, fit_labels
-from meshrecon.metrics import mesh_dice
-from meshrecon.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
+from meshrecon.fitting.fit import FitOptions, fit_labels
+from meshrecon.evaluation.metrics import mesh_dice
+from meshrecon.lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
 
 
 def main():

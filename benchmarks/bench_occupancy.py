@@ -17,10 +17,10 @@ import igl
 import numpy as np
 from _timing import best_of
 
-from meshrecon.dipoles import chosen_method, compiled_info
-from meshrecon.losses import soft_dice_loss
-from meshrecon.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
-from meshrecon.templates import lv_template
+from meshrecon.dvs.dipoles import chosen_method, compiled_info
+from meshrecon.dvs.losses import soft_dice_loss
+from meshrecon.dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
+from meshrecon.lv.template import lv_template
 
 
 

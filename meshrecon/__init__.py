@@ -7,33 +7,78 @@ Units are millimetres in scanner (world) coordinates at every public boundary.
 
 from importlib.metadata import PackageNotFoundError, version as _version
 
-from . import geometry, phantoms, terms, testing
-from .ghd import GHDParams, ghd_vertices, ghd_vertices_vjp, project_displacement
-from .harmonics import HarmonicBasis, harmonic_basis, laplacian_eigenbasis, load_basis, save_basis
-from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
-from .align import AnatomicalFrame, anatomical_frame, initial_pose
-from .fit import DEFAULT_STAGES, FitOptions, FitResult, Stage, fit_labels
-from .metrics import evaluation_report, label_surface, mesh_dice, mesh_quality, slice_dices, surface_distances
-from .baselines import interpolate_mask, marching_cubes_mesh, mask_surface, taubin_smooth
-from .clinical import clinical_measures, strains, volumes
-from .optimize import Constraint, OptimizeResult, minimize
-from .outputs import write_fit_outputs
-from .losses import bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
-from .occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, WindingNumber, sharpen
-from .rasterize import inside_mask, mesh_labels
-from .sampling import SampleSet, sample_labels
-from .slicing import plane_section, slice_contours, slice_occupancy, slice_plane
-from .laplacian import (
+from . import geometry, testing
+from .dvs import (
+    FaceQuadrature,
+    SampleSet,
+    SignedDistance,
+    SoftOccupancy,
+    VertexQuadrature,
+    WindingNumber,
+    bce_loss,
+    dvs_loss,
+    inside_mask,
+    mesh_labels,
+    plane_section,
+    sample_labels,
+    sharpen,
+    slice_contours,
+    slice_dice_loss,
+    slice_occupancy,
+    slice_plane,
+    soft_dice_loss,
+)
+from .evaluation import (
+    evaluation_report,
+    interpolate_mask,
+    label_surface,
+    marching_cubes_mesh,
+    mask_surface,
+    mesh_dice,
+    mesh_quality,
+    slice_dices,
+    surface_distances,
+    taubin_smooth,
+)
+from .fitting import (
+    DEFAULT_STAGES,
+    AnatomicalFrame,
+    Constraint,
+    FitOptions,
+    FitResult,
+    OptimizeResult,
+    Stage,
+    anatomical_frame,
+    fit_labels,
+    initial_pose,
+    minimize,
+    terms,
+)
+from .geometry.topology import MeshReport, mesh_report, oriented_closed_mesh
+from .ghd import (
+    GHDParams,
+    HarmonicBasis,
     cotangent_laplacian,
+    ghd_vertices,
+    ghd_vertices_vjp,
+    harmonic_basis,
     inverse_edge_length_laplacian,
+    laplacian_eigenbasis,
+    load_basis,
     mixed_laplacian,
+    project_displacement,
+    quaternion_from_axis_angle,
+    quaternion_from_matrix,
+    rotation_matrix,
+    rotation_matrix_vjp,
+    save_basis,
     symmetric_normalized,
     unweighted_laplacian,
 )
-from .rotation import quaternion_from_axis_angle, quaternion_from_matrix, rotation_matrix, rotation_matrix_vjp
-from .templates import LVShape, Template, cavity_mesh, load_template, lv_template
+from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
+from .io.fit_outputs import write_fit_outputs
+from .lv import LVShape, Template, cavity_mesh, clinical_measures, load_template, lv_template, phantoms, strains, volumes
 from .testing import check_gradient, check_vjp
-from .topology import MeshReport, mesh_report, oriented_closed_mesh
 
 try:
     __version__ = _version("meshrecon")

@@ -20,6 +20,7 @@ __all__ = [
     "as_finite_array",
     "as_positive_float",
     "as_int_in_range",
+    "as_choice",
 ]
 
 
@@ -138,4 +139,12 @@ def as_int_in_range(x, name: str, lo: int, hi: int | None = None) -> int:
     if x < lo or (hi is not None and x > hi):
         rng = f"[{lo}, {hi}]" if hi is not None else f">= {lo}"
         raise ValueError(f"{name}: expected an integer in {rng}, got {x}")
+    return x
+
+
+def as_choice(x, name: str, choices) -> str:
+    """``x`` if it is one of ``choices``, else a ValueError listing them."""
+    choices = tuple(choices)
+    if x not in choices:
+        raise ValueError(f"{name}: expected one of {', '.join(map(repr, choices))}, got {x!r}")
     return x

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 
@@ -20,10 +21,14 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+_RECEIVED: list = []
+
+
 def _on_signal(signum, frame):
     # the first signal unwinds; further ones are ignored so the clean-up itself is not cut short
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, signal.SIG_IGN)
+    _RECEIVED.append(signum)
     raise Interrupted(signum)
 
 
@@ -36,8 +41,8 @@ def _check_out(path, kind, force, name="--out"):
 
 def _cmd_template(args) -> int:
     from .io.meshes import write_mesh
-    from .templates import lv_template
-    from .topology import mesh_report
+    from .lv.template import lv_template
+    from .geometry.topology import mesh_report
 
     _check_out(args.out, "file", args.force)
     t = lv_template(args.faces)
@@ -62,7 +67,7 @@ def _cmd_template(args) -> int:
 
 
 def _labels(args):
-    from .fit import PRESETS
+    from .fitting.fit import PRESETS
 
     myo, cavity, rv = PRESETS[args.preset] if args.preset else (None, None, None)
     myo = args.myo if args.myo is not None else myo
@@ -93,12 +98,12 @@ def _print_summary(report, out, seconds, truth_dice=None):
     print(f"  time {seconds:.1f} s")
 
 
-def _run_fit(inputs, options, out, force, truth=None, render=False):
+def _run_fit(inputs, options, out, force, truth=None, render=False, corrected=False):
     import time
 
-    from .fit import fit_labels
+    from .fitting.fit import fit_labels
     from .io.volumes import read_label_volumes
-    from .outputs import write_fit_outputs
+    from .io.fit_outputs import write_fit_outputs
 
     t0 = time.perf_counter()
     _check_out(out, "folder", force)
@@ -106,10 +111,10 @@ def _run_fit(inputs, options, out, force, truth=None, render=False):
     result = fit_labels(volumes, options)
     for w in result.warnings:
         print(f"meshrecon: warning: {w}", file=sys.stderr)
-    report = write_fit_outputs(result, volumes, out, force=force, render=render)
+    report = write_fit_outputs(result, volumes, out, force=force, render=render, corrected=corrected)
     truth_dice = None
     if truth is not None:
-        from .metrics import mesh_dice
+        from .evaluation.metrics import mesh_dice
 
         truth_dice = mesh_dice(result.V, result.F, truth, options.myo)
     _print_summary(report, out, time.perf_counter() - t0, truth_dice)
@@ -127,21 +132,20 @@ def _nifti_inputs(paths, option="INPUT"):
 
 
 def _cmd_fit(args) -> int:
-    from .fit import FitOptions
+    from .fitting.fit import FitOptions
 
     myo, cavity, rv = _labels(args)
     options = FitOptions(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces, modes=args.modes,
                          optimizer=args.optimizer, occupancy=args.occupancy, seed=args.seed,
                          allow_border=args.allow_border, progress=not args.quiet, model=args.model,
-                         check=not args.skip_checks, spacing_range_mm=tuple(args.spacing_range))
-    return _run_fit(args.inputs, options, args.out, args.force, render=args.render)
+                         check=not args.skip_checks, spacing_range_mm=tuple(args.spacing_range),
+                         shifts=args.shifts, shift_sigma_mm=args.shift_sigma, shift_lax=args.shift_lax)
+    return _run_fit(args.inputs, options, args.out, args.force, render=args.render, corrected=args.write_corrected)
 
 
 def _cmd_demo(args) -> int:
-    import os
-
-    from .fit import FitOptions
-    from .samples import sample_paths
+    from .fitting.fit import FitOptions
+    from .lv.sample_data import sample_paths
 
     paths = sample_paths()
     out = args.out
@@ -194,7 +198,7 @@ def _view(text: str) -> tuple:
 
 
 def _write_json_or_print(obj, out=None):
-    from .outputs import json_safe
+    from .io.fit_outputs import json_safe
 
     text = json.dumps(json_safe(obj), indent=2, allow_nan=False)
     if out:
@@ -209,7 +213,7 @@ def _write_json_or_print(obj, out=None):
 def _cmd_evaluate(args) -> int:
     from .io.meshes import read_mesh
     from .io.volumes import read_label_volumes, read_labels
-    from .metrics import evaluation_report
+    from .evaluation.metrics import evaluation_report
 
     if args.json:
         _check_out(args.json, "file", True, "--json")
@@ -226,12 +230,12 @@ def _cmd_evaluate(args) -> int:
 
 
 def _cmd_baseline(args) -> int:
-    from .baselines import marching_cubes_mesh, taubin_smooth
+    from .evaluation.baselines import marching_cubes_mesh, taubin_smooth
     from .io.meshes import write_mesh
     from .io.volumes import read_label_volumes
 
     if args.method == "coord":
-        from .fit import FitOptions
+        from .fitting.fit import FitOptions
 
         myo, cavity, rv = _labels(args)
         options = FitOptions(myo=myo, cavity=cavity, rv=rv, model="coord", progress=not args.quiet)
@@ -244,7 +248,7 @@ def _cmd_baseline(args) -> int:
     if args.smooth:
         V, F = taubin_smooth(V, F, iterations=args.iterations)
     write_mesh(args.out, V, F, force=args.force)
-    from .metrics import mesh_quality
+    from .evaluation.metrics import mesh_quality
 
     q = mesh_quality(V, F)
     print(f"wrote {args.out}: marching cubes{' + Taubin' if args.smooth else ''} of {stack.name}, "
@@ -253,8 +257,6 @@ def _cmd_baseline(args) -> int:
 
 
 def _load_fit(folder):
-    import os
-
     from .io.meshes import read_mesh
 
     path = os.path.join(folder, "mesh.ply")
@@ -265,12 +267,10 @@ def _load_fit(folder):
 
 
 def _cmd_clinical(args) -> int:
-    from .clinical import clinical_measures
+    from .lv.clinical import clinical_measures
 
     if args.csv:
         _check_out(args.csv, "file", args.force, "--csv")
-    import os
-
     if os.path.realpath(args.ed) == os.path.realpath(args.es):
         raise ValueError(f"--ed and --es: both name {args.ed}; give the end-diastole and the end-systole fit")
     ed, es = _load_fit(args.ed), _load_fit(args.es)
@@ -281,12 +281,12 @@ def _cmd_clinical(args) -> int:
                          "end-systole fit")
     reg = np.asarray(ed.vertex_attributes["region"], dtype=np.int64)
     frames = tv = None
-    tpl = _template_with_connectivity(ed.F, _requested_faces(args.ed))
-    if tpl is not None:
+    tpl = _fit_template(args.ed)
+    if tpl is not None and tpl.F.shape == ed.F.shape and np.array_equal(tpl.F, ed.F):
         frames, tv = tpl.frames, tpl.V
     out = clinical_measures(ed.V, es.V, ed.F, reg, frames, tv)
-    if tpl is None:
-        out["strain_unavailable"] = "the fits do not use the canonical template, whose frames give the directions"
+    if frames is None:
+        out["strain_unavailable"] = "the fits do not record a canonical template, whose frames give the directions"
     if args.csv:
         from .io.atomic import atomic_path
 
@@ -297,40 +297,23 @@ def _cmd_clinical(args) -> int:
     return 0
 
 
-def _requested_faces(folder):
-    """The template face count a fit asked for, from its report.json (None if unknown)."""
-    import os
+def _fit_template(folder):
+    """The template a fit folder's params.npz records (None if it records none)."""
+    from .lv.template import template_from_recipe
 
-    try:
-        with open(os.path.join(folder, "report.json"), encoding="utf-8") as fh:
-            opts = json.load(fh).get("options", {})
-        return int(opts["faces"]) if opts.get("template") == "lv" else None
-    except (OSError, ValueError, KeyError, TypeError):
+    path = os.path.join(folder, "params.npz")
+    if not os.path.exists(path):
         return None
-
-
-def _template_with_connectivity(F, requested=None):
-    """The canonical template whose faces are ``F`` (trying the requested face count first), or None."""
-    from .templates import lv_template
-
-    m = int(F.shape[0])
-    candidates = sorted({m, *range(max(500, m - 80), m + 81, 2)}, key=lambda k: abs(k - m))
-    if requested:
-        candidates.insert(0, requested)
-    for n in candidates:
-        try:
-            t = lv_template(n)
-        except ValueError:
-            continue
-        if t.F.shape == F.shape and np.array_equal(t.F, F):
-            return t
-    return None
+    try:
+        with np.load(path) as p:
+            recipe = str(p["template_recipe"]) if "template_recipe" in p.files else ""
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a readable fit parameter file ({exc})") from exc
+    return template_from_recipe(json.loads(recipe)) if recipe else None
 
 
 def _cmd_benchmark(args) -> int:
-    import os
-
-    from .comparison import comparison_rows, rows_to_markdown, write_table
+    from .evaluation.comparison import comparison_rows, rows_to_markdown, write_table
 
     def show(r):
         if not args.quiet:
@@ -346,8 +329,12 @@ def _cmd_benchmark(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
-    from .plausibility import SPACING_RANGE_MM
-    from .templates import MAX_FACES, MIN_FACES
+    from .evaluation.comparison import CASES
+    from .fitting.optimize import METHODS as OPTIMIZERS
+    from .fitting.options import MODELS, OCCUPANCIES, PRESETS, SHIFT_MODES
+    from .fitting.plausibility import SPACING_RANGE_MM
+    from .lv.template import MAX_FACES, MIN_FACES
+    from .viz.offscreen import BACKENDS
 
     p = argparse.ArgumentParser(
         prog="meshrecon",
@@ -367,19 +354,26 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--myo", type=int, help="myocardium label value")
     f.add_argument("--cavity", type=int, help="LV cavity label value (orientation and volumes)")
     f.add_argument("--rv", type=int, help="right-ventricle label value (septal orientation)")
-    f.add_argument("--preset", choices=["acdc", "ukbb", "mmwhs"], help="label values of a public dataset")
+    f.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
     f.add_argument("--template", default="lv", help="'lv' (canonical, default) or a mesh file (.ply .obj .off .stl)")
     f.add_argument("--faces", type=int, default=2000, help="face count of the canonical template (default 2000)")
     f.add_argument("--modes", type=int, default=49, help="GHD modes in the last stages (default 49)")
-    f.add_argument("--model", choices=["ghd", "coord"], default="ghd", help="deformation model (coord: vertex-wise baseline)")
-    f.add_argument("--optimizer", choices=["lbfgs", "mma", "scipy"], default="lbfgs",
+    f.add_argument("--model", choices=MODELS, default="ghd", help="deformation model (coord: vertex-wise baseline)")
+    f.add_argument("--optimizer", choices=OPTIMIZERS, default="lbfgs",
                    help="nlopt L-BFGS (default), nlopt MMA with a real minimum-thickness constraint, scipy L-BFGS-B")
-    f.add_argument("--occupancy", choices=["sdf", "vertex", "face"], default="sdf",
+    f.add_argument("--occupancy", choices=OCCUPANCIES, default="sdf",
                    help="occupancy model of the data term (default sdf; vertex/face: the paper's quadratures)")
     f.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
     f.add_argument("--allow-border", action="store_true", help="fit even if the myocardium touches the image border")
     f.add_argument("--spacing-range", nargs=2, type=float, default=list(SPACING_RANGE_MM), metavar=("LO", "HI"),
                    help=f"plausible voxel sizes in mm (default {SPACING_RANGE_MM[0]:g} {SPACING_RANGE_MM[1]:g})")
+    f.add_argument("--shifts", choices=SHIFT_MODES, default="auto",
+                   help="per-slice breath-hold shift correction (auto: on for stacks of 3 or more slices)")
+    f.add_argument("--shift-sigma", type=float, default=3.0, metavar="MM",
+                   help="standard deviation of the Gaussian prior on each slice shift (default 3 mm)")
+    f.add_argument("--shift-lax", action="store_true", help="let long-axis slices shift too (default: the reference)")
+    f.add_argument("--write-corrected", action="store_true",
+                   help="also write the inputs moved by their estimated shifts (corrected/*.nii.gz)")
     f.add_argument("--skip-checks", action="store_true",
                    help="skip the plausibility checks (voxel size, heart size, label geometry)")
     f.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -403,7 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--views", nargs="+", type=_view, default=[(15.0, -60.0), (15.0, 30.0)], metavar="ELEV,AZIM",
                    help="camera elevation,azimuth in degrees about world +z (default: 15,-60 15,30)")
     r.add_argument("--size", nargs=2, type=int, default=[480, 400], metavar=("W", "H"), help="pixels per view")
-    r.add_argument("--backend", choices=["auto", "open3d", "matplotlib"], default="auto",
+    r.add_argument("--backend", choices=BACKENDS, default="auto",
                    help="auto: Open3D, falling back to matplotlib with a message (default)")
     r.set_defaults(func=_cmd_render)
 
@@ -423,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--myo", type=int, help="myocardium label value")
     b.add_argument("--cavity", type=int)
     b.add_argument("--rv", type=int)
-    b.add_argument("--preset", choices=["acdc", "ukbb", "mmwhs"])
+    b.add_argument("--preset", choices=sorted(PRESETS))
     b.add_argument("--smooth", action="store_true", help="mc: Taubin smoothing (Open3D)")
     b.add_argument("--iterations", type=int, default=30, help="mc: Taubin iterations (default 30)")
     b.add_argument("--quiet", action="store_true")
@@ -440,8 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("benchmark", help="the comparison table on the phantoms (Markdown and CSV)")
     m.add_argument("--out", default="benchmark", help="folder for comparison.md and comparison.csv (default ./benchmark)")
-    m.add_argument("--cases", nargs="+", default=["sparse-5", "sparse-5+2lax", "dense"],
-                   choices=["sparse-5", "sparse-5+2lax", "dense"])
+    m.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(func=_cmd_benchmark)
     return p
@@ -454,8 +447,16 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    _RECEIVED.clear()
     try:
-        return int(args.func(args) or 0)
+        try:
+            return int(args.func(args) or 0)
+        except Exception as exc:
+            # a signal's KeyboardInterrupt that a compiled extension turned into another error
+            # (pybind11 makes it "ImportError: initialization failed" during an import)
+            if _RECEIVED:
+                raise Interrupted(_RECEIVED[0]) from exc
+            raise
     except (ValueError, TypeError, OSError, RuntimeError, FloatingPointError) as exc:
         print(f"meshrecon {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
@@ -467,6 +468,12 @@ def main(argv=None) -> int:
         signum = getattr(exc, "signum", signal.SIGINT)
         print(f"meshrecon {args.command}: interrupted ({signal.Signals(signum).name}); nothing was written",
               file=sys.stderr)
+        if _RECEIVED:
+            # a real signal: everything is cleaned up; leave now, before the interpreter's shutdown
+            # runs the exit handlers of half-initialised extensions (Open3D's sets exit code 1)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(128 + int(signum))
         return 128 + int(signum)
     finally:
         for s, h in previous.items():

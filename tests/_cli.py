@@ -12,7 +12,7 @@ import nibabel as nib
 import numpy as np
 
 from meshrecon.cli import main
-from meshrecon.samples import sample_paths
+from meshrecon.lv.sample_data import sample_paths
 
 SAMPLES = sample_paths()
 LABELS = ["--myo", "2", "--cavity", "1", "--rv", "3", "--quiet"]

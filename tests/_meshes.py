@@ -60,7 +60,7 @@ def torus(n_major: int = 24, n_minor: int = 12, R: float = 3.0, r: float = 1.0):
 def deformed_template(template, seed: int = 5, amplitude: float = 3.0, n_modes: int = 16):
     """The template pushed along random low graph-harmonic modes (a smooth random shape)."""
     from meshrecon.ghd import GHDParams, ghd_vertices
-    from meshrecon.harmonics import harmonic_basis
+    from meshrecon.ghd.harmonics import harmonic_basis
 
     basis = harmonic_basis(template.V, template.F, n_modes=n_modes)
     p = GHDParams.identity(n_modes)

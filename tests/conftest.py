@@ -8,7 +8,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 import _meshes  # noqa: E402
 
-from meshrecon.templates import lv_template  # noqa: E402
+from meshrecon.lv.template import lv_template  # noqa: E402
 
 SCALES = [0.01, 1.0, 100.0]
 
@@ -47,9 +47,9 @@ def lv_label_volumes(template, sax_spacing=(1.5, 1.5, 8.0), n_sax=11, with_lax=T
 
     Labels: 0 background, 1 cavity, 2 myocardium.
     """
-    from meshrecon.rasterize import mesh_labels
-    from meshrecon.rotation import quaternion_from_axis_angle, rotation_matrix
-    from meshrecon.templates import cavity_mesh
+    from meshrecon.dvs.rasterize import mesh_labels
+    from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
+    from meshrecon.lv.template import cavity_mesh
 
     R = rotation_matrix(quaternion_from_axis_angle([1.0, 0.4, 0.2], 0.5))
     Vw = template.V @ R.T + np.array([12.0, -30.0, 55.0])  # the phantom in world mm

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
 
-from meshrecon.align import anatomical_frame, initial_pose
+from meshrecon.fitting.align import anatomical_frame, initial_pose
 from meshrecon.ghd import GHDParams, ghd_vertices
-from meshrecon.harmonics import harmonic_basis
+from meshrecon.ghd.harmonics import harmonic_basis
 from meshrecon.io.volumes import LabelVolume
-from meshrecon.phantoms import dense_stack, end_diastole, sax_stack
-from meshrecon.rotation import quaternion_from_axis_angle, rotation_matrix
+from meshrecon.lv.phantoms import dense_stack, end_diastole, sax_stack
+from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
 
 
 @pytest.mark.parametrize("kind", ["sax", "dense"])

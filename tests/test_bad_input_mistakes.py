@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from meshrecon.baselines import marching_cubes_mesh
+from meshrecon.evaluation.baselines import marching_cubes_mesh
 from meshrecon.io.meshes import write_mesh
 from meshrecon.io.volumes import read_labels
-from meshrecon.templates import lv_template
+from meshrecon.lv.template import lv_template
 
 from _cli import LABELS, SAMPLES, entries, mk, one_line_error, run
 
@@ -24,7 +24,7 @@ def test_wrong_preset_is_reported_as_swapped_labels(tmp_path, capsys):
 
 
 def test_label_check_passes_the_right_preset_and_can_be_skipped(tmp_path):
-    from meshrecon.plausibility import check_label_geometry
+    from meshrecon.fitting.plausibility import check_label_geometry
 
     v = [read_labels(SAMPLES["ed_sax"]), read_labels(SAMPLES["ed_lax_4ch"])]
     check_label_geometry(v, 2, 1, 3)  # right: no error
@@ -111,6 +111,6 @@ def test_modes_beyond_the_template_are_reported(tmp_path, capsys):
     rep = json.loads((out / "report.json").read_text())
     used = rep["modes_used"]
     assert used < 400 and rep["options"]["modes"] == 400
-    assert f"modes: 400 requested" in err and f"using {used}" in err
+    assert "modes: 400 requested" in err and f"using {used}" in err
     assert any(f"using {used}" in w for w in rep["warnings"])
     assert np.load(out / "params.npz")["phi"].shape == (used, 3)

@@ -4,10 +4,11 @@ import tracemalloc
 
 import numpy as np
 
-from meshrecon.align import anatomical_frame
-from meshrecon.fit import FitOptions, _check_inputs
+from meshrecon.fitting.align import anatomical_frame
+from meshrecon.fitting import FitOptions
+from meshrecon.fitting.inputs import check_inputs
 from meshrecon.io.volumes import LabelVolume, read_labels
-from meshrecon.sampling import sample_labels
+from meshrecon.dvs.sampling import sample_labels
 
 from _cli import SAMPLES
 
@@ -44,7 +45,7 @@ def test_sampling_and_checks_cost_the_labelled_region_not_the_grid():
     opts = FitOptions(myo=2, cavity=1, rv=3)
 
     def work(v):
-        return lambda: (sample_labels([v], 2, margin_mm=10.0), anatomical_frame([v], 2, 1, 3), _check_inputs([v], opts))
+        return lambda: (sample_labels([v], 2, margin_mm=10.0), anatomical_frame([v], 2, 1, 3), check_inputs([v], opts))
 
     small_mib, big_mib = _peak_mib(work(small)), _peak_mib(work(big))
     # a grid-sized float copy would be 4.6 M x 24 bytes = 105 MiB; the slab-wise passes stay small

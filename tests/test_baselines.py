@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
-from meshrecon.baselines import interpolate_mask, marching_cubes_mesh, mask_surface, taubin_smooth
+from meshrecon.evaluation.baselines import interpolate_mask, marching_cubes_mesh, mask_surface, taubin_smooth
 from meshrecon.geometry import enclosed_volume
 from meshrecon.io.volumes import LabelVolume
-from meshrecon.metrics import mesh_dice, mesh_quality
-from meshrecon.phantoms import dense_stack, end_diastole, sax_stack
+from meshrecon.evaluation.metrics import mesh_dice, mesh_quality
+from meshrecon.lv.phantoms import dense_stack, end_diastole, sax_stack
 
 
 @pytest.fixture(scope="module")

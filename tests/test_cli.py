@@ -8,7 +8,7 @@ import pytest
 
 from meshrecon.cli import main
 from meshrecon.io.meshes import read_mesh
-from meshrecon.topology import mesh_report
+from meshrecon.geometry.topology import mesh_report
 
 
 def test_version_and_help(capsys):

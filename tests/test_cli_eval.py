@@ -5,7 +5,7 @@ import pytest
 
 from meshrecon.cli import main
 from meshrecon.io.meshes import read_mesh
-from meshrecon.samples import sample_paths
+from meshrecon.lv.sample_data import sample_paths
 
 
 @pytest.fixture(scope="module")

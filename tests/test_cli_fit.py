@@ -7,8 +7,8 @@ import pytest
 from meshrecon.cli import main
 from meshrecon.io.meshes import read_mesh
 from meshrecon.io.volumes import read_labels
-from meshrecon.metrics import mesh_dice
-from meshrecon.samples import sample_folder, sample_paths
+from meshrecon.evaluation.metrics import mesh_dice
+from meshrecon.lv.sample_data import sample_folder, sample_paths
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,7 @@ def test_unreadable_input(tmp_path, capsys):
 
 
 def test_interrupted_fit_leaves_nothing(tmp_path, samples, monkeypatch, capsys):
-    import meshrecon.fit as fitmod
+    import meshrecon.fitting.fit as fitmod
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from meshrecon.clinical import clinical_measures, face_regions_from_vertices, strains, volumes
-from meshrecon.fit import FitOptions, fit_labels
-from meshrecon.phantoms import dense_stack, end_diastole, end_systole, lax_slice, sax_stack
+from meshrecon.lv.clinical import clinical_measures, face_regions_from_vertices, strains, volumes
+from meshrecon.fitting.fit import FitOptions, fit_labels
+from meshrecon.lv.phantoms import dense_stack, end_diastole, end_systole, lax_slice, sax_stack
 
 
 def test_face_regions_are_recovered_from_vertex_regions(template_2000):

@@ -7,17 +7,18 @@ import os
 import subprocess
 import sys
 
-from meshrecon import dipoles
-from meshrecon.dipoles import (
+from meshrecon.dvs import dipoles
+from meshrecon.dvs.dipoles import (
     DENSE_MAX_PAIRS,
     FMM_MIN_SIDE,
     chosen_method,
     compiled_available,
     compiled_info,
     dipole_sum,
+    dipole_sum_points_vjp,
     dipole_sum_vjp,
 )
-from meshrecon.testing import check_vjp
+from meshrecon.testing import check_gradient, check_vjp
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +50,11 @@ def test_compiled_kernels_are_built_here():
 def test_compiled_agrees_with_dense_to_rounding(layer, width, monkeypatch):
     # every vector width the CPU has (MESHRECON_SIMD caps it; a cap above the CPU's is ignored),
     # with source and query counts that are not multiples of the vector width (the tails)
+    monkeypatch.delenv("MESHRECON_SIMD", raising=False)
+    native = compiled_info()["simd_width"]
+    if int(width) > native:
+        pytest.skip(f"this CPU ({_cpu_name()}) has {native}-wide vectors only: width {width} "
+                    f"({'AVX-512' if width == '8' else 'AVX2 + FMA'}) would rerun the narrower code")
     monkeypatch.setenv("MESHRECON_SIMD", width)
     X, M, Q = layer
     X, M, Q = X[:-3], M[:-3], Q[:-5]
@@ -57,12 +63,35 @@ def test_compiled_agrees_with_dense_to_rounding(layer, width, monkeypatch):
     w = np.random.default_rng(5).standard_normal(Q.shape[0])
     for a, b in zip(dipole_sum_vjp(X, M, Q, w, "dense"), dipole_sum_vjp(X, M, Q, w, "compiled")):
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
+    a, b = dipole_sum_points_vjp(X, M, Q, w, "dense"), dipole_sum_points_vjp(X, M, Q, w, "compiled")
+    np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            return next(ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        return "unknown CPU"
+
+
+@pytest.mark.parametrize("method", ["dense", "compiled", "fmm"])
+def test_points_vjp(layer, method):
+    """The pull-back to the query points: gradient-checked, and FMM against dense."""
+    X, M, Q = layer
+    X, M, Q = X[::7], M[::7], Q[:40]
+    w = np.random.default_rng(3).standard_normal(Q.shape[0])
+
+    def f(P):
+        return float(w @ dipole_sum(X, M, P, "dense")), dipole_sum_points_vjp(X, M, P, w, method, eps=1e-12)
+
+    check_gradient(f, Q, name=f"points_vjp/{method}", rel_step=1e-6, full=True).raise_if_failed()
 
 
 @pytest.mark.parametrize("env,threads", [({"OMP_NUM_THREADS": "1"}, "1"), ({"MESHRECON_THREADS": "3"}, "3"),
                                          ({"MESHRECON_THREADS": "2", "OMP_NUM_THREADS": "5"}, "2")])
 def test_compiled_threads_follow_the_environment(env, threads):
-    code = "from meshrecon.dipoles import compiled_info; print(compiled_info()['threads'])"
+    code = "from meshrecon.dvs.dipoles import compiled_info; print(compiled_info()['threads'])"
     full = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MESHRECON_THREADS")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**full, **env})
     assert out.stdout.strip() == threads
@@ -80,7 +109,7 @@ def test_compiled_threads_agree_and_survive_fork(layer, monkeypatch):
         np.testing.assert_array_equal(a, b)  # each output is summed by one thread, in one order
     # a forked child can use the sums after the parent did (an OpenMP pool would hang it)
     code = ("import multiprocessing as mp, numpy as np\n"
-            "from meshrecon.dipoles import dipole_sum\n"
+            "from meshrecon.dvs.dipoles import dipole_sum\n"
             "X = np.random.default_rng(0).normal(size=(2000, 3)); Q = 3 * X[:, ::-1].copy()\n"
             "Q = np.tile(Q, (10, 1)); o = dipole_sum(X, X, Q, 'compiled')\n"
             "def child(_): return float(dipole_sum(X, X, Q, 'compiled')[0])\n"
@@ -171,12 +200,13 @@ def test_bad_inputs(rng):
 
 
 def test_a_stale_build_is_refused_with_a_warning(monkeypatch, tmp_path):
+    built = dipoles._ABI_VERSION
     monkeypatch.setattr(dipoles, "_LIB", None)
     monkeypatch.setattr(dipoles, "_ABI_VERSION", 999)  # as if the Python side were newer than the build
-    with pytest.warns(RuntimeWarning, match="unusable compiled dipole kernels.*interface version 1, expected 999"
+    with pytest.warns(RuntimeWarning, match=f"unusable compiled dipole kernels.*interface version {built}, expected 999"
                                             ".*pip install -e"):
         assert not compiled_available()
     assert chosen_method("auto", 100, 100) == "dense"
     monkeypatch.setattr(dipoles, "_LIB", None)
-    monkeypatch.setattr(dipoles, "_ABI_VERSION", 1)
+    monkeypatch.setattr(dipoles, "_ABI_VERSION", built)
     assert compiled_available()

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from meshrecon.fit import DEFAULT_STAGES, FitOptions, Stage, fit_labels
+from meshrecon.fitting.fit import DEFAULT_STAGES, FitOptions, Stage, fit_labels
 from meshrecon.io.volumes import LabelVolume
-from meshrecon.metrics import mesh_dice
-from meshrecon.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
-from meshrecon.topology import mesh_report
+from meshrecon.evaluation.metrics import mesh_dice
+from meshrecon.lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
+from meshrecon.geometry.topology import mesh_report
 
 FAST = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 30))
 
@@ -93,7 +93,7 @@ def test_bad_inputs(ed):
     with pytest.raises(ValueError, match="not a valid closed surface"):
         import tempfile, os
         from meshrecon.io.meshes import write_mesh
-        from meshrecon.templates import lv_template
+        from meshrecon.lv.template import lv_template
 
         t = lv_template(800)
         d = tempfile.mkdtemp()
@@ -112,9 +112,9 @@ def test_cavity_volume_bounds_pull_the_cavity_into_range(ed):
 
 
 def test_mesh_to_mesh_chamfer_fit_ghd_beats_vertex_wise():
-    from meshrecon.fit import fit_mesh
+    from meshrecon.fitting.fit import fit_mesh
     from meshrecon.geometry import good_angle_ratio
-    from meshrecon.templates import LVShape, lv_template
+    from meshrecon.lv.template import LVShape, lv_template
 
     t = lv_template(1500)
     target = lv_template(2500, LVShape(endo_radius=24, endo_length=62, epi_radius=32, epi_length=69, base_height=12))

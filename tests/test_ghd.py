@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from meshrecon.ghd import GHDParams, ghd_vertices, ghd_vertices_vjp, project_displacement
-from meshrecon.harmonics import harmonic_basis
-from meshrecon.rotation import quaternion_from_axis_angle, rotation_matrix
+from meshrecon.ghd.harmonics import harmonic_basis
+from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
 from meshrecon.testing import check_vjp
 
 

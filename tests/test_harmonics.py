@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import _meshes
-from meshrecon.harmonics import harmonic_basis, laplacian_eigenbasis, load_basis, save_basis
-from meshrecon.laplacian import mixed_laplacian
+from meshrecon.ghd.harmonics import harmonic_basis, laplacian_eigenbasis, load_basis, save_basis
+from meshrecon.ghd.laplacian import mixed_laplacian
 
 
 @pytest.fixture(scope="module")

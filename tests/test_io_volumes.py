@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from meshrecon.io.volumes import read_label_volumes, read_labels, write_labels
-from meshrecon.rotation import quaternion_from_axis_angle, rotation_matrix
+from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
 
 
 def oblique_affine(spacing=(1.25, 1.25, 8.0), flip=True):

@@ -4,7 +4,7 @@ import pytest
 import scipy.sparse.linalg as spla
 
 import _meshes
-from meshrecon import laplacian as lap
+from meshrecon.ghd import laplacian as lap
 
 
 @pytest.mark.parametrize(

@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 import _meshes
-from meshrecon.losses import bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
-from meshrecon.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, WindingNumber
-from meshrecon.sampling import sample_labels
+from meshrecon.dvs.losses import bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
+from meshrecon.dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, WindingNumber
+from meshrecon.dvs.sampling import sample_labels
 from meshrecon.testing import check_gradient
 
 
@@ -64,7 +64,7 @@ def dvs_case(template_small, lv_phantom):
     samples = sample_labels(vols, target=2, margin_mm=3.0, max_points=500, seed=1)
     # a mesh close to, but not at, the truth
     Vd, F = _meshes.deformed_template(template_small, amplitude=1.0)
-    from meshrecon.rotation import quaternion_from_axis_angle, rotation_matrix
+    from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
 
     R = rotation_matrix(quaternion_from_axis_angle([1.0, 0.4, 0.2], 0.5))
     return Vd @ R.T + np.array([12.5, -29.0, 54.0]), F, samples

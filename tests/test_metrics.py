@@ -4,8 +4,8 @@ import pytest
 
 import _meshes
 from meshrecon.io.volumes import LabelVolume
-from meshrecon.metrics import evaluation_report, label_surface, mesh_dice, mesh_quality, slice_dices, surface_distances
-from meshrecon.rasterize import mesh_labels
+from meshrecon.evaluation.metrics import evaluation_report, label_surface, mesh_dice, mesh_quality, slice_dices, surface_distances
+from meshrecon.dvs.rasterize import mesh_labels
 
 
 @pytest.fixture(scope="module")

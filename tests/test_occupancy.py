@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import _meshes
-from meshrecon.occupancy import (
+from meshrecon.dvs.occupancy import (
     FaceQuadrature,
     SignedDistance,
     SoftOccupancy,
@@ -49,6 +49,20 @@ def test_occupancy_vjp(model, mesh, points):
     rep = check_vjp(lambda x: model.forward(x, F, points)[0], lambda x, w: model.forward(x, F, points)[1](w), V, **FD)
     rep.raise_if_failed()
     assert rep.max_rel_error <= 1e-6
+
+
+@pytest.mark.parametrize("model", MODELS + [SoftOccupancy(FaceQuadrature(method="compiled"), beta=8.0)],
+                         ids=lambda m: repr(m))
+def test_occupancy_vjp_to_the_query_points(model, mesh, points):
+    """``vjp(g, points=True)``: the pull-back to the sample points (what slice shifts move)."""
+    V, F = mesh
+    rep = check_vjp(lambda P: model.forward(V, F, P)[0], lambda P, w: model.forward(V, F, P)[1](w, points=True)[1],
+                    points, **FD)
+    rep.raise_if_failed()
+    assert rep.max_rel_error <= 1e-6
+    o, vjp = model.forward(V, F, points)
+    g = np.random.default_rng(0).standard_normal(o.shape)
+    np.testing.assert_allclose(vjp(g, points=True)[0], vjp(g))  # the vertex part is the same either way
 
 
 @pytest.mark.parametrize("kind", ["tanh", "sigmoid", "none"])

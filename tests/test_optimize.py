@@ -3,7 +3,7 @@ import signal
 import numpy as np
 import pytest
 
-from meshrecon.optimize import Constraint, minimize
+from meshrecon.fitting.optimize import Constraint, minimize
 
 A = np.diag([1.0, 10.0, 100.0])
 
@@ -16,7 +16,7 @@ def quad(x):
 def test_minimises_a_quadratic(method):
     r = minimize(quad, np.zeros(3), method=method)
     np.testing.assert_allclose(r.x, [1.0, 0.1, 0.01], atol=1e-5)
-    assert r.converged and r.code > 0 and r.n_evals == len(r.history)
+    assert r.success and r.status > 0 and r.nfev == len(r.history)
     assert r.as_dict()["method"] == method
 
 
@@ -65,12 +65,12 @@ def test_nan_is_not_success():
 
 def test_unchanged_start_is_not_converged():
     r = minimize(lambda x: (1.0, np.zeros_like(x)), np.ones(2), method="lbfgs")
-    assert not r.converged and "nothing improved" in r.message
+    assert not r.success and "nothing improved" in r.message
 
 
 def test_keeps_the_best_point_and_records_maxeval():
     r = minimize(quad, np.full(3, 5.0), method="lbfgs", maxeval=3)
-    assert r.fun == min(r.history) and r.code == 5 and not r.converged
+    assert r.fun == min(r.history) and r.status == 5 and not r.success
 
 
 def test_bad_arguments():

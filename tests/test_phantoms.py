@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from meshrecon.phantoms import LABELS, dense_stack, end_diastole, end_systole, lax_slice, sax_stack, write_sample_set
+from meshrecon.lv.phantoms import LABELS, dense_stack, end_diastole, end_systole, lax_slice, sax_stack, write_sample_set
 from meshrecon.io.volumes import read_labels
-from meshrecon.sampling import slice_axis
+from meshrecon.dvs.sampling import slice_axis
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +72,7 @@ def test_written_sample_set_round_trips(tmp_path):
 
 
 def test_shipped_samples_regenerate_identically():
-    from meshrecon.samples import sample_folder
+    from meshrecon.lv.sample_data import sample_folder
     import os
 
     v = read_labels(os.path.join(sample_folder(), "ed_sax.nii.gz"))

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import _meshes
-from meshrecon.rasterize import inside_mask, mesh_labels
+from meshrecon.dvs.rasterize import inside_mask, mesh_labels
 
 
 def test_sphere_rasterizes_to_its_volume():

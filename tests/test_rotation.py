@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from meshrecon.rotation import (
+from meshrecon.ghd.rotation import (
     quaternion_from_axis_angle,
     quaternion_from_matrix,
     rotation_matrix,

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from meshrecon.io.volumes import LabelVolume
-from meshrecon.sampling import sample_labels, slice_axis
+from meshrecon.dvs.sampling import sample_labels, slice_axis
 
 
 def test_positives_are_the_target_voxel_centres(lv_phantom):

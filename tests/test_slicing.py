@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import _meshes
-from meshrecon.occupancy import SignedDistance, SoftOccupancy, VertexQuadrature
-from meshrecon.slicing import plane_section, slice_contours, slice_occupancy, slice_plane
+from meshrecon.dvs.occupancy import SignedDistance, SoftOccupancy, VertexQuadrature
+from meshrecon.dvs.slicing import plane_section, slice_contours, slice_occupancy, slice_plane
 from meshrecon.testing import check_vjp
 
 

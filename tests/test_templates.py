@@ -5,7 +5,7 @@ import pytest
 
 from meshrecon import geometry as G
 from meshrecon.io.meshes import read_mesh, write_mesh
-from meshrecon.templates import (
+from meshrecon.lv.template import (
     REGION_BASE,
     REGION_ENDO,
     REGION_EPI,
@@ -13,7 +13,7 @@ from meshrecon.templates import (
     load_template,
     lv_template,
 )
-from meshrecon.topology import mesh_report
+from meshrecon.geometry.topology import mesh_report
 
 SAMPLES = os.path.join(os.path.dirname(__file__), "..", "data_samples")
 

@@ -3,7 +3,7 @@ import pytest
 
 import _meshes
 from meshrecon.geometry import edge_lengths, enclosed_volume
-from meshrecon.terms import (
+from meshrecon.fitting.terms import (
     cavity_volume,
     chamfer_term,
     edge_term,
@@ -14,7 +14,7 @@ from meshrecon.terms import (
     volume_term,
     wall_thickness,
 )
-from meshrecon.templates import cavity_mesh
+from meshrecon.lv.template import cavity_mesh
 from meshrecon.testing import check_gradient
 
 FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False)
@@ -75,7 +75,7 @@ def test_analytic_values(template_small):
 
 
 def test_bad_inputs(template_small):
-    from meshrecon.templates import Template
+    from meshrecon.lv.template import Template
 
     bare = Template(V=template_small.V, F=template_small.F)
     with pytest.raises(ValueError, match="regions"):

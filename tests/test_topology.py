@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import _meshes
-from meshrecon.topology import mesh_report, oriented_closed_mesh
+from meshrecon.geometry.topology import mesh_report, oriented_closed_mesh
 
 
 def test_sphere_and_torus_genus():

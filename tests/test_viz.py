@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from meshrecon.harmonics import harmonic_basis
+from meshrecon.ghd.harmonics import harmonic_basis
 from meshrecon.viz import convergence_plot, mesh_figure, mode_gallery, overlay_panels, render_mesh, slice_overlay
 
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -124,7 +124,7 @@ def test_render_png_falls_back_to_matplotlib_with_the_reason(template_small, mon
     assert (tmp_path / "c.png").read_bytes()[:8] == PNG
     with pytest.raises(RenderingUnavailable):
         render_png(t.V, t.F, tmp_path / "d.png", width=32, height=32, backend="open3d")
-    with pytest.raises(ValueError, match="backend: expected 'auto', 'open3d' or 'matplotlib', got 'gpu'"):
+    with pytest.raises(ValueError, match="backend: expected one of 'auto', 'open3d', 'matplotlib', got 'gpu'"):
         render_png(t.V, t.F, tmp_path / "e.png", backend="gpu")
     assert not (tmp_path / "d.png").exists() and not (tmp_path / "e.png").exists()
 

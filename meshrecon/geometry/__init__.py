@@ -17,6 +17,7 @@ from .faces import (
     face_normals,
     face_normals_vjp,
     scatter_corners,
+    surface_points,
 )
 from .vertices import (
     barycentric_areas,
@@ -46,6 +47,7 @@ __all__ = [
     "face_normals",
     "face_normals_vjp",
     "scatter_corners",
+    "surface_points",
     "barycentric_areas",
     "barycentric_areas_vjp",
     "mixed_voronoi_areas",

@@ -21,6 +21,7 @@ __all__ = [
     "face_normals_vjp",
     "face_centroids",
     "face_centroids_vjp",
+    "surface_points",
 ]
 
 
@@ -152,3 +153,22 @@ def face_centroids_vjp(V, F, g) -> np.ndarray:
     g = as_finite_array(g, "g", shape=(F.shape[0], 3))
     G = np.repeat((g / 3.0)[:, None, :], 3, axis=1)
     return scatter_corners(F, G, V.shape[0])
+
+
+def surface_points(V, F, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` points drawn uniformly (by area) on the surface, seeded: ``(n, 3)``.
+
+    A face is drawn with probability proportional to its area, then a point uniformly in
+    it (the square-root-free reflection of the unit square onto the triangle).
+    """
+    V, F = as_mesh(V, F)
+    A = face_areas(V, F)
+    if not A.sum() > 0:
+        raise ValueError("mesh: has zero area; no surface to sample")
+    rng = np.random.default_rng(seed)
+    f = rng.choice(F.shape[0], int(n), p=A / A.sum())
+    u, v = rng.random(int(n)), rng.random(int(n))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    X = V[F[f]]
+    return X[:, 0] + u[:, None] * (X[:, 1] - X[:, 0]) + v[:, None] * (X[:, 2] - X[:, 0])

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from .._validate import as_finite_array, as_mesh, as_positive_float
+from .._validate import as_choice, as_finite_array, as_mesh, as_positive_float
 from ..io.atomic import atomic_path
 
 __all__ = [
@@ -48,6 +48,8 @@ RENDERING_HINT = (
 #: The module run in the child process.
 WORKER_MODULE = "meshrecon.viz._offscreen_worker"
 _DEFAULT_TIMEOUT_S = 120.0
+#: Renderers of :func:`render_png`.
+BACKENDS = ("auto", "open3d", "matplotlib")
 _STATUS: dict = {}
 
 
@@ -228,8 +230,7 @@ def render_png(V, F, path, field=None, cmap: str = "coolwarm", views=((15.0, -60
         ``backend`` (``"open3d"`` or ``"matplotlib"``) and, after a fallback, ``note``
         (why Open3D could not render).
     """
-    if backend not in ("auto", "open3d", "matplotlib"):
-        raise ValueError(f"backend: expected 'auto', 'open3d' or 'matplotlib', got {backend!r}")
+    as_choice(backend, "backend", BACKENDS)
     note = None
     if backend != "matplotlib":
         try:

@@ -1,7 +1,7 @@
 """Slice overlays: every input slice with its labels and the mesh's cross-section contour.
 
 The view a clinician checks first. Contours are the mesh cut by each image plane
-(:func:`meshrecon.slicing.slice_contours`), drawn in pixel coordinates over the label
+(:func:`meshrecon.dvs.slicing.slice_contours`), drawn in pixel coordinates over the label
 image, so what you see is exactly what the fit was compared with.
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sampling import slice_axis
-from ..slicing import slice_contours, slice_plane
+from ..dvs.sampling import slice_axis
+from ..dvs.slicing import slice_contours, slice_plane
 from .plots import pyplot, save_png
 
 __all__ = ["overlay_panels", "slice_overlay"]
@@ -30,7 +30,8 @@ def overlay_panels(volumes, max_panels: int = 24):
     return [all_panels[j] for j in idx]
 
 
-def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None = None, dpi: int = 80) -> str:
+def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None = None, dpi: int = 80,
+                  shifts: dict | None = None) -> str:
     """Draw the mesh contours over the label slices and save a PNG (atomically).
 
     Parameters
@@ -43,6 +44,9 @@ def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None =
         Output ``.png``.
     max_panels : int
         Largest number of panels (slices beyond it are thinned evenly).
+    shifts : dict, optional
+        ``{(input index, slice index): world shift (3,)}``: draw those slices at their
+        corrected positions (the mesh is cut where the slice content really was).
 
     Returns
     -------
@@ -69,7 +73,8 @@ def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None =
         pl = planes[(i, k)]
         img = np.searchsorted(values, pl.labels)
         ax.imshow(img.T, origin="lower", cmap=cmap, vmin=0, vmax=max(len(values) - 1, 1), interpolation="nearest")
-        for _, uv in slice_contours(V, F, pl):
+        d = (shifts or {}).get((i, k))
+        for _, uv in slice_contours(V if d is None else V + d, F, pl):
             loop = np.vstack([uv, uv[:1]])
             ax.plot(loop[:, 0], loop[:, 1], color="#2ecc71", lw=1.2)
         ax.set_title(f"{vol.name} [{k}]", fontsize=7)

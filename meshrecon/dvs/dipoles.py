@@ -1,0 +1,357 @@
+"""Sums of point dipoles at query points, and their exact adjoint.
+
+The quadratures of the Gauss integral (paper eqs. 3 and 4) are both a dipole sum
+
+    o(q) = 1/(4 pi) sum_s <m_s, x_s - q> / |x_s - q|^3,
+
+with sources ``x_s`` (vertices or face centroids) and moments ``m_s`` (area-weighted
+normals). This module evaluates it and its vector-Jacobian product
+
+    dL/dm_s = 1/(4 pi) sum_q w_q K(x_s - q),          K(r) = r / |r|^3,
+    dL/dx_s = 1/(4 pi) sum_q w_q J(x_s - q) m_s,      J(r) = I/|r|^3 - 3 r r^T / |r|^5,
+
+for a cotangent ``w`` (``dL/do``), by three strategies with the same numbers:
+
+* ``"dense"``: direct summation in NumPy, chunked over queries so memory stays bounded
+  (about ``chunk * n_sources * 8`` bytes a temporary); the reference.
+* ``"compiled"``: the same direct summation in C (``meshrecon/dvs/_dipole_kernels.c``, built by
+  ``pip install``; AVX-512 or AVX2 where the CPU has them, POSIX threads over the cores,
+  ``MESHRECON_THREADS`` or ``OMP_NUM_THREADS`` honoured; no thread pool outlives a call, so
+  it is safe to use before and after ``fork``), called through ctypes. It differs from ``"dense"`` by
+  rounding only (relative differences ~1e-15: the order of the sums, and ``1/sqrt`` by a
+  hardware estimate refined with Newton steps to full double precision). Optional: where no compiler was available at install
+  time, :func:`compiled_available` is false and ``"auto"`` never picks it.
+* ``"fmm"``: the Laplace fast multipole method of FMM3D (``fmm3dpy``). The forward is
+  the potential of dipoles ``-m_s`` at the queries; the adjoint is the field (gradient)
+  and Hessian at the sources of charges ``w_q`` at the queries:
+  ``dL/dm = -grad Psi`` and ``dL/dx = -Hess(Psi) m`` with ``Psi = sum_q w_q / (4 pi r)``.
+  ``eps`` is FMM3D's requested relative precision.
+
+``"auto"`` (:func:`chosen_method`) uses the compiled sums unless both the sources and the
+queries number more than ``FMM_MIN_SIDE``, then FMM; without the compiled kernel, dense
+NumPy up to ``DENSE_MAX_PAIRS`` pairs and FMM above. The crossovers are measured by
+``benchmarks/bench_dipoles.py``: on 2 cores with AVX-512 the compiled forward + adjoint
+costs 0.9-1.4 ns a pair, FMM3D (``eps=1e-6``) tens of microseconds a point, and the
+compiled sum still won at 32 000 sources x 400 000 points (17.5 s vs 22.0 s). A query that coincides with a
+source skips that source (as FMM3D does): the kernel is singular there.
+
+Why a compiled direct sum rather than the FMM: the PyPI build of FMM3D is single-threaded
+with about 0.1 s of fixed cost a call; for the 4 000 vertices of an 8 000-face template and
+50 000 points it takes 0.7 s (forward) + 0.9 s (adjoint with Hessians) at ``eps=1e-6``;
+the compiled forward + adjoint takes 0.18 s. The
+direct sum is 2e8 pairs, a few nanoseconds each on one core when vectorised: exact, and
+faster until both sides reach tens of thousands.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+import warnings
+
+import numpy as np
+
+from .._validate import as_choice, as_finite_array, as_points, as_positive_float
+
+__all__ = [
+    "FMM_MIN_SIDE",
+    "check_method",
+    "chosen_method",
+    "DENSE_MAX_PAIRS",
+    "compiled_available",
+    "compiled_info",
+    "DEFAULT_EPS",
+    "dipole_sum",
+    "dipole_sum_vjp",
+    "dipole_sum_points_vjp",
+]
+
+#: Source-query pairs up to which ``method="auto"`` sums directly.
+DENSE_MAX_PAIRS = 4_000_000
+#: ``method="auto"`` uses FMM instead of the compiled sums only when both the sources and
+#: the queries number more than this.
+FMM_MIN_SIDE = 50_000
+#: Default FMM precision.
+DEFAULT_EPS = 1e-6
+_FOUR_PI = 4.0 * np.pi
+_CHUNK_ELEMENTS = 2_000_000  # pairs per dense chunk (about 16 MB a temporary)
+
+
+METHODS = ("auto", "dense", "compiled", "fmm")
+_ABI_VERSION = 2  # must match MR_ABI_VERSION in _dipole_kernels.c
+_LIB = None
+
+
+def _load(path: str):
+    lib = ctypes.CDLL(path)
+    lib.mr_abi_version.restype = ctypes.c_int
+    found = int(lib.mr_abi_version())
+    if found != _ABI_VERSION:
+        raise OSError(f"interface version {found}, expected {_ABI_VERSION}")
+    dp, n = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS"), ctypes.c_ssize_t
+    lib.mr_dipole_forward.argtypes = [dp] * 6 + [n] + [dp] * 3 + [n, dp]
+    lib.mr_dipole_forward.restype = None
+    lib.mr_dipole_adjoint.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, dp, dp]
+    lib.mr_dipole_adjoint.restype = None
+    lib.mr_dipole_points_vjp.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp]
+    lib.mr_dipole_points_vjp.restype = None
+    for name in ("mr_num_threads", "mr_simd_width"):
+        getattr(lib, name).argtypes = []
+        getattr(lib, name).restype = ctypes.c_int
+    return lib
+
+
+def _library():
+    """The compiled kernels through ctypes, or ``None`` if they were not built (or are stale)."""
+    global _LIB
+    if _LIB is None:
+        spec = importlib.util.find_spec("meshrecon.dvs._dipole_kernels")
+        if spec is None or not spec.origin or not spec.origin.endswith((".so", ".pyd", ".dylib")):
+            _LIB = False
+        else:
+            try:
+                _LIB = _load(spec.origin)
+            except (OSError, AttributeError) as exc:  # a build from an older source tree
+                warnings.warn(f"{spec.origin}: unusable compiled dipole kernels ({exc}); using NumPy/FMM3D. "
+                              "Rebuild them with: pip install -e .", RuntimeWarning, stacklevel=3)
+                _LIB = False
+    return _LIB or None
+
+
+def compiled_available() -> bool:
+    """Whether the compiled direct sums (``method="compiled"``) were built at install time."""
+    return _library() is not None
+
+
+def compiled_info() -> dict:
+    """How the compiled sums run here: ``available``, ``threads`` (per call) and ``simd_width``
+    (doubles a vector: 8 AVX-512, 4 AVX2 + FMA, 1 portable; ``MESHRECON_SIMD`` caps it)."""
+    lib = _library()
+    if lib is None:
+        return {"available": False, "threads": 0, "simd_width": 0}
+    return {"available": True, "threads": int(lib.mr_num_threads()), "simd_width": int(lib.mr_simd_width())}
+
+
+def check_method(method: str) -> str:
+    """``method`` if it names a strategy, else a ValueError listing them."""
+    return as_choice(method, "method", METHODS)
+
+
+def chosen_method(method: str, n_sources: int, n_queries: int) -> str:
+    """The strategy ``method`` resolves to for ``n_sources`` sources and ``n_queries`` queries."""
+    check_method(method)
+    pairs = n_sources * n_queries
+    if method == "auto":
+        if compiled_available():
+            return "fmm" if min(n_sources, n_queries) > FMM_MIN_SIDE else "compiled"
+        return "dense" if pairs <= DENSE_MAX_PAIRS else "fmm"
+    if method == "compiled" and not compiled_available():
+        raise RuntimeError("method='compiled': the compiled dipole kernels (meshrecon.dvs._dipole_kernels) were not "
+                           "built when meshrecon was installed (no C compiler?); reinstall with a C compiler "
+                           "(pip install -e .) or use method='auto', 'dense' or 'fmm'")
+    return method
+
+
+def _check(X, M, Q):
+    X = as_finite_array(X, "sources", shape=(None, 3))
+    M = as_finite_array(M, "moments", shape=(X.shape[0], 3))
+    Q = as_points(Q, "points")
+    return X, M, Q
+
+
+def _chunks(nq: int, ns: int):
+    step = max(1, _CHUNK_ELEMENTS // max(ns, 1))
+    for i in range(0, nq, step):
+        yield slice(i, min(nq, i + step))
+
+
+def _dense_pairs(X, Qc):
+    r = X[None, :, :] - Qc[:, None, :]  # (c, s, 3): r = x_s - q
+    r2 = np.einsum("csk,csk->cs", r, r)
+    with np.errstate(divide="ignore"):
+        inv3 = np.where(r2 > 0, r2 ** -1.5, 0.0)
+    return r, r2, inv3
+
+
+def _dense_forward(X, M, Q):
+    out = np.empty(Q.shape[0])
+    for sl in _chunks(Q.shape[0], X.shape[0]):
+        r, _, inv3 = _dense_pairs(X, Q[sl])
+        out[sl] = np.einsum("csk,sk,cs->c", r, M, inv3, optimize=True)
+    return out / _FOUR_PI
+
+
+def _dense_vjp(X, M, Q, w):
+    gX = np.zeros_like(X)
+    gM = np.zeros_like(X)
+    for sl in _chunks(Q.shape[0], X.shape[0]):
+        r, r2, inv3 = _dense_pairs(X, Q[sl])
+        W3 = w[sl, None] * inv3  # w_q / r^3
+        gM += np.einsum("cs,csk->sk", W3, r)
+        u = np.einsum("csk,sk->cs", r, M)  # <r, m_s>
+        with np.errstate(divide="ignore", invalid="ignore"):
+            W5 = np.where(r2 > 0, 3.0 * W3 * u / r2, 0.0)
+        gX += M * W3.sum(axis=0)[:, None] - np.einsum("cs,csk->sk", W5, r)
+    return gX / _FOUR_PI, gM / _FOUR_PI
+
+
+def _dense_points_vjp(X, M, Q, w):
+    out = np.empty_like(Q)
+    for sl in _chunks(Q.shape[0], X.shape[0]):
+        r, r2, inv3 = _dense_pairs(X, Q[sl])
+        u = np.einsum("csk,sk->cs", r, M)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(r2 > 0, 3.0 * u * inv3 / r2, 0.0)
+        field = inv3 @ M - np.einsum("cs,csk->ck", t, r)  # sum_s J(x_s - q) m_s
+        out[sl] = -w[sl, None] * field
+    return out / _FOUR_PI
+
+
+def _soa(A):
+    """``(k, 3)`` -> three contiguous columns."""
+    T = np.ascontiguousarray(A.T)
+    return T[0], T[1], T[2]
+
+
+def _compiled_forward(X, M, Q):
+    out = np.empty(Q.shape[0])
+    _library().mr_dipole_forward(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), Q.shape[0], out)
+    return out
+
+
+def _compiled_vjp(X, M, Q, w):
+    ns = X.shape[0]
+    gX, gM, scratch = np.empty(3 * ns), np.empty(3 * ns), np.empty(7 * ns)
+    _library().mr_dipole_adjoint(*_soa(X), *_soa(M), ns, *_soa(Q), np.ascontiguousarray(w), Q.shape[0],
+                                 gX, gM, scratch)
+    return gX.reshape(3, ns).T.copy(), gM.reshape(3, ns).T.copy()
+
+
+def _compiled_points_vjp(X, M, Q, w):
+    out = np.empty(3 * Q.shape[0])
+    _library().mr_dipole_points_vjp(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), np.ascontiguousarray(w), Q.shape[0], out)
+    return out.reshape(3, -1).T.copy()
+
+
+def _fmm(**kw):
+    import fmm3dpy
+
+    out = fmm3dpy.lfmm3d(**kw)
+    if getattr(out, "ier", 0) not in (0, None):
+        raise RuntimeError(f"fmm3dpy.lfmm3d failed with error code {out.ier}")
+    return out
+
+
+def _fmm_forward(X, M, Q, eps):
+    out = _fmm(eps=eps, sources=np.ascontiguousarray(X.T), dipvec=np.ascontiguousarray(-M.T),
+               targets=np.ascontiguousarray(Q.T), pgt=1)
+    return np.asarray(out.pottarg, dtype=np.float64)
+
+
+def _fmm_points_vjp(X, M, Q, w, eps):
+    out = _fmm(eps=eps, sources=np.ascontiguousarray(X.T), dipvec=np.ascontiguousarray(-M.T),
+               targets=np.ascontiguousarray(Q.T), pgt=2)
+    return w[:, None] * np.asarray(out.gradtarg, dtype=np.float64).T
+
+
+def _fmm_vjp(X, M, Q, w, eps):
+    out = _fmm(eps=eps, sources=np.ascontiguousarray(Q.T), charges=np.ascontiguousarray(w),
+               targets=np.ascontiguousarray(X.T), pgt=3)
+    grad = np.asarray(out.gradtarg).T  # (s, 3)
+    h = np.asarray(out.hesstarg)  # (6, s): xx, yy, zz, xy, xz, yz
+    H = np.empty((X.shape[0], 3, 3))
+    H[:, 0, 0], H[:, 1, 1], H[:, 2, 2] = h[0], h[1], h[2]
+    H[:, 0, 1] = H[:, 1, 0] = h[3]
+    H[:, 0, 2] = H[:, 2, 0] = h[4]
+    H[:, 1, 2] = H[:, 2, 1] = h[5]
+    gX = -np.einsum("skl,sl->sk", H, M)
+    return gX, -grad
+
+
+def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS) -> np.ndarray:
+    """``o(q) = 1/(4 pi) sum_s <m_s, x_s - q> / |x_s - q|^3`` at every query.
+
+    Parameters
+    ----------
+    X : (S, 3) float ndarray
+        Source positions.
+    M : (S, 3) float ndarray
+        Dipole moments.
+    Q : (N, 3) float ndarray
+        Query points.
+    method : {"auto", "dense", "compiled", "fmm"}
+    eps : float
+        FMM precision (ignored by the direct sums).
+
+    Returns
+    -------
+    (N,) float ndarray
+    """
+    X, M, Q = _check(X, M, Q)
+    eps = as_positive_float(eps, "eps")
+    chosen = chosen_method(method, X.shape[0], Q.shape[0])
+    if chosen == "dense":
+        return _dense_forward(X, M, Q)
+    if chosen == "compiled":
+        return _compiled_forward(X, M, Q)
+    return _fmm_forward(X, M, Q, eps)
+
+
+def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, prune: float = 0.0):
+    """Gradients of ``<w, dipole_sum(X, M, Q)>`` with respect to ``X`` and ``M``.
+
+    Parameters
+    ----------
+    w : (N,) float ndarray
+        Cotangent (``dL/do``).
+    prune : float
+        Drop queries with ``|w_q| <= prune * max|w|`` before summing (0 keeps all). A
+        sharpened occupancy has vanishing ``w`` away from the surface; ``prune=1e-15``
+        changes the result by less than ``N * 1e-15`` relative.
+
+    Returns
+    -------
+    dX, dM : (S, 3) float ndarrays
+    """
+    X, M, Q = _check(X, M, Q)
+    w = as_finite_array(w, "w", shape=(Q.shape[0],))
+    eps = as_positive_float(eps, "eps")
+    prune = as_positive_float(prune, "prune", allow_zero=True)
+    if prune > 0:
+        keep = np.abs(w) > prune * float(np.max(np.abs(w), initial=0.0))
+        Q, w = Q[keep], w[keep]
+    if Q.shape[0] == 0 or not np.any(w):
+        return np.zeros_like(X), np.zeros_like(X)
+    chosen = chosen_method(method, X.shape[0], Q.shape[0])
+    if chosen == "dense":
+        return _dense_vjp(X, M, Q, w)
+    if chosen == "compiled":
+        return _compiled_vjp(X, M, Q, w)
+    return _fmm_vjp(X, M, Q, w, eps)
+
+
+def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS) -> np.ndarray:
+    """Gradient of ``<w, dipole_sum(X, M, Q)>`` with respect to the query points ``Q``.
+
+    Notes
+    -----
+    ``d o(q) / d q = -1/(4 pi) sum_s J(x_s - q) m_s`` with ``J`` as in the module notes (the
+    same kernel as the sources' adjoint, summed over sources instead of queries), so the
+    pull-back is ``w_q`` times it. FMM3D gives it as the field of the dipoles at the
+    targets.
+
+    Returns
+    -------
+    (N, 3) float ndarray
+    """
+    X, M, Q = _check(X, M, Q)
+    w = as_finite_array(w, "w", shape=(Q.shape[0],))
+    eps = as_positive_float(eps, "eps")
+    if Q.shape[0] == 0 or X.shape[0] == 0 or not np.any(w):
+        return np.zeros_like(Q)
+    chosen = chosen_method(method, X.shape[0], Q.shape[0])
+    if chosen == "dense":
+        return _dense_points_vjp(X, M, Q, w)
+    if chosen == "compiled":
+        return _compiled_points_vjp(X, M, Q, w)
+    return _fmm_points_vjp(X, M, Q, w, eps)

@@ -1,0 +1,304 @@
+"""Occupancy of query points with respect to a closed mesh, with exact VJPs to the vertices.
+
+Four models (paper section 2.1), each an object whose ``forward(V, F, P)`` returns the
+occupancies ``o`` (N,) and a closure ``vjp(g)``: the gradient of ``<g, o>`` with respect
+to the ``(n, 3)`` vertices, or, as ``vjp(g, points=True)``, the pair ``(dV, dP)`` with the
+gradient with respect to the ``(N, 3)`` query points too (what per-slice shifts need).
+``forward`` validates its inputs and that the mesh is closed; ``_forward`` is the same
+without the checks, for loops whose inputs were validated once (a fit's template
+precompute).
+
+1. :class:`VertexQuadrature` (eq. 3): ``1/(4 pi) sum_v <n_v, E_q(v)> A*_v`` with
+   area-weighted vertex normals and mixed-Voronoi (or barycentric) dual areas. The
+   paper's default.
+2. :class:`FaceQuadrature` (eq. 4): ``1/(4 pi) sum_f <n_f, E_q(c_f)> A_f``.
+3. :class:`WindingNumber`: libigl's exact generalized winding number. For a closed mesh
+   it is piecewise constant (0 outside, 1 inside): moving a vertex changes it only at
+   points the surface sweeps over, so its gradient is zero almost everywhere. That is
+   why the paper integrates the Gauss kernel by quadrature instead: the quadrature
+   error makes the occupancy a smooth function of the vertices near the surface. Use
+   it for evaluation and as an inside/outside sign.
+4. :class:`SignedDistance`: ``sigmoid(-d / tau)`` of the signed distance ``d`` (negative
+   inside; sign from the winding number, magnitude from libigl's AABB point-mesh
+   distance), a band of width ``tau`` mm. Local and O(N log F).
+
+``E_q(x) = (x - q) / |x - q|^3``. The quadratures are sharpened by :func:`sharpen`
+(eq. 5) inside :class:`SoftOccupancy`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import igl
+import numpy as np
+
+from .._validate import as_choice, as_finite_array, as_mesh, as_points, as_positive_float
+from .closest import closest_points, scatter_barycentric
+from .dipoles import DEFAULT_EPS, check_method, dipole_sum, dipole_sum_points_vjp, dipole_sum_vjp
+from ..geometry import (
+    face_area_vectors,
+    face_area_vectors_vjp,
+    face_centroids,
+    face_centroids_vjp,
+    mixed_voronoi_areas,
+    mixed_voronoi_areas_vjp,
+    barycentric_areas,
+    barycentric_areas_vjp,
+    vertex_normals,
+    vertex_normals_vjp,
+)
+from ..geometry.topology import mesh_report
+
+__all__ = [
+    "VertexQuadrature",
+    "FaceQuadrature",
+    "WindingNumber",
+    "SignedDistance",
+    "SoftOccupancy",
+    "sharpen",
+    "BETA_RANGE",
+    "TAU_RANGE_MM",
+]
+
+#: Accepted sharpening slopes; outside it a slope is rejected as absurd.
+BETA_RANGE = (1e-2, 1e5)
+#: Sharpening functions of :func:`sharpen`.
+SHARPENINGS = ("tanh", "sigmoid", "none")
+#: Accepted signed-distance bands in mm.
+TAU_RANGE_MM = (1e-3, 1e3)
+
+
+def _inputs(V, F, P):
+    V, F = as_mesh(V, F)
+    P = as_points(P, "P")
+    return V, F, P
+
+
+def _warn_if_open(F: np.ndarray, V: np.ndarray) -> None:
+    nb = mesh_report(V, F).n_boundary_edges
+    if nb:
+        warnings.warn(
+            f"mesh has {nb} boundary edges (holes): winding-number occupancies are unreliable near them",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+
+
+class _Model:
+    """The validating ``forward`` shared by the models; each defines ``_forward``."""
+
+    def forward(self, V, F, P):
+        """Occupancies of ``P`` and their VJP closure (see the module notes)."""
+        V, F, P = _inputs(V, F, P)
+        _warn_if_open(F, V)
+        return self._forward(V, F, P)
+
+
+def _pullback(dV_of, dP_of, n_points):
+    """The ``vjp(g, points=False)`` closure of a model from its two pull-backs."""
+
+    def vjp(g, points=False):
+        g = as_finite_array(g, "g", shape=(n_points,))
+        return (dV_of(g), dP_of(g)) if points else dV_of(g)
+
+    return vjp
+
+
+@dataclass(frozen=True)
+class VertexQuadrature(_Model):
+    """Paper eq. 3: dipoles ``A*_v n_v`` at the vertices.
+
+    Parameters
+    ----------
+    areas : {"voronoi", "barycentric"}
+        Dual areas ``A*_v``: mixed Voronoi (Meyer et al. 2003, the paper's choice) or a
+        third of the incident face areas.
+    method : {"auto", "dense", "compiled", "fmm"}
+        Evaluation strategy of the dipole sum (see :mod:`meshrecon.dvs.dipoles`).
+    eps : float
+        FMM precision.
+    """
+
+    areas: str = "voronoi"
+    method: str = "auto"
+    eps: float = DEFAULT_EPS
+    name = "vertex"
+
+    def __post_init__(self):
+        as_choice(self.areas, "areas", ("voronoi", "barycentric"))
+        check_method(self.method)
+        as_positive_float(self.eps, "eps")
+
+    def _forward(self, V, F, P):
+        area, area_vjp = (
+            (mixed_voronoi_areas, mixed_voronoi_areas_vjp)
+            if self.areas == "voronoi"
+            else (barycentric_areas, barycentric_areas_vjp)
+        )
+        n = vertex_normals(V, F)
+        A = area(V, F)
+        M = n * A[:, None]
+        o = dipole_sum(V, M, P, self.method, self.eps)
+
+        def dV(g):
+            gX, gM = dipole_sum_vjp(V, M, P, g, self.method, self.eps)
+            # M = n * A: dn = A gM, dA = <n, gM>
+            return gX + vertex_normals_vjp(V, F, gM * A[:, None]) + area_vjp(V, F, np.sum(gM * n, axis=1))
+
+        return o, _pullback(dV, lambda g: dipole_sum_points_vjp(V, M, P, g, self.method, self.eps), P.shape[0])
+
+
+@dataclass(frozen=True)
+class FaceQuadrature(_Model):
+    """Paper eq. 4: dipoles ``N_f = A_f n_f`` (face area vectors) at the face centroids."""
+
+    method: str = "auto"
+    eps: float = DEFAULT_EPS
+    name = "face"
+
+    def __post_init__(self):
+        check_method(self.method)
+        as_positive_float(self.eps, "eps")
+
+    def _forward(self, V, F, P):
+        X = face_centroids(V, F)
+        M = face_area_vectors(V, F)
+        o = dipole_sum(X, M, P, self.method, self.eps)
+
+        def dV(g):
+            gX, gM = dipole_sum_vjp(X, M, P, g, self.method, self.eps)
+            return face_centroids_vjp(V, F, gX) + face_area_vectors_vjp(V, F, gM)
+
+        return o, _pullback(dV, lambda g: dipole_sum_points_vjp(X, M, P, g, self.method, self.eps), P.shape[0])
+
+
+@dataclass(frozen=True)
+class WindingNumber(_Model):
+    """libigl's generalized winding number; gradient zero (see the module notes).
+
+    Parameters
+    ----------
+    fast : bool
+        ``igl.fast_winding_number`` (hierarchical, accurate to about 1e-3 near the
+        surface, far faster) instead of the exact ``igl.winding_number``.
+    """
+
+    fast: bool = True
+    name = "winding"
+
+    def _forward(self, V, F, P):
+        o = igl.fast_winding_number(V, F, P) if self.fast else igl.winding_number(V, F, P)
+        o = np.asarray(o, dtype=np.float64)
+        return o, _pullback(lambda g: np.zeros_like(V), lambda g: np.zeros_like(P), P.shape[0])
+
+
+@dataclass(frozen=True)
+class SignedDistance(_Model):
+    """``sigmoid(-d / tau)``: a smooth occupancy from the signed distance ``d`` (mm).
+
+    ``d = s |q - c(q)|`` with ``c(q)`` the closest point on the mesh (libigl AABB) and
+    ``s = -1`` inside (winding number > 1/2), ``+1`` outside.
+
+    Notes
+    -----
+    The closest point ``c = sum_i b_i x_i`` (barycentric ``b`` on the closest face) is a
+    minimiser, so by the envelope theorem ``d|q - c| / d x_i = -b_i u`` with
+    ``u = (q - c) / |q - c|``, whichever feature (face, edge, vertex) is closest; hence
+    ``dd/dx_i = -b_i s u`` and, for the query point, ``dd/dq = s u``. Then
+    ``do/dd = -o (1 - o) / tau``.
+    """
+
+    tau: float = 1.0
+    name = "sdf"
+
+    def __post_init__(self):
+        tau = as_positive_float(self.tau, "tau")
+        if not (TAU_RANGE_MM[0] <= tau <= TAU_RANGE_MM[1]):
+            raise ValueError(f"tau: a band of {tau} mm is absurd; expected {TAU_RANGE_MM[0]}..{TAU_RANGE_MM[1]} mm")
+
+    def _forward(self, V, F, P):
+        cp = closest_points(P, V, F)
+        inside = np.asarray(igl.fast_winding_number(V, F, P)) > 0.5
+        s = np.where(inside, -1.0, 1.0)
+        d = s * cp.distance
+        o = 0.5 * (1.0 + np.tanh(-d / (2.0 * self.tau)))  # sigmoid(-d / tau), overflow-free
+        u = cp.directions(P)
+        n = V.shape[0]
+        do_dd = -o * (1.0 - o) / self.tau
+
+        def dV(g):
+            return scatter_barycentric(cp, (-g * do_dd * s)[:, None] * u, n)  # dd/dx_i = -b_i s u
+
+        def dP(g):
+            return (g * do_dd * s)[:, None] * u  # dd/dq = s u
+
+        return o, _pullback(dV, dP, P.shape[0])
+
+
+def sharpen(o, beta: float, kind: str = "tanh"):
+    """Sharpen a quadrature occupancy towards 0/1 (paper eq. 5).
+
+    ``kind="tanh"``: ``(1 + tanh(beta (o - 1/2))) / 2``; ``kind="sigmoid"``:
+    ``1 / (1 + exp(-beta (o - 1/2)))`` (the tanh form with slope ``beta / 2``);
+    ``kind="none"``: ``o`` unchanged. Eq. 5 as printed, ``tanh(beta o - 1/2)``, maps to
+    (-1, 1); we use the form that maps the decision level 1/2 to 1/2 and stays in (0, 1).
+
+    Returns
+    -------
+    s : (N,) ndarray
+    ds_do : (N,) ndarray
+    """
+    o = np.asarray(o, dtype=np.float64)
+    as_choice(kind, "kind", SHARPENINGS)
+    if kind == "none":
+        return o.copy(), np.ones_like(o)
+    beta = as_positive_float(beta, "beta")
+    if not (BETA_RANGE[0] <= beta <= BETA_RANGE[1]):
+        raise ValueError(f"beta: slope {beta} is absurd; expected {BETA_RANGE[0]}..{BETA_RANGE[1]}")
+    if kind == "tanh":
+        t = np.tanh(beta * (o - 0.5))
+        return 0.5 * (1.0 + t), 0.5 * beta * (1.0 - t * t)
+    t = np.tanh(0.5 * beta * (o - 0.5))  # "sigmoid"
+    s = 0.5 * (1.0 + t)
+    return s, beta * s * (1.0 - s)
+
+
+@dataclass(frozen=True)
+class SoftOccupancy:
+    """A model followed by sharpening: ``s(o(V))`` with its VJP.
+
+    Parameters
+    ----------
+    model : VertexQuadrature, FaceQuadrature, WindingNumber or SignedDistance
+    beta : float
+        Sharpening slope (ignored when ``kind="none"``).
+    kind : {"tanh", "sigmoid", "none"}
+    """
+
+    model: object
+    beta: float = 10.0
+    kind: str = "tanh"
+
+    def __post_init__(self):
+        sharpen(np.zeros(1), self.beta, self.kind)  # validates beta and kind
+
+    @property
+    def name(self) -> str:
+        return f"{self.model.name}+{self.kind}"
+
+    def forward(self, V, F, P):
+        return self._sharpened(*self.model.forward(V, F, P))
+
+    def _forward(self, V, F, P):
+        return self._sharpened(*self.model._forward(V, F, P))
+
+    def _sharpened(self, o, vjp_o):
+        s, ds = sharpen(o, self.beta, self.kind)
+
+        def vjp(g, points=False):
+            g = as_finite_array(g, "g", shape=(s.shape[0],))
+            return vjp_o(g * ds, points=points)
+
+        return s, vjp

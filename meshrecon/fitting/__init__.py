@@ -1,0 +1,33 @@
+"""Fitting: validated inputs, one template precompute, parameter blocks, terms, the assembled
+objective, the optimiser adapter and the coarse-to-fine stages.
+
+data (label volumes) -> samples (:mod:`meshrecon.dvs.sampling`) -> blocks
+(:mod:`.blocks`: pose, modes, vertices, slice shifts) -> terms (:mod:`.objective`: data,
+thickness, cavity volume, priors) -> :class:`.objective.Objective` (the chain rule, in
+one place) -> the optimiser (:mod:`.optimize`: nlopt L-BFGS / MMA, scipy) -> outputs
+(:mod:`meshrecon.io.fit_outputs`).
+
+Derivative vocabulary, everywhere: maps have ``f(x)`` and ``f_vjp(x, cotangent)`` (or,
+where the forward is costly, ``forward(x) -> (y, vjp)``); scalar functions return
+``value, grad``; terms return ``value, {name: cotangent}``; constraints are ``c(x) <= 0``.
+"""
+
+from . import terms
+from .align import AnatomicalFrame, anatomical_frame, initial_pose
+from .blocks import ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
+from .fit import fit_labels, occupancy_model, stage_objective
+from .mesh_fit import fit_mesh, mesh_fit_objective
+from .objective import Objective
+from .optimize import Constraint, OptimizeResult, minimize
+from .options import DEFAULT_STAGES, MODELS, OCCUPANCIES, PRESETS, SHIFT_MODES, FitOptions, Stage
+from .precompute import TemplatePre, template_precompute
+from .result import FitResult
+
+__all__ = [
+    "terms", "AnatomicalFrame", "anatomical_frame", "initial_pose",
+    "ModesBlock", "PoseBlock", "ShiftsBlock", "VerticesBlock",
+    "fit_labels", "occupancy_model", "stage_objective", "fit_mesh", "mesh_fit_objective", "Objective",
+    "Constraint", "OptimizeResult", "minimize",
+    "DEFAULT_STAGES", "MODELS", "OCCUPANCIES", "PRESETS", "SHIFT_MODES", "FitOptions", "Stage",
+    "TemplatePre", "template_precompute", "FitResult",
+]

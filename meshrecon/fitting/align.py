@@ -1,0 +1,176 @@
+"""Initial pose: the anatomical frame of the labels, and the template mapped onto it.
+
+From the labels (paper section 3.1):
+
+* long axis: for a sparse stack (three or more planes with myocardium, slice spacing at
+  least twice the pixel size) the line through the per-slice centroids of myocardium and
+  cavity; otherwise the principal axis of the cavity (or myocardium) points;
+* apex/base sense: the cavity narrows and closes towards the apex, so the end where the
+  cavity (or myocardium) is narrower and the myocardium reaches beyond the cavity is
+  the apex;
+* septal direction: towards the right-ventricle centroid, perpendicular to the long axis
+  (this breaks the LV's near-symmetry); without an RV label, the second principal axis;
+* scale: mean distance of myocardium points from the long axis against the template's
+  over the same axial range.
+
+:func:`initial_pose` maps the template's anatomical frame onto this frame as a
+similarity ``(q, s, t)``; the GHD model then refines it (see :mod:`meshrecon.fitting.fit`).
+Works for any orientation of the acquisition: everything is in world mm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..io.volumes import LabelVolume
+from ..ghd.rotation import quaternion_from_matrix
+from ..dvs.sampling import slice_axis
+from ..lv.template import Template
+
+__all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose"]
+
+
+@dataclass(frozen=True)
+class AnatomicalFrame:
+    """An LV frame in world mm."""
+
+    base_centre: np.ndarray
+    long_axis: np.ndarray  # apex -> base
+    septal: np.ndarray
+    radius: float  # mean myocardium distance from the axis
+    axial_range: tuple  # (t_min, t_max) of the myocardium along the axis, relative to base_centre
+    notes: tuple = field(default_factory=tuple)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+def _points(volumes, value):
+    if value is None:
+        return np.zeros((0, 3))
+    pts = [v.voxel_to_world(v.indices_of(int(value)).astype(np.float64)) for v in volumes]
+    return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+
+def _stack_axis(volumes, values):
+    """Line through per-slice centroids of the sparsest multi-slice stack, or None."""
+    best = None
+    for v in volumes:
+        ax = slice_axis(v)
+        if v.shape[ax] < 3:
+            continue
+        sp = v.spacing
+        inplane = np.delete(sp, ax).max()
+        if sp[ax] < 2.0 * inplane:
+            continue
+        cents, weights = [], []
+        ijk = v.indices_of(values)
+        W = v.voxel_to_world(ijk.astype(np.float64))
+        count = np.bincount(ijk[:, ax], minlength=v.shape[ax])
+        for k in np.flatnonzero(count >= 10):
+            cents.append(W[ijk[:, ax] == k].mean(axis=0))
+            weights.append(count[k])
+        if len(cents) >= 3 and (best is None or len(cents) > len(best[0])):
+            best = (np.array(cents), np.array(weights, float))
+    if best is None:
+        return None
+    C, w = best
+    mu = (C * w[:, None]).sum(0) / w.sum()
+    _, _, Vt = np.linalg.svd((C - mu) * np.sqrt(w)[:, None], full_matrices=False)
+    return _unit(Vt[0])
+
+
+def anatomical_frame(volumes, myo: int, cavity: int | None = None, rv: int | None = None) -> AnatomicalFrame:
+    """Estimate the LV's anatomical frame from label volumes in one world frame."""
+    if isinstance(volumes, LabelVolume):
+        volumes = [volumes]
+    notes = []
+    M = _points(volumes, myo)
+    if M.shape[0] < 20:
+        raise ValueError(f"myo: only {M.shape[0]} voxels carry the myocardium label {myo}; too few to place the template")
+    C = _points(volumes, cavity)
+    if cavity is not None and C.shape[0] == 0:
+        notes.append(f"cavity label {cavity} has no voxels; orientation from the myocardium alone")
+    body = np.vstack([M, C]) if C.shape[0] else M
+    values = [myo] + ([cavity] if cavity is not None else [])
+    axis = _stack_axis(volumes, values)
+    if axis is None:
+        ref = C if C.shape[0] >= 50 else body
+        mu = ref.mean(axis=0)
+        _, _, Vt = np.linalg.svd(ref - mu, full_matrices=False)
+        axis = _unit(Vt[0])
+        notes.append("long axis from the principal axis of the labelled points")
+    else:
+        notes.append("long axis through the per-slice centroids of the stack")
+    mu = body.mean(axis=0)
+    # sense: the apex is where the shape narrows
+    t = (M - mu) @ axis
+    radial = np.linalg.norm((M - mu) - np.outer(t, axis), axis=1)
+    ref_pts = C if C.shape[0] >= 50 else M
+    tr = (ref_pts - mu) @ axis
+    rr = np.linalg.norm((ref_pts - mu) - np.outer(tr, axis), axis=1)
+    lo, hi = np.quantile(tr, [0.25, 0.75])
+    narrow_low = rr[tr <= lo].mean() < rr[tr >= hi].mean()
+    gap_low = (tr.min() - t.min()) if C.shape[0] else 0.0
+    gap_high = (t.max() - tr.max()) if C.shape[0] else 0.0
+    if abs(gap_low - gap_high) > 4.0:
+        apex_low = gap_low > gap_high
+    else:
+        apex_low = narrow_low
+    if not apex_low:
+        axis = -axis
+        t = -t
+    # re-centre the axis line on the centroid of the points (per-slice centroid line)
+    t_max = float(t.max())
+    base = mu + axis * t_max
+    R = _points(volumes, rv)
+    if R.shape[0] >= 10:
+        d = R.mean(axis=0) - mu
+        d -= axis * (d @ axis)
+        if np.linalg.norm(d) < 1e-6:
+            raise ValueError("rv: the right-ventricle centroid lies on the LV long axis; cannot orient the septum")
+        septal = _unit(d)
+        notes.append("septal direction towards the right-ventricle centroid")
+    else:
+        _, _, Vt = np.linalg.svd(body - mu - np.outer((body - mu) @ axis, axis), full_matrices=False)
+        septal = _unit(Vt[0] - axis * (Vt[0] @ axis))
+        notes.append("no right-ventricle label: septal direction is arbitrary (principal in-plane axis)")
+    return AnatomicalFrame(
+        base_centre=base,
+        long_axis=axis,
+        septal=septal,
+        radius=float(radial.mean()),
+        axial_range=(float(t.min() - t_max), 0.0),
+        notes=tuple(notes),
+    )
+
+
+def initial_pose(template: Template, frame: AnatomicalFrame):
+    """Similarity ``(q, s, t)`` taking the template's anatomical frame onto ``frame``.
+
+    The scale matches the mean radial distance of the template's vertices to that of
+    the labelled myocardium over the axial range the labels cover; the template's base
+    centre goes to the labels' basal end.
+    """
+    if template.anatomy is None:
+        raise ValueError(f"template {template.name!r}: has no anatomical frame; cannot be aligned")
+    a = template.anatomy
+    ez, ex = _unit(a.long_axis), _unit(a.septal - a.long_axis * (a.septal @ a.long_axis))
+    Rt = np.stack([ex, np.cross(ez, ex), ez], axis=1)  # template frame axes (columns)
+    fz, fx = frame.long_axis, frame.septal
+    Rf = np.stack([fx, np.cross(fz, fx), fz], axis=1)
+    R = Rf @ Rt.T
+    X = template.V - a.base_centre
+    tz = X @ ez
+    rt = np.linalg.norm(X - np.outer(tz, ez), axis=1)
+    # axial range of the labels in template units is unknown before the scale: iterate
+    s = frame.radius / max(rt.mean(), 1e-9)
+    for _ in range(5):
+        lo = frame.axial_range[0] / s
+        sel = tz >= lo
+        s = frame.radius / max(rt[sel].mean(), 1e-9)
+    t = frame.base_centre - s * (R @ a.base_centre)
+    return quaternion_from_matrix(R), float(s), t

@@ -1,0 +1,243 @@
+"""Fit a template to label slices: alignment, then coarse-to-fine optimisation of parameter blocks.
+
+The objective of every stage is a sum of terms on what the blocks produce
+(:mod:`meshrecon.fitting.objective`):
+
+    f(x) = DiceLoss(occupancy(V(x), P(x)), labels) + w_t Thickness(V(x)) + prior(x) [+ ...]
+
+``V(x)`` is the GHD model (mode coefficients and a similarity, paper eqs. 1 and 2) or,
+for the paper's "Coord" baseline, the vertex positions with a Laplacian regulariser;
+``P(x)`` are the sample points, moved by per-slice in-plane shifts when breath-hold
+misregistration is corrected (:mod:`meshrecon.fitting.shifts`).
+
+The fit runs coarse to fine (:data:`~meshrecon.fitting.options.DEFAULT_STAGES`): a
+similarity stage, then more and more modes with a sharper occupancy and more sample
+points. Everything is deterministic for a given seed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
+from ..dvs.sampling import sample_labels
+from ..ghd.model import GHDParams, ghd_vertices
+from ..lv.template import Template, load_template, lv_template
+from .align import anatomical_frame, initial_pose
+from .blocks import ModesBlock, PoseBlock, VerticesBlock
+from .inputs import check_inputs
+from .mesh_fit import fit_mesh
+from .objective import (
+    CavityBoundConstraint,
+    CavityVolumeTerm,
+    DataTerm,
+    MinThicknessConstraint,
+    ModePriorTerm,
+    Objective,
+    SmoothnessTerm,
+    ThicknessTerm,
+)
+from .optimize import Constraint, minimize
+from .options import DEFAULT_STAGES, FTOL_REL, OCCUPANCIES, PRESETS, FitOptions, Stage
+from .plausibility import reader_warnings
+from .precompute import template_precompute
+from .result import FitResult
+from .shifts import ShiftModel
+
+__all__ = ["Stage", "DEFAULT_STAGES", "FitOptions", "FitResult", "fit_labels", "fit_mesh", "OCCUPANCIES", "PRESETS",
+           "occupancy_model", "stage_objective", "FitSetup", "FitState", "StageProblem", "fit_setup", "initial_state",
+           "stage_problem"]
+
+
+def occupancy_model(kind: str, softness: float):
+    """The occupancy of a stage: signed distance with band ``softness`` mm, or a sharpened quadrature."""
+    if kind == "sdf":
+        return SignedDistance(tau=softness)
+    model = VertexQuadrature() if kind == "vertex" else FaceQuadrature()
+    return SoftOccupancy(model, beta=6.0 / softness)
+
+
+def _template(options: FitOptions) -> Template:
+    if options.template == "lv":
+        return lv_template(options.faces)
+    return load_template(options.template)
+
+
+def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseBlock, shape, shifts=None):
+    """The objective (and MMA constraints) of one stage, from its blocks and the options.
+
+    Returns
+    -------
+    objective : Objective
+    constraints : list of Constraint
+    method : str
+        The optimiser for this stage (the similarity and the vertex-wise model have no
+        constraints, so MMA runs L-BFGS there).
+    """
+    mma = options.optimizer == "mma"
+    has_modes = isinstance(shape, ModesBlock) and shape.free
+    terms = [DataTerm(samples, occupancy_model(options.occupancy, stage.softness), pre.F)]
+    cons = []
+    thick = pre.thickness is not None and options.thickness_mm > 0
+    bounds = options.cavity_volume_ml if pre.cavity is not None else None
+    thick_penalty = thick and not mma
+    bounds_penalty = bounds is not None and not mma
+    if mma and has_modes:
+        trial = Objective(shape, pose, [])
+        x0 = trial.x0()
+        if thick:
+            c = MinThicknessConstraint(pre, options.thickness_mm)
+            if trial.constraint(c)(x0)[0] <= 0:
+                cons.append(c)
+            else:  # MMA needs a feasible start: the penalty brings the wall there first
+                thick_penalty = True
+        if bounds is not None:
+            cb = [CavityBoundConstraint(pre, float(bounds[0]), -1.0), CavityBoundConstraint(pre, float(bounds[1]), 1.0)]
+            if all(trial.constraint(c)(x0)[0] <= 0 for c in cb):
+                cons += cb
+            else:  # infeasible start: the penalty brings it inside first
+                bounds_penalty = True
+    if thick_penalty:
+        terms.append(ThicknessTerm(pre, options.thickness_mm, options.thickness_weight))
+    if bounds_penalty:
+        terms.append(CavityVolumeTerm(pre, tuple(bounds), options.volume_weight))
+    if has_modes and options.shape_prior:
+        terms.append(ModePriorTerm(options.shape_prior))
+    if isinstance(shape, VerticesBlock):
+        terms.append(SmoothnessTerm(pre, shape.V.copy(), options.smooth_weight))
+    if shifts is not None:
+        terms += shifts.terms()
+    objective = Objective(shape, pose if isinstance(shape, ModesBlock) else None, terms,
+                          shifts.block if shifts is not None else None)
+    constraints = [Constraint(objective.constraint(c), c.name, tol=1e-4 if isinstance(c, MinThicknessConstraint)
+                              else 1e-6) for c in cons]
+    method = options.optimizer if (mma and has_modes) or not mma else "lbfgs"
+    return objective, constraints, method
+
+
+@dataclass
+class FitSetup:
+    """What a fit builds once from its inputs: validated volumes, samples, frame, template precompute."""
+
+    options: FitOptions
+    volumes: list
+    template: Template
+    samples: object
+    frame: object
+    pre: object
+    warnings: list
+    shift_model: ShiftModel | None
+
+
+@dataclass
+class FitState:
+    """The blocks' current values, carried from stage to stage."""
+
+    pose: PoseBlock
+    modes: ModesBlock
+    vertices: VerticesBlock | None = None
+
+
+@dataclass
+class StageProblem:
+    """One stage's problem: exactly what the optimiser is handed."""
+
+    objective: Objective
+    constraints: list
+    method: str
+    samples: object
+    shifts: object
+
+
+def fit_setup(volumes, options: FitOptions) -> FitSetup:
+    """Validate the inputs and build everything that does not change during the fit."""
+    volumes = check_inputs(volumes, options)
+    template = _template(options)
+    samples = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, max_points=options.max_points,
+                            seed=options.seed)
+    frame = anatomical_frame(volumes, options.myo, options.cavity, options.rv)
+    warnings = reader_warnings(volumes)
+    pre = template_precompute(template, options.modes)
+    if pre.basis.n_modes < options.modes:
+        warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
+                        f"supports {pre.basis.n_modes}; using {pre.basis.n_modes}")
+    shift_model = ShiftModel.build(volumes, samples, options, frame)
+    if shift_model is not None:
+        warnings += shift_model.notes
+    return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model)
+
+
+def initial_state(setup: FitSetup) -> FitState:
+    """The template on the labels' anatomical frame (:func:`meshrecon.fitting.align.initial_pose`), no deformation."""
+    q, s, t = initial_pose(setup.template, setup.frame)
+    basis = setup.pre.basis
+    return FitState(PoseBlock(q, s, t, setup.frame.radius), ModesBlock(basis, np.zeros((basis.n_modes, 3)), 0, free=False))
+
+
+def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> StageProblem:
+    """The problem of stage ``k`` from the current state: which blocks are free, the terms, the optimiser."""
+    options, basis = setup.options, setup.pre.basis
+    sub = setup.samples.subsample(stage.max_points, options.seed + k, positive_fraction=0.5)
+    shifts = setup.shift_model.for_stage(stage, sub) if setup.shift_model is not None else None
+    if stage.modes == 0:
+        state.pose.free = True
+        state.modes = ModesBlock(basis, state.modes.phi, 0, free=False)
+        shape = state.modes
+    elif options.model == "ghd":
+        state.pose.free = False
+        state.modes = ModesBlock(basis, state.modes.phi, basis.n_modes if stage.modes < 0 else min(stage.modes,
+                                                                                                   basis.n_modes))
+        shape = state.modes
+    else:
+        start = (state.vertices.V if state.vertices is not None
+                 else ghd_vertices(basis, GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)))
+        shape = state.vertices = VerticesBlock(start)
+    objective, constraints, method = stage_objective(setup.pre, sub, options, stage, state.pose, shape, shifts)
+    return StageProblem(objective, constraints, method, sub, shifts)
+
+
+def fit_labels(volumes, options: FitOptions) -> FitResult:
+    """Fit the template to label volumes; see the module notes for the method.
+
+    Parameters
+    ----------
+    volumes : LabelVolume or sequence of LabelVolume
+        Inputs in one world frame (e.g. a short-axis stack and long-axis slices).
+    options : FitOptions
+
+    Returns
+    -------
+    FitResult
+    """
+    t_start = time.perf_counter()
+    setup = fit_setup(volumes, options)
+    state = initial_state(setup)
+    n_modes = setup.pre.basis.n_modes
+    stages = []
+    for k, st in enumerate(options.stages):
+        prob = stage_problem(setup, k, st, state)
+        res = minimize(prob.objective, prob.objective.x0(), method=prob.method, maxeval=st.maxeval, ftol_rel=FTOL_REL,
+                       constraints=prob.constraints, progress=st.name if options.progress else False)
+        prob.objective.update(res.x)
+        if prob.shifts is not None:
+            setup.shift_model.keep(prob.shifts)
+        stages.append({
+            "name": st.name, "modes": (n_modes if st.modes < 0 else st.modes) if options.model == "ghd" else "vertex",
+            "points": prob.samples.n_points, "softness_mm": st.softness, "n_evals": res.nfev, "code": res.status,
+            "message": res.message, "converged": res.success, "seconds": round(res.seconds, 3),
+            "loss_start": round(float(res.history[0]), 6) if res.history else None, "loss_end": round(float(res.fun), 6),
+            "history": [round(float(h), 7) for h in res.history],
+            **({"shifted_slices": int(prob.shifts.block.index.size)} if prob.shifts is not None
+               and prob.shifts.block.free else {}),
+            **({"constraints": res.constraint_values} if res.constraint_values else {}),
+        })
+    params = GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)
+    V = ghd_vertices(setup.pre.basis, params) if state.vertices is None else state.vertices.V
+    shifts = setup.shift_model.report(setup.samples, V, setup.template.F) if setup.shift_model is not None else None
+    return FitResult(V=V, F=setup.template.F, template=setup.template, basis=setup.pre.basis, params=params,
+                     frame=setup.frame, samples=setup.samples, stages=stages, options=options,
+                     seconds=time.perf_counter() - t_start, inputs=[v.path or v.name for v in setup.volumes],
+                     warnings=setup.warnings, shifts=shifts)

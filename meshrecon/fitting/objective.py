@@ -1,0 +1,277 @@
+"""The objective of a fit: blocks chained into vertices and points, a sum of terms, one pull-back.
+
+Every term reads named quantities of the current state and returns ``value, cotangents``
+(a dict from the names it read to the gradients of its value with respect to them):
+
+* ``"V"`` the vertices, ``"P"`` the sample points (from the blocks),
+* a block's name (``"modes"``, ``"shifts"``, ...) for its own slice of ``x`` (priors).
+
+:class:`Objective` evaluates, for an optimisation vector ``x``,
+
+    Y = modes(x_modes);  V = pose(x_pose, Y)  (or V = vertices(x_vertices));  P = shifts(x_shifts)
+    f = sum_terms term(V, P, x_blocks)
+
+and assembles the gradient by the chain rule, by hand, in one place (:meth:`Objective.__call__`):
+
+    g_pose, dY = pose.pullback(x_pose, Y, df/dV);   g_modes = modes.pullback(x_modes, dY) + df/dx_modes
+    g_shifts = shifts.pullback(x_shifts, df/dP) + df/dx_shifts
+
+Constraints have the same shape and the sign convention of the optimiser adapter:
+``c(x) <= 0`` is feasible (:class:`meshrecon.fitting.optimize.Constraint`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dvs.losses import soft_dice_loss
+from ..dvs.sampling import SampleSet
+from .precompute import TemplatePre
+from .terms import cavity_volume, cavity_volume_penalty, laplacian_term, min_thickness_constraint, thickness_penalty
+
+__all__ = [
+    "DataTerm",
+    "ThicknessTerm",
+    "CavityVolumeTerm",
+    "ModePriorTerm",
+    "ShiftPriorTerm",
+    "SmoothnessTerm",
+    "MinThicknessConstraint",
+    "CavityBoundConstraint",
+    "Objective",
+]
+
+
+@dataclass(frozen=True)
+class DataTerm:
+    """Soft Dice (paper section 3.2) of an occupancy of the sample points against their labels.
+
+    Reads the sample points ``P`` from the state when a shifts block moves them, else
+    ``samples.points``.
+    """
+
+    samples: SampleSet
+    occupancy: object
+    F: np.ndarray
+    reads = ("V", "P")
+
+    def __call__(self, state):
+        P = state.get("P")
+        moved = P is not None
+        o, vjp = self.occupancy._forward(state["V"], self.F, P if moved else self.samples.points)
+        value, g = soft_dice_loss(o, self.samples.labels, self.samples.weights)
+        if moved:
+            dV, dP = vjp(g, points=True)
+            return value, {"V": dV, "P": dP}
+        return value, {"V": vjp(g)}
+
+
+@dataclass(frozen=True)
+class ThicknessTerm:
+    """``weight *`` :func:`meshrecon.fitting.terms.thickness_penalty` (minimum wall thickness, eq. 6)."""
+
+    pre: TemplatePre
+    min_mm: float
+    weight: float
+    reads = ("V",)
+
+    def __call__(self, state):
+        v, g = thickness_penalty(state["V"], self.pre.thickness, self.min_mm)
+        return self.weight * v, {"V": self.weight * g}
+
+
+@dataclass(frozen=True)
+class CavityVolumeTerm:
+    """Soft cavity-volume bounds: :func:`meshrecon.fitting.terms.cavity_volume_penalty`."""
+
+    pre: TemplatePre
+    bounds_ml: tuple
+    weight: float
+    reads = ("V",)
+
+    def __call__(self, state):
+        v, g = cavity_volume_penalty(state["V"], self.pre.template, self.bounds_ml, self.weight, self.pre.cavity)
+        return v, {"V": g}
+
+
+@dataclass(frozen=True)
+class ModePriorTerm:
+    """Tikhonov shape prior ``weight * |x_modes|^2`` over every mode but the constant one.
+
+    ``x_modes`` is in units of 1 mm RMS displacement, so this is ``weight`` times the
+    squared RMS displacement (mm^2) the modes make.
+    """
+
+    weight: float
+    reads = ("modes",)
+
+    def __call__(self, state):
+        x = state["modes"]
+        mask = np.ones_like(x)
+        mask[:3] = 0.0  # mode 0 (the constant vector) is a translation: no prior
+        return self.weight * float(np.sum(mask * x * x)), {"modes": 2.0 * self.weight * mask * x}
+
+
+@dataclass(frozen=True)
+class ShiftPriorTerm:
+    """Gaussian prior on the slice shifts: ``|d|^2 / (2 sigma^2) / n_points``-scaled.
+
+    ``weight * sum_s |d_s|^2 / sigma^2`` with ``d_s`` in mm; the weight makes it comparable
+    with the (dimensionless) Dice loss.
+    """
+
+    sigma_mm: float
+    weight: float
+    reads = ("shifts",)
+
+    def __call__(self, state):
+        x = state["shifts"]
+        k = self.weight / self.sigma_mm**2
+        return k * float(x @ x), {"shifts": 2.0 * k * x}
+
+
+@dataclass(frozen=True)
+class SmoothnessTerm:
+    """Laplacian smoothness of the displacement from ``V0`` (the Coord baseline's regulariser)."""
+
+    pre: TemplatePre
+    V0: np.ndarray
+    weight: float
+    reads = ("V",)
+
+    def __call__(self, state):
+        v, g = laplacian_term(state["V"], self.pre.F, self.V0, weight=self.weight, L=self.pre.laplacian)
+        return v, {"V": g}
+
+
+@dataclass(frozen=True)
+class MinThicknessConstraint:
+    """``t_min - softmin(thickness) <= 0`` (:func:`meshrecon.fitting.terms.min_thickness_constraint`)."""
+
+    pre: TemplatePre
+    min_mm: float
+    reads = ("V",)
+
+    @property
+    def name(self) -> str:
+        return f"min_thickness>={self.min_mm:g}mm"
+
+    def __call__(self, state):
+        v, g = min_thickness_constraint(state["V"], self.pre.thickness, self.min_mm)
+        return v, {"V": g}
+
+
+@dataclass(frozen=True)
+class CavityBoundConstraint:
+    """``sign * (vol - bound) / bound <= 0``: the cavity at least (sign -1) or at most (+1) ``bound_ml``."""
+
+    pre: TemplatePre
+    bound_ml: float
+    sign: float
+    reads = ("V",)
+
+    @property
+    def name(self) -> str:
+        return f"cavity{'>=' if self.sign < 0 else '<='}{self.bound_ml:g}ml"
+
+    def __call__(self, state):
+        b = 1000.0 * self.bound_ml
+        v, g = cavity_volume(state["V"], self.pre.template, self.pre.cavity)
+        return self.sign * (v - b) / b, {"V": (self.sign / b) * g}
+
+
+class Objective:
+    """``f(x), df/dx`` of blocks and terms (see the module notes); what the optimiser sees.
+
+    Parameters
+    ----------
+    shape : ModesBlock or VerticesBlock
+        Produces ``Y`` (modes: then ``pose`` is required) or ``V`` (vertices).
+    pose : PoseBlock or None
+    terms : sequence of terms
+    shifts : ShiftsBlock or None
+        Moves the sample points (then the data term reads ``P``).
+    """
+
+    def __init__(self, shape, pose, terms, shifts=None):
+        self.shape, self.pose, self.shifts = shape, pose, shifts
+        self.terms = list(terms)
+        self.blocks = [b for b in (shape, pose, shifts) if b is not None]
+        self.slices, k = {}, 0
+        for b in self.blocks:
+            if b.free:
+                self.slices[b.name] = slice(k, k + b.size)
+                k += b.size
+        self.size = k
+
+    def x0(self) -> np.ndarray:
+        return np.concatenate([b.x0() for b in self.blocks if b.free] or [np.zeros(0)])
+
+    def part(self, x, block) -> np.ndarray:
+        """The slice of ``x`` that ``block`` owns (empty if it is not free)."""
+        sl = self.slices.get(block.name)
+        return x[sl] if sl is not None else np.zeros(0)
+
+    def state(self, x) -> dict:
+        """Every named quantity at ``x``: ``Y`` (modes), ``V``, ``P`` (shifts) and each block's slice."""
+        s = {b.name: self.part(x, b) for b in self.blocks}
+        if self.pose is not None:
+            s["Y"] = self.shape.forward(self.part(x, self.shape))
+            s["V"] = self.pose.forward(self.part(x, self.pose), s["Y"])
+        else:
+            s["V"] = self.shape.forward(self.part(x, self.shape))
+        if self.shifts is not None:
+            s["P"] = self.shifts.forward(self.part(x, self.shifts))
+        return s
+
+    def _sum(self, terms, s):
+        value, cot = 0.0, {}
+        for term in terms:
+            v, c = term(s)
+            value += v
+            for name, g in c.items():
+                cot[name] = cot[name] + g if name in cot else g
+        return value, cot
+
+    def gradient(self, x, s, cot) -> np.ndarray:
+        """Pull the cotangents ``cot`` of the named quantities back to ``x`` (the chain rule)."""
+        g = np.zeros(self.size)
+        dV = cot.get("V", np.zeros_like(s["V"]))
+        if self.pose is not None:
+            g_pose, dY = self.pose.pullback(self.part(x, self.pose), s["Y"], dV)
+            g_shape, _ = self.shape.pullback(self.part(x, self.shape), None, dY)
+            if self.pose.free:
+                g[self.slices["pose"]] += g_pose
+        else:
+            g_shape, _ = self.shape.pullback(self.part(x, self.shape), None, dV)
+        if self.shape.free:
+            g[self.slices[self.shape.name]] += g_shape
+        if self.shifts is not None and self.shifts.free and "P" in cot:
+            g[self.slices["shifts"]] += self.shifts.pullback(self.part(x, self.shifts), None, cot["P"])[0]
+        for b in self.blocks:  # terms on a block's own parameters (priors)
+            if b.free and b.name in cot:
+                g[self.slices[b.name]] += cot[b.name]
+        return g
+
+    def __call__(self, x):
+        s = self.state(x)
+        value, cot = self._sum(self.terms, s)
+        return value, self.gradient(x, s, cot)
+
+    def constraint(self, term):
+        """``c(x), dc/dx`` of a constraint term, for :class:`meshrecon.fitting.optimize.Constraint`."""
+
+        def c(x):
+            s = self.state(x)
+            value, cot = self._sum([term], s)
+            return value, self.gradient(x, s, cot)
+
+        return c
+
+    def update(self, x) -> None:
+        """Store the blocks' values at ``x`` (the start of the next stage)."""
+        for b in self.blocks:
+            if b.free:
+                b.update(self.part(x, b))

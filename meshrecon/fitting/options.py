@@ -1,0 +1,123 @@
+"""Options of a fit: label presets, the continuation's stages, :class:`FitOptions`."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .._validate import as_choice, as_int_in_range, as_positive_float
+from .optimize import METHODS
+from .plausibility import SPACING_RANGE_MM
+
+__all__ = ["PRESETS", "OCCUPANCIES", "MODELS", "SHIFT_MODES", "FTOL_REL", "Stage", "DEFAULT_STAGES", "FitOptions",
+           "options_dict"]
+
+#: Label conventions of public datasets: (myocardium, cavity, right ventricle).
+PRESETS = {"acdc": (2, 3, 1), "ukbb": (2, 1, 3), "mmwhs": (205, 500, 600)}
+OCCUPANCIES = ("sdf", "vertex", "face")
+#: Deformation models: GHD modes plus a similarity, or free vertices (the Coord baseline).
+MODELS = ("ghd", "coord")
+#: Per-slice shift correction: ``auto`` (on for stacks of 3 or more slices), ``none``, ``inplane``.
+SHIFT_MODES = ("auto", "none", "inplane")
+#: Relative change of the objective at which a stage stops (a Dice change of 1e-6).
+FTOL_REL = 1e-5
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One step of the continuation.
+
+    Attributes
+    ----------
+    name : str
+    modes : int
+        GHD modes optimised (0: the similarity only).
+    softness : float
+        Occupancy band in mm (signed-distance ``tau``; quadratures use ``beta = 6 / softness``).
+    max_points : int or None
+        Sample points used (seeded subsample), None for all.
+    maxeval : int
+        Largest number of objective evaluations.
+    """
+
+    name: str
+    modes: int
+    softness: float
+    max_points: int | None
+    maxeval: int
+
+
+DEFAULT_STAGES = (
+    Stage("pose", 0, 4.0, 3000, 60),
+    Stage("ghd-9", 9, 3.0, 4000, 50),
+    Stage("ghd-25", 25, 1.5, 6000, 60),
+    Stage("ghd-all", -1, 0.75, 10000, 80),
+    Stage("ghd-fine", -1, 0.4, 14000, 100),
+)
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """Options of :func:`fit_labels` (all recorded in the report)."""
+
+    myo: int
+    cavity: int | None = None
+    rv: int | None = None
+    template: str = "lv"
+    faces: int = 2000
+    modes: int = 49
+    model: str = "ghd"
+    optimizer: str = "lbfgs"
+    occupancy: str = "sdf"
+    seed: int = 0
+    margin_mm: float = 10.0
+    max_points: int = 16000
+    thickness_mm: float = 4.0
+    thickness_weight: float = 0.05
+    shape_prior: float = 3e-4
+    cavity_volume_ml: tuple | None = None
+    volume_weight: float = 1.0
+    smooth_weight: float = 0.5
+    allow_border: bool = False
+    shifts: str = "none"
+    shift_sigma_mm: float = 3.0
+    shift_lax: bool = False
+    check: bool = True
+    spacing_range_mm: tuple = SPACING_RANGE_MM
+    progress: bool = False
+    stages: tuple = DEFAULT_STAGES
+
+    def __post_init__(self):
+        as_int_in_range(self.faces, "faces", 500, 20000)
+        as_int_in_range(self.modes, "modes", 1, 400)
+        as_int_in_range(self.seed, "seed", 0)
+        as_choice(self.model, "model", MODELS)
+        as_choice(self.optimizer, "optimizer", METHODS)
+        as_choice(self.occupancy, "occupancy", OCCUPANCIES)
+        as_choice(self.shifts, "shifts", SHIFT_MODES)
+        if not (isinstance(self.shift_sigma_mm, (int, float)) and np.isfinite(self.shift_sigma_mm)
+                and self.shift_sigma_mm > 0):
+            raise ValueError(f"shift_sigma_mm: the prior's standard deviation must be a positive number of mm, "
+                             f"got {self.shift_sigma_mm!r}")
+        as_positive_float(self.thickness_mm, "thickness_mm", allow_zero=True)
+        as_positive_float(self.margin_mm, "margin_mm", allow_zero=True)
+        for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv")):
+            if v is not None and (isinstance(v, bool) or not float(v).is_integer()):
+                raise TypeError(f"{name}: expected an integer label value, got {v!r}")
+        if self.cavity_volume_ml is not None:
+            lo, hi = self.cavity_volume_ml
+            if not (0 < float(lo) <= float(hi)):
+                raise ValueError(f"cavity_volume_ml: expected bounds 0 < low <= high (ml), got {self.cavity_volume_ml}")
+        lo, hi = self.spacing_range_mm
+        if not 0 < float(lo) < float(hi):
+            raise ValueError(f"spacing_range_mm: expected 0 < low < high (mm), got {self.spacing_range_mm}")
+        vals = [v for v in (self.myo, self.cavity, self.rv) if v is not None]
+        if len(set(vals)) != len(vals):
+            raise ValueError(f"labels: myo, cavity and rv must differ, got {self.myo}, {self.cavity}, {self.rv}")
+
+
+def options_dict(o: FitOptions) -> dict:
+    d = asdict(o)
+    d["stages"] = [asdict(s) for s in o.stages]
+    return d

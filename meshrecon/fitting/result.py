@@ -1,0 +1,68 @@
+"""The result of a fit: the mesh in world mm and how it was obtained."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dvs.rasterize import inside_mask
+from ..dvs.sampling import SampleSet
+from ..evaluation.metrics import hard_dice
+from ..ghd.harmonics import HarmonicBasis
+from ..ghd.model import GHDParams
+from ..lv.template import Template
+from .align import AnatomicalFrame
+from .options import FitOptions
+
+__all__ = ["FitResult"]
+
+
+@dataclass
+class FitResult:
+    """A fitted mesh in world mm and how it was obtained.
+
+    Attributes
+    ----------
+    V : (n, 3) float ndarray
+        Vertices in world mm.
+    F : (m, 3) int ndarray
+        The template's faces.
+    params : GHDParams or None
+        Pose and mode coefficients (the vertex-wise model has its pose only).
+    shifts : dict or None
+        Per-slice shift estimates (see :func:`meshrecon.fitting.shifts.shift_report`).
+    stages : list of dict
+        What every stage of the continuation did.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    template: Template
+    basis: HarmonicBasis | None
+    params: GHDParams | None
+    frame: AnatomicalFrame
+    samples: SampleSet
+    stages: list
+    options: FitOptions
+    seconds: float
+    inputs: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    shifts: dict | None = None
+
+    def dice_on_samples(self, points=None) -> dict:
+        """Hard Dice of the mesh on the labelled points, per input and overall.
+
+        ``points`` replaces the sample positions (e.g. the shift-corrected ones).
+        """
+        s = self.samples
+        inside = inside_mask(self.V, self.F, s.points if points is None else points)
+        y = s.labels > 0.5
+        per = {name: hard_dice(inside[s.source_ids == i], y[s.source_ids == i]) for i, name in enumerate(s.sources)}
+        return {"overall": hard_dice(inside, y), "per_input": per}
+
+    def report(self) -> dict:
+        """Everything a reader needs to trust (or distrust) the fit (:func:`meshrecon.io.fit_outputs.fit_report`)."""
+        from ..io.fit_outputs import fit_report
+
+        return fit_report(self)

@@ -1,0 +1,186 @@
+"""Breath-hold misregistration: per-slice in-plane shifts, estimated jointly with the shape.
+
+Every short-axis slice of a cine MRI stack is acquired in its own breath-hold, so slices
+end up displaced in-plane by 1-5 mm from where their headers place them. Here each such
+slice gets a :class:`~meshrecon.fitting.blocks.ShiftsBlock` entry (two unknowns in mm, in
+the slice's own in-plane axes):
+
+* **which slices move**: the slices with myocardium of every stack (an input with two or
+  more planes); single-slice inputs (long-axis images) are the reference and stay where
+  their headers say, unless ``shift_lax``. Slices without myocardium get no shift.
+* **gauge**: with a reference, nothing more is needed; without one, the shifts of each
+  stack have mean zero (the pose carries the common translation).
+* **prior**: a Gaussian on every shift, ``sigma`` mm (:class:`~meshrecon.fitting.objective.ShiftPriorTerm`).
+* **initialisation** (before the joint optimisation): the per-slice myocardium
+  centroids of a stack are fitted by a smooth curve along the stack axis (a line, or a
+  parabola from six slices on) by iteratively reweighted least squares; a slice's
+  initial shift is its centroid's in-plane offset from the curve. This is the classical
+  centroid-alignment pre-step; the joint fit then refines it against the shape.
+* **schedule**: shifts are held at their initial values in the similarity stage and
+  optimised with the shape in every later stage.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dvs.sampling import SampleSet, slice_axis
+from .blocks import ShiftsBlock
+from .objective import ShiftPriorTerm
+
+__all__ = ["ShiftModel", "slice_axes", "SHIFT_PRIOR_WEIGHT"]
+
+#: Weight of the Gaussian prior per slice against the soft Dice data term (which is of
+#: order 0.01-0.1 near a good fit): a shift of one sigma costs half of it.
+SHIFT_PRIOR_WEIGHT = 1e-3
+
+
+def slice_axes(volumes, slices) -> np.ndarray:
+    """``(S, 2, 3)`` orthonormal in-plane directions of every slice, from the image axes.
+
+    The first is the first in-plane image axis; the second the other one made orthogonal
+    to it (equal to it for the usual orthogonal affines).
+    """
+    out = np.zeros((len(slices), 2, 3))
+    for s, (i, ax, _) in enumerate(slices):
+        A = volumes[i].affine[:3, :3]
+        a, b = (A[:, j] for j in range(3) if j != ax)
+        e1 = a / np.linalg.norm(a)
+        e2 = b - (b @ e1) * e1
+        out[s] = e1, e2 / np.linalg.norm(e2)
+    return out
+
+
+def _centroid_line_shifts(P, sid, axes, members, normal):
+    """Initial shifts of the slices ``members`` of one stack: centroid offsets from a smooth curve."""
+    C = np.array([P[sid == s].mean(axis=0) for s in members])
+    h = C @ normal
+    deg = 1 if len(members) <= 5 else 2
+    if len(members) <= deg:
+        return np.zeros((len(members), 2))
+    X = np.vander(h - h.mean(), deg + 1)
+    w = np.ones(len(members))
+    for _ in range(10):  # iteratively reweighted (Huber-like) least squares: one bad slice does not drag the curve
+        sw = np.sqrt(w)[:, None]
+        coef, *_ = np.linalg.lstsq(X * sw, C * sw, rcond=None)
+        r = np.linalg.norm(C - X @ coef, axis=1)
+        scale = max(np.median(r), 0.5)
+        w = np.minimum(1.0, 1.5 * scale / np.maximum(r, 1e-12))
+    offset = C - X @ coef  # the content of a slice displaced by s puts its centroid s off the curve
+    return np.stack([np.einsum("sk,sk->s", offset, axes[members, 0]), np.einsum("sk,sk->s", offset, axes[members, 1])],
+                    axis=1)
+
+
+@dataclass
+class _StageShifts:
+    block: ShiftsBlock
+    sigma_mm: float
+
+    def terms(self):
+        return [ShiftPriorTerm(self.sigma_mm, SHIFT_PRIOR_WEIGHT)] if self.block.free else []
+
+
+@dataclass
+class ShiftModel:
+    """The shift unknowns of a fit, carried from stage to stage (see the module notes)."""
+
+    axes: np.ndarray
+    shifted: np.ndarray
+    groups: np.ndarray
+    shifts: np.ndarray
+    initial: np.ndarray
+    sigma_mm: float
+    slices: tuple
+    sources: tuple
+    notes: list = field(default_factory=list)
+
+    @classmethod
+    def build(cls, volumes, samples: SampleSet, options, frame=None):
+        """The shift model of a fit, or None when ``options.shifts`` is off (or "auto" finds no stack)."""
+        mode = options.shifts
+        if mode == "none":
+            return None
+        stacks = [i for i, v in enumerate(volumes) if v.shape[slice_axis(v)] >= 2]
+        S = samples.n_slices
+        pos = samples.labels > 0.5
+        has_myo = np.bincount(samples.slice_ids[pos], minlength=S) > 0
+        slice_input = np.array([i for i, _, _ in samples.slices])
+        in_stack = np.isin(slice_input, stacks)
+        planes = [int(np.sum(has_myo & (slice_input == i))) for i in stacks]
+        if mode == "auto" and not any(n >= 3 for n in planes):
+            return None
+        movable = has_myo & (in_stack | bool(options.shift_lax))
+        if int(movable.sum()) < 2:
+            raise ValueError(
+                "shifts: per-slice shifts need at least two image slices with myocardium that can move (a stack); "
+                f"found {int(movable.sum())} (single-slice inputs are the reference). Use shifts='none' "
+                "(CLI --shifts none)")
+        reference = has_myo & ~movable
+        groups = np.full(S, -1)
+        notes = []
+        if not reference.any():  # no reference: each input's shifts have mean zero
+            groups = np.where(movable, slice_input, -1)
+            notes.append("shifts: no long-axis reference; each stack's slice shifts have mean zero")
+        axes = slice_axes(volumes, samples.slices)
+        init = np.zeros((S, 2))
+        for i in stacks:
+            members = np.flatnonzero(movable & (slice_input == i))
+            if members.size >= 3:
+                v = volumes[i]
+                n = v.affine[:3, slice_axis(v)]
+                # positives only: the centroid of the myocardium in the slice
+                init[members] = _centroid_line_shifts(samples.points[pos], samples.slice_ids[pos], axes, members,
+                                                       n / np.linalg.norm(n))
+        if not reference.any():
+            for grp in np.unique(groups[groups >= 0]):
+                m = groups == grp
+                init[m] -= init[m].mean(axis=0)
+        return cls(axes=axes, shifted=movable, groups=groups, shifts=init.copy(), initial=init.copy(),
+                   sigma_mm=float(options.shift_sigma_mm), slices=tuple(samples.slices), sources=tuple(samples.sources),
+                   notes=notes)
+
+    def for_stage(self, stage, samples: SampleSet) -> _StageShifts:
+        """The shifts block of a stage's sample subset: held in the similarity stage, free after it."""
+        block = ShiftsBlock(samples.points, samples.slice_ids, self.axes, self.shifted, self.shifts, self.groups,
+                            free=stage.modes != 0)
+        return _StageShifts(block, self.sigma_mm)
+
+    def keep(self, stage_shifts: _StageShifts) -> None:
+        """Carry a stage's estimates to the next stage."""
+        self.shifts = stage_shifts.block.shifts.copy()
+
+    def world(self) -> np.ndarray:
+        """``(S, 3)`` world shift of every slice (mm)."""
+        return self.shifts[:, :1] * self.axes[:, 0] + self.shifts[:, 1:] * self.axes[:, 1]
+
+    def corrected_points(self, samples: SampleSet) -> np.ndarray:
+        """The sample points moved back by their slices' shifts."""
+        return samples.points - self.world()[samples.slice_ids]
+
+    def report(self, samples: SampleSet, V=None, F=None) -> dict:
+        """Every slice's estimated shift (world mm and image axes), and per-slice Dice before/after."""
+        from ..dvs.rasterize import inside_mask
+        from ..evaluation.metrics import hard_dice
+
+        W = self.world()
+        y = samples.labels > 0.5
+        before = after = None
+        if V is not None:
+            before = inside_mask(V, F, samples.points)
+            after = inside_mask(V, F, self.corrected_points(samples))
+        rows = []
+        for s, (i, ax, k) in enumerate(self.slices):
+            m = samples.slice_ids == s
+            row = {"input": self.sources[i], "slice": int(k), "shifted": bool(self.shifted[s]),
+                   "shift_world_mm": np.round(W[s], 3).tolist(), "shift_image_mm": np.round(self.shifts[s], 3).tolist(),
+                   "initial_image_mm": np.round(self.initial[s], 3).tolist()}
+            if V is not None and m.any() and y[m].any():
+                row["dice_before"] = hard_dice(before[m], y[m])
+                row["dice_after"] = hard_dice(after[m], y[m])
+            rows.append(row)
+        moved = self.shifted
+        rms = float(np.sqrt(np.mean(np.sum(W[moved] ** 2, axis=1)))) if moved.any() else 0.0
+        return {"sigma_mm": self.sigma_mm, "rms_mm": round(rms, 3), "n_shifted": int(moved.sum()), "slices": rows,
+                "notes": list(self.notes)}

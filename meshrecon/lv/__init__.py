@@ -1,0 +1,25 @@
+"""The left ventricle: the canonical template, analytic phantoms, clinical measures, shipped sample data."""
+
+from . import phantoms
+from .clinical import clinical_measures, strains, volumes
+from .phantoms import Phantom, dense_stack, end_diastole, end_systole, lax_slice, sax_stack, write_sample_set
+from .sample_data import sample_folder, sample_paths
+from .template import (
+    REGION_BASE,
+    REGION_ENDO,
+    REGION_EPI,
+    Anatomy,
+    LVShape,
+    Template,
+    cavity_mesh,
+    load_template,
+    lv_template,
+)
+
+__all__ = [
+    "phantoms", "clinical_measures", "strains", "volumes",
+    "Phantom", "dense_stack", "end_diastole", "end_systole", "lax_slice", "sax_stack", "write_sample_set",
+    "sample_folder", "sample_paths",
+    "REGION_BASE", "REGION_ENDO", "REGION_EPI", "Anatomy", "LVShape", "Template", "cavity_mesh", "load_template",
+    "lv_template",
+]

@@ -1,0 +1,323 @@
+"""Analytic left-ventricle phantoms and the label volumes a scanner would give of them.
+
+A phantom is defined by inequalities in its own frame (mm; long axis ``+z`` from apex to
+base, base plane ``z = 0``, septum towards ``+x``), posed in the world by a rotation and
+a translation:
+
+* cavity: inside the endocardial spheroid ``(x/a)^2 + (y/b)^2 + ((z + h)/c)^2 <= 1``
+  with ``z <= 0``;
+* myocardium: inside the epicardial spheroid, outside the endocardial one, ``z <= 0``;
+* right ventricle: a crescent against the septum, outside the (dilated) epicardium.
+
+Cavity and wall volumes are known in closed form, so measurements can be checked against
+the truth. End-systole shrinks the cavity, thickens the wall and shortens the ventricle.
+
+Acquisitions return :class:`~meshrecon.io.volumes.LabelVolume` objects (labels
+0 background, 1 cavity, 2 myocardium, 3 right ventricle by default): a dense stack, a
+sparse short-axis stack on planes perpendicular to the long axis, and long-axis single
+slices (four- and two-chamber-like), with optional breath-hold shifts and label noise.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .._validate import as_choice, as_int_in_range, as_positive_float
+from ..io.volumes import LabelVolume, write_labels
+from ..ghd.rotation import quaternion_from_axis_angle, rotation_matrix
+from .template import spheroid_cap_volume
+
+__all__ = [
+    "breath_hold_shifts",
+    "LABELS",
+    "Phantom",
+    "end_diastole",
+    "end_systole",
+    "dense_stack",
+    "sax_stack",
+    "lax_slice",
+    "write_sample_set",
+]
+
+#: Default label values.
+LABELS = {"cavity": 1, "myocardium": 2, "rv": 3}
+
+
+@dataclass(frozen=True)
+class Phantom:
+    """An analytic LV (mm) and its pose in the world.
+
+    Attributes
+    ----------
+    endo, epi : (a, b, c)
+        Semi-axes of the endocardial and epicardial spheroids (x, y, long axis).
+    base_height : float
+        Distance of the spheroid centres below the base plane.
+    rotation : (3, 3) ndarray
+        Phantom frame to world.
+    centre : (3,) ndarray
+        World position of the base centre.
+    """
+
+    endo: tuple = (25.0, 23.0, 66.0)
+    epi: tuple = (33.0, 31.0, 73.0)
+    base_height: float = 13.0
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    phase: str = "ED"
+
+    @property
+    def cavity_volume_ml(self) -> float:
+        return spheroid_cap_volume(*self.endo, self.base_height) / 1000.0
+
+    @property
+    def myocardial_volume_ml(self) -> float:
+        return spheroid_cap_volume(*self.epi, self.base_height) / 1000.0 - self.cavity_volume_ml
+
+    @property
+    def long_axis(self) -> np.ndarray:
+        return self.rotation[:, 2].copy()
+
+    @property
+    def septal(self) -> np.ndarray:
+        return self.rotation[:, 0].copy()
+
+    @property
+    def apex(self) -> np.ndarray:
+        return self.to_world(np.array([[0.0, 0.0, -(self.base_height + self.epi[2])]]))[0]
+
+    def to_local(self, P: np.ndarray) -> np.ndarray:
+        return (np.asarray(P, float) - self.centre) @ self.rotation
+
+    def to_world(self, X: np.ndarray) -> np.ndarray:
+        return np.asarray(X, float) @ self.rotation.T + self.centre
+
+    def labels_at(self, P: np.ndarray, labels: dict = LABELS) -> np.ndarray:
+        """Label of each world point ``(N, 3)``."""
+        X = self.to_local(P)
+        x, y, z = X[:, 0], X[:, 1], X[:, 2]
+        h = self.base_height
+
+        def inside(abc, dil=0.0):
+            a, b, c = (s + dil for s in abc)
+            return (x / a) ** 2 + (y / b) ** 2 + ((z + h) / c) ** 2 <= 1.0
+
+        below = z <= 0.0
+        out = np.zeros(X.shape[0], dtype=np.int64)
+        # right ventricle: an ellipsoid on the septal side, outside the dilated LV
+        rv_c = np.array([self.epi[0] + 2.0, 0.0, -0.45 * self.epi[2]])
+        rv = (((x - rv_c[0]) / 24.0) ** 2 + ((y - rv_c[1]) / 36.0) ** 2 + ((z - rv_c[2]) / (0.5 * self.epi[2])) ** 2 <= 1.0)
+        out[rv & below & ~inside(self.epi, 3.0)] = labels["rv"]
+        out[inside(self.epi) & below] = labels["myocardium"]
+        out[inside(self.endo) & below] = labels["cavity"]
+        return out
+
+
+def end_diastole(rotation=None, centre=None, scale: float = 1.0) -> Phantom:
+    """A typical adult LV at end-diastole (cavity about 120 ml), in an oblique pose.
+
+    The default pose tilts the long axis about 35 degrees from the scanner z axis, as a
+    real heart lies, and places the base centre at (10, -20, 30) mm.
+    """
+    scale = as_positive_float(scale, "scale")
+    R = rotation if rotation is not None else rotation_matrix(quaternion_from_axis_angle([0.6, -0.8, 0.2], 0.62))
+    c = np.array([10.0, -20.0, 30.0]) if centre is None else np.asarray(centre, float)
+    base = Phantom()
+    return Phantom(
+        endo=tuple(scale * s for s in base.endo),
+        epi=tuple(scale * s for s in base.epi),
+        base_height=scale * base.base_height,
+        rotation=np.asarray(R, float),
+        centre=c,
+        phase="ED",
+    )
+
+
+def end_systole(ed: Phantom, radial: float = 0.72, longitudinal: float = 0.88) -> Phantom:
+    """The same ventricle at end-systole.
+
+    The endocardium contracts radially by ``radial`` and longitudinally by
+    ``longitudinal``; the wall thickens so that the myocardial volume is nearly kept
+    (incompressibility), and the base descends towards the apex (the base centre stays,
+    the apex rises).
+    """
+    a, b, c = ed.endo
+    A, B, C = ed.epi
+    h = ed.base_height
+    endo = (a * radial, b * radial, c * longitudinal)
+    hs = h * longitudinal
+    target = spheroid_cap_volume(A, B, C, h) - spheroid_cap_volume(a, b, c, h) + spheroid_cap_volume(*endo, hs)
+    # epicardium: shrink longitudinally like the cavity, and radially just enough to keep the wall volume
+    Cs = C * longitudinal + (1 - longitudinal) * 2.0
+    lo, hi = 0.5, 1.2
+    for _ in range(80):
+        k = 0.5 * (lo + hi)
+        if spheroid_cap_volume(A * k, B * k, Cs, hs) > target:
+            hi = k
+        else:
+            lo = k
+    k = 0.5 * (lo + hi)
+    return replace(ed, endo=endo, epi=(A * k, B * k, Cs), base_height=hs, phase="ES")
+
+
+def _volume(phantom: Phantom, affine: np.ndarray, shape, shifts=None, noise: float = 0.0, seed: int = 0) -> LabelVolume:
+    shape = tuple(int(s) for s in shape)
+    ijk = np.indices(shape).reshape(3, -1).T.astype(float)
+    P = ijk @ affine[:3, :3].T + affine[:3, 3]
+    if shifts is not None:  # per-slice world shift of the anatomy (breath-hold misregistration)
+        P = P - shifts[ijk[:, 2].astype(int)]
+    lab = phantom.labels_at(P).reshape(shape)
+    if noise > 0:
+        lab = _label_noise(lab, noise, seed)
+    return LabelVolume(labels=lab, affine=affine)
+
+
+def _label_noise(lab: np.ndarray, fraction: float, seed: int) -> np.ndarray:
+    """Flip a ``fraction`` of boundary pixels to the label of a random in-plane neighbour."""
+    rng = np.random.default_rng(seed)
+    out = lab.copy()
+    shifts = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+    boundary = np.zeros(lab.shape, bool)
+    for di, dj in shifts:
+        boundary |= np.roll(lab, (di, dj), axis=(0, 1)) != lab
+    idx = np.argwhere(boundary)
+    pick = idx[rng.random(len(idx)) < fraction]
+    for i, j, k in pick:
+        di, dj = shifts[rng.integers(4)]
+        ii, jj = min(max(i + di, 0), lab.shape[0] - 1), min(max(j + dj, 0), lab.shape[1] - 1)
+        out[i, j, k] = lab[ii, jj, k]
+    return out
+
+
+def _frame(phantom: Phantom, tilt_deg: float):
+    """In-plane axes u, v and normal w of short-axis planes (w close to the long axis)."""
+    w = phantom.long_axis
+    if tilt_deg:
+        axis = np.cross(w, phantom.septal)
+        w = rotation_matrix(quaternion_from_axis_angle(axis, np.radians(tilt_deg))) @ w
+    u = phantom.septal - w * (phantom.septal @ w)
+    u /= np.linalg.norm(u)
+    return u, np.cross(w, u), w
+
+
+def dense_stack(phantom: Phantom, spacing=(1.25, 1.25, 2.0), margin: float = 12.0, oblique: bool = False) -> LabelVolume:
+    """A dense 3-D label volume covering the whole phantom (CT-like).
+
+    Axis-aligned with the scanner by default; ``oblique`` uses short-axis planes.
+    """
+    sp = np.asarray(spacing, float)
+    if oblique:
+        u, v, w = _frame(phantom, 0.0)
+        R = np.stack([u, v, w], axis=1)
+    else:
+        R = np.eye(3)
+    ext = phantom.epi[0] + 40.0, phantom.epi[1] + 40.0, phantom.epi[2] + phantom.base_height
+    corners = np.array([[sx, sy, sz] for sx in (-ext[0], ext[0]) for sy in (-ext[1], ext[1])
+                        for sz in (-(phantom.base_height + phantom.epi[2]) - margin, margin)])
+    W = phantom.to_world(corners) @ R  # corners in the grid frame
+    lo, hi = W.min(axis=0), W.max(axis=0)
+    shape = np.ceil((hi - lo) / sp).astype(int) + 1
+    A = np.eye(4)
+    A[:3, :3] = R * sp
+    A[:3, 3] = R @ lo
+    return _volume(phantom, A, shape)
+
+
+def sax_stack(
+    phantom: Phantom,
+    n_slices: int = 5,
+    slice_spacing: float = 16.0,
+    pixel: float = 1.5,
+    fov: float = 120.0,
+    tilt_deg: float = 4.0,
+    shift_mm: float = 0.0,
+    noise: float = 0.0,
+    seed: int = 0,
+) -> LabelVolume:
+    """A sparse short-axis stack from near the apex to near the base (MRI-like).
+
+    Parameters
+    ----------
+    n_slices : int
+        Number of planes (2 or more).
+    slice_spacing : float
+        Distance between planes in mm; the first plane is 6 mm below the base, the
+        others go towards the apex.
+    pixel : float
+        In-plane pixel size, mm.
+    fov : float
+        Square field of view, mm.
+    tilt_deg : float
+        Tilt of the stack from the true long axis (planning is never perfect).
+    shift_mm : float
+        RMS in-plane breath-hold shift of each slice (the anatomy moves; the header does not).
+    noise : float
+        Fraction of boundary pixels given a neighbour's label.
+    """
+    n_slices = as_int_in_range(n_slices, "n_slices", 2, 60)
+    u, v, w = _frame(phantom, tilt_deg)
+    top = -6.0
+    step = as_positive_float(slice_spacing, "slice_spacing")
+    n_in = int(round(fov / pixel))
+    centre0 = phantom.centre + phantom.long_axis * (top - step * (n_slices - 1))
+    A = np.eye(4)
+    A[:3, 0], A[:3, 1], A[:3, 2] = u * pixel, v * pixel, w * step
+    A[:3, 3] = centre0 - (u + v) * pixel * (n_in - 1) / 2
+    shifts = breath_hold_shifts(phantom, n_slices, shift_mm, seed, tilt_deg) if shift_mm > 0 else None
+    return _volume(phantom, A, (n_in, n_in, n_slices), shifts, noise, seed)
+
+
+def breath_hold_shifts(phantom: Phantom, n_slices: int, shift_mm: float, seed: int = 0,
+                       tilt_deg: float = 4.0) -> np.ndarray:
+    """The world in-plane shifts (mm, ``(n_slices, 3)``) that :func:`sax_stack` gives its slices.
+
+    With the same ``n_slices``, ``shift_mm``, ``seed`` and ``tilt_deg``, slice ``k`` of the
+    stack shows the anatomy moved by row ``k`` (each component of the in-plane shift is
+    normal with standard deviation ``shift_mm / sqrt(2)``, so the RMS shift is
+    ``shift_mm``). The truth for testing a shift correction.
+    """
+    u, v, _ = _frame(phantom, tilt_deg)
+    if shift_mm <= 0:
+        return np.zeros((int(n_slices), 3))
+    rng = np.random.default_rng(seed + 1)
+    return rng.normal(0.0, shift_mm / np.sqrt(2), (int(n_slices), 2)) @ np.stack([u, v])
+
+
+def lax_slice(phantom: Phantom, view: str = "4ch", pixel: float = 1.5, fov: float = 140.0, noise: float = 0.0,
+              seed: int = 0) -> LabelVolume:
+    """A single long-axis plane through the apex: ``"4ch"`` contains the septal direction,
+    ``"2ch"`` is perpendicular to it."""
+    as_choice(view, "view", ("4ch", "2ch"))
+    w = phantom.long_axis
+    s = phantom.septal if view == "4ch" else np.cross(phantom.long_axis, phantom.septal)
+    n_in = int(round(fov / pixel))
+    mid = phantom.centre - w * 0.5 * (phantom.base_height + phantom.epi[2])
+    A = np.eye(4)
+    A[:3, 0], A[:3, 1], A[:3, 2] = s * pixel, w * pixel, np.cross(s, w) * 8.0
+    A[:3, 3] = mid - (s + w) * pixel * (n_in - 1) / 2
+    return _volume(phantom, A, (n_in, n_in, 1), None, noise, seed)
+
+
+def write_sample_set(folder: str, n_slices: int = 5, seed: int = 0, force: bool = False) -> dict:
+    """Write the shipped sample set: ED and ES sparse short-axis stacks, 4- and 2-chamber
+    slices, and the ED dense truth, as ``.nii.gz`` in ``folder``. Returns name -> path."""
+    os.makedirs(folder, exist_ok=True)
+    ed = end_diastole()
+    es = end_systole(ed)
+    out = {}
+    for name, vol in (
+        ("ed_sax", sax_stack(ed, n_slices=n_slices, seed=seed)),
+        ("ed_lax_4ch", lax_slice(ed, "4ch")),
+        ("ed_lax_2ch", lax_slice(ed, "2ch")),
+        ("es_sax", sax_stack(es, n_slices=n_slices, seed=seed)),
+        ("es_lax_4ch", lax_slice(es, "4ch")),
+        ("es_lax_2ch", lax_slice(es, "2ch")),
+        ("ed_dense_truth", dense_stack(ed, spacing=(1.5, 1.5, 1.5))),
+    ):
+        path = os.path.join(folder, f"{name}.nii.gz")
+        write_labels(path, vol.labels, vol.affine, force=force)
+        out[name] = path
+    return out

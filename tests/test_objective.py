@@ -1,0 +1,148 @@
+"""Terms and assembled objectives: every term, and the exact function each stage hands the optimiser,
+gradient-checked (directional central differences and the Taylor remainder)."""
+
+import numpy as np
+import pytest
+
+from meshrecon.dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
+from meshrecon.fitting import FitOptions
+from meshrecon.fitting.fit import fit_setup, initial_state, stage_problem
+from meshrecon.fitting.mesh_fit import mesh_fit_objective
+from meshrecon.fitting.objective import (
+    CavityBoundConstraint,
+    CavityVolumeTerm,
+    DataTerm,
+    MinThicknessConstraint,
+    ModePriorTerm,
+    ShiftPriorTerm,
+    SmoothnessTerm,
+    ThicknessTerm,
+)
+from meshrecon.fitting.precompute import template_precompute
+from meshrecon.io.volumes import read_labels
+from meshrecon.lv.sample_data import sample_paths
+from meshrecon.testing import check_gradient
+
+import _meshes
+
+FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False, n_directions=4)
+STAGE_FD = dict(rel_step=1e-6, taylor_rel_step=1e-3, full=False, n_directions=6)
+
+
+@pytest.fixture(scope="module")
+def pre(template_small):
+    return template_precompute(template_small, 16)
+
+
+def _check_term(term, state, name, key="V"):
+    """Check ``term`` with respect to one named quantity of ``state``."""
+    def f(x):
+        v, cot = term({**state, key: x})
+        return v, cot.get(key, np.zeros_like(x))
+
+    rep = check_gradient(f, state[key], name=name, **FD)
+    rep.raise_if_failed()
+    return rep
+
+
+@pytest.mark.parametrize("occupancy", [SignedDistance(tau=1.0), SoftOccupancy(VertexQuadrature(method="compiled"), 8.0),
+                                       SoftOccupancy(FaceQuadrature(method="dense"), 8.0)], ids=["sdf", "vertex", "face"])
+def test_data_term_to_vertices_and_points(pre, template_small, occupancy):
+    from meshrecon.dvs.sampling import SampleSet
+
+    V = template_small.V
+    P = _meshes.band_points(V, template_small.F, n=200, width=3.0)
+    y = (np.random.default_rng(3).random(P.shape[0]) < 0.5).astype(float)
+    samples = SampleSet(P, y, np.ones(P.shape[0]), np.zeros(P.shape[0], np.int64), np.zeros(P.shape[0], np.int64))
+    term = DataTerm(samples, occupancy, template_small.F)
+    _check_term(term, {"V": V}, "data/V")
+    _check_term(term, {"V": V, "P": P}, "data/P", key="P")
+
+
+def test_thickness_term_is_smooth_at_the_template_and_its_similarity_copies(pre, template_small):
+    from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
+
+    term = ThicknessTerm(pre, min_mm=7.0, weight=1.0)  # 7 mm: most of the wall is in the penalty's band
+    R = rotation_matrix(quaternion_from_axis_angle([0.2, 1.0, -0.4], 1.1))
+    copies = {"template": template_small.V, "scaled": 1.1 * template_small.V,
+              "rotated+shifted": template_small.V @ R.T + [30.0, -12.0, 4.0]}
+    for name, V in copies.items():
+        rep = _check_term(term, {"V": V}, f"thickness/{name}")
+        assert rep.max_rel_error < 1e-6 and np.median(rep.taylor_slopes) > 1.9, (name, rep)
+
+
+def test_cavity_volume_term_inside_below_and_above_the_band(pre, template_small):
+    vol = template_small.shape.cavity_volume_ml
+    for bounds, zero in (((0.5 * vol, 2 * vol), True), ((1.2 * vol, 2 * vol), False), ((0.2 * vol, 0.8 * vol), False)):
+        term = CavityVolumeTerm(pre, bounds, 1.0)
+        v, _ = term({"V": template_small.V})
+        assert (v == 0.0) == zero
+        if not zero:
+            _check_term(term, {"V": template_small.V}, f"cavity_band{bounds}")
+
+
+def test_constraints(pre, template_small):
+    vol = template_small.shape.cavity_volume_ml
+    for c in (MinThicknessConstraint(pre, 4.0), CavityBoundConstraint(pre, 0.9 * vol, -1.0),
+              CavityBoundConstraint(pre, 1.1 * vol, 1.0)):
+        v, _ = c({"V": template_small.V})
+        assert v < 0, c.name  # the template is feasible: thicker than 4 mm, cavity inside +-10 %
+        _check_term(c, {"V": template_small.V}, c.name)
+
+
+def test_priors_and_smoothness(pre, template_small, rng):
+    _check_term(ModePriorTerm(0.3), {"modes": rng.standard_normal(48)}, "mode_prior", key="modes")
+    v, cot = ModePriorTerm(0.3)({"modes": np.r_[np.ones(3), np.zeros(45)]})
+    assert v == 0.0 and not cot["modes"].any()  # the constant mode carries no prior
+    _check_term(ShiftPriorTerm(3.0, 0.01), {"shifts": rng.standard_normal(10)}, "shift_prior", key="shifts")
+    assert ShiftPriorTerm(3.0, 1.0)({"shifts": np.array([3.0, 0.0])})[0] == pytest.approx(1.0)  # one sigma: weight
+    V0 = template_small.V
+    term = SmoothnessTerm(pre, V0, 0.5)
+    _check_term(term, {"V": _meshes.deformed_template(template_small)[0]}, "smoothness")
+
+
+def test_mesh_fit_objectives(template_small):
+    t = template_small
+    target = _meshes.deformed_template(t, amplitude=2.0)
+    for model in ("ghd", "coord"):
+        obj = mesh_fit_objective(t, *target, n_modes=16, n_points=500, model=model)
+        x = obj.x0() + 0.01 * np.random.default_rng(1).standard_normal(obj.size)
+        check_gradient(obj, x, name=f"fit_mesh/{model}", **FD).raise_if_failed()
+
+
+# "perturb": the start is moved by that many mm (random, seeded) before the check. At the exact
+# initial pose with a long-axis slice, the phantom's 4-chamber plane contains the template's
+# symmetry axis, and the signed distance of sample points on that axis ties between a whole
+# ring of closest points (a kink of the data term, not a gradient error); a generic start
+# avoids that measure-zero set, as the house style asks.
+CASES = {
+    "ghd+shifts": dict(inputs=["ed_sax"], options=dict(shifts="inplane"), perturb=0.0),
+    "ghd+lax+mma": dict(inputs=["ed_sax", "ed_lax_4ch"], options=dict(optimizer="mma", cavity_volume_ml=(90.0, 130.0)),
+                        perturb=0.05),
+    "coord": dict(inputs=["ed_sax"], options=dict(model="coord", shifts="none"), perturb=0.0),
+    "ghd+quadrature": dict(inputs=["ed_sax"], options=dict(occupancy="vertex", shifts="none"), perturb=0.0),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_every_stage_objective_handed_to_the_optimiser(case):
+    """The assembled objective (and constraints) of every stage, at the initial pose of a real fit."""
+    c = CASES[case]
+    paths = sample_paths()
+    vols = [read_labels(paths[n]) for n in c["inputs"]]
+    options = FitOptions(myo=2, cavity=1, rv=3, **c["options"])
+    setup = fit_setup(vols, options)
+    state = initial_state(setup)
+    for k, st in enumerate(options.stages):
+        prob = stage_problem(setup, k, st, state)
+        x0 = prob.objective.x0() + c["perturb"] * np.random.default_rng(k).standard_normal(prob.objective.size)
+        # x is about 1 mm a unit; steps of 1e-6 mm (smaller ones drown in the rounding of a value of ~0.5)
+        rep = check_gradient(prob.objective, x0, name=f"{case}/{st.name}", scale=1.0, **STAGE_FD)
+        rep.raise_if_failed()
+        assert rep.max_rel_error <= 1e-6
+        for con in prob.constraints:
+            check_gradient(con.fun, x0, name=f"{case}/{st.name}/{con.name}", scale=1.0, **STAGE_FD).raise_if_failed()
+        if case == "ghd+shifts" and st.modes != 0:
+            assert prob.objective.slices.get("shifts") is not None  # the shifts are unknowns of this stage
+        if case == "ghd+lax+mma" and st.modes != 0:
+            assert {con.name for con in prob.constraints} >= {"min_thickness>=4mm"}
