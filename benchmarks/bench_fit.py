@@ -1,41 +1,58 @@
 """End-to-end fits on the phantoms: seconds, objective evaluations per stage, Dice.
 
 One JSON line per case: 5 short-axis slices only, 5 short-axis + 2 long-axis slices,
-and a dense stack, each fitted with the default options (2 000-face template, GHD).
-The 3-D Dice is against the dense truth (2 mm voxels) of the same phantom.
+and a dense stack, each fitted with the default options (2 000-face template, GHD)
+unless told otherwise. The 3-D Dice is against the dense truth (2 mm voxels) of the
+same phantom.
 
-Run: ``python benchmarks/bench_fit.py``.
+Run: ``python benchmarks/bench_fit.py [--cases sax5 dense] [--shifts none] [--occupancy vertex]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
 
-from meshrecon.fitting.fit import FitOptions, fit_labels
 from meshrecon.evaluation.metrics import mesh_dice
+from meshrecon.fitting import FitOptions, fit_labels
+from meshrecon.fitting.options import DEFAULT_STAGES, OCCUPANCIES, SHIFT_MODES
 from meshrecon.lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
 
+CASES = ("sax5", "sax5+lax2", "dense")
 
-def main():
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
+    ap.add_argument("--shifts", choices=SHIFT_MODES, default="auto")
+    ap.add_argument("--occupancy", choices=OCCUPANCIES, default="sdf")
+    ap.add_argument("--faces", type=int, default=2000)
+    ap.add_argument("--quick", action="store_true", help="two short stages (a smoke run, not a measurement)")
+    args = ap.parse_args(argv)
     ed = end_diastole()
     truth = dense_stack(ed, spacing=(2.0, 2.0, 2.0))
-    cases = {
-        "sax5": [sax_stack(ed, n_slices=5)],
-        "sax5+lax2": [sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")],
-        "dense": [dense_stack(ed)],
+    inputs = {
+        "sax5": lambda: [sax_stack(ed, n_slices=5)],
+        "sax5+lax2": lambda: [sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")],
+        "dense": lambda: [dense_stack(ed)],
     }
-    for name, vols in cases.items():
+    stages = DEFAULT_STAGES[:2] if args.quick else DEFAULT_STAGES
+    for name in args.cases:
+        vols = inputs[name]()
         t0 = time.perf_counter()
-        r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
+        r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts=args.shifts, occupancy=args.occupancy,
+                                        faces=args.faces, stages=stages))
         sec = time.perf_counter() - t0
         rep = r.report()
         print(json.dumps({
             "name": f"fit/{name}", "faces": int(r.F.shape[0]), "points": rep["samples"]["points"],
+            "occupancy": args.occupancy, "shifts": args.shifts,
             "seconds": round(sec, 3), "evaluations": rep["evaluations"],
             "evaluations_per_stage": {s["name"]: s["n_evals"] for s in rep["stages"]},
+            "converged_per_stage": {s["name"]: s["converged"] for s in rep["stages"]},
             "dice_3d": round(mesh_dice(r.V, r.F, truth, 2), 4), "dice_samples": round(rep["dice"]["overall"], 4),
-            "gar": rep["gar"], "watertight": rep["mesh"]["watertight"], "converged": rep["converged"],
+            "gar": rep["gar"], "self_intersections": rep["mesh"]["self_intersections"], "converged": rep["converged"],
             "myocardium_ml": rep["volumes"]["myocardium_ml"], "true_myocardium_ml": round(ed.myocardial_volume_ml, 3),
         }), flush=True)
 

@@ -37,7 +37,7 @@ def test_sparse_marching_cubes_is_a_poor_staircase_that_smoothing_improves(ed):
     Vs, Fs = taubin_smooth(V, F)
     assert Vs.shape == V.shape and np.array_equal(Fs, F)
     d_mc, d_sm = mesh_dice(V, F, truth, 2), mesh_dice(Vs, Fs, truth, 2)
-    assert 0.7 < d_mc < 0.92 and d_sm > d_mc - 0.01
+    assert 0.7 < d_mc < 0.92 and d_sm > d_mc  # smoothing improves the staircase
     assert mesh_quality(V, F)["genus"] != 0  # the open-ended tube of sparse MC
     assert enclosed_volume(V, F) > 0
 

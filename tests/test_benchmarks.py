@@ -27,10 +27,25 @@ def test_bench_dipoles_compares_strategies():
     assert rows[2]["max_relative_difference_to_first"] < 1e-4  # FMM at eps 1e-6
 
 
-@pytest.mark.parametrize("script,args,name", [
-    ("bench_occupancy.py", ["--faces", "800", "--points", "1000", "2000", "--repeat", "1"], "occupancy_scaling/face"),
-    ("bench_basis.py", ["--faces", "800", "--modes", "16", "--repeat", "1"], "mixed_laplacian+basis"),
-])
-def test_bench_scripts_run(script, args, name):
-    rows = _lines(script, *args)
-    assert any(r["name"] == name for r in rows)
+def test_bench_occupancy_rows_and_scaling():
+    rows = _lines("bench_occupancy.py", "--faces", "800", "--points", "1000", "2000", "--repeat", "1")
+    timed = [r for r in rows if r["name"].startswith("occupancy_value_and_gradient/")]
+    assert {r["name"].split("/")[1] for r in timed} == {"vertex", "face", "sdf"}
+    assert all(r["points"] in (1000, 2000) and r["seconds"] > 0 and r["ratio_to_fast_winding_number"] > 0 for r in timed)
+    scaling = {r["name"]: r for r in rows if r["name"].startswith("occupancy_scaling/")}
+    assert set(scaling) == {"occupancy_scaling/vertex", "occupancy_scaling/face", "occupancy_scaling/sdf"}
+    assert all(r["points"] == [1000, 2000] and len(r["seconds"]) == 2 for r in scaling.values())
+
+
+def test_bench_basis_is_orthonormal():
+    rows = _lines("bench_basis.py", "--faces", "800", "--modes", "16", "--repeat", "1")
+    assert rows[0]["name"] == "mixed_laplacian+basis" and rows[0]["modes"] == 16
+    assert rows[0]["orthonormality_error"] < 1e-10 and rows[0]["seconds"] > 0
+
+
+def test_bench_fit_reports_a_fit():
+    """The README's fit table comes from this script: a quick run must produce a real, scored fit."""
+    rows = _lines("bench_fit.py", "--cases", "sax5", "--quick", "--faces", "800", "--shifts", "none")
+    r = rows[0]
+    assert r["name"] == "fit/sax5" and r["faces"] < 900 and r["evaluations"] == sum(r["evaluations_per_stage"].values())
+    assert r["dice_3d"] > 0.88 and r["self_intersections"] == 0

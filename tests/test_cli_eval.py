@@ -25,7 +25,7 @@ def test_evaluate_prints_json(fits, capsys, tmp_path):
     assert main(["evaluate", str(fits / "ed" / "mesh.ply"), "--truth", p["ed_dense_truth"], "--label", "2",
                  "--slices", p["ed_lax_4ch"], "--json", str(out)]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert rep["dice_3d"] > 0.93 and rep["hd95_mm"] < 3 and rep["quality"]["watertight"]
+    assert rep["dice_3d"] > 0.93 and rep["hd95_mm"] < 3 and not rep["quality"]["self_intersecting"]
     assert json.loads(out.read_text()) == rep
     assert main(["evaluate", str(fits / "ed" / "mesh.ply"), "--truth", p["ed_dense_truth"], "--label", "9"]) == 2
     assert "label value 9 not present" in capsys.readouterr().err
@@ -42,6 +42,7 @@ def test_clinical_prints_json_and_csv(fits, capsys, tmp_path):
     assert main(["clinical", "--ed", str(fits / "ed"), "--es", str(tmp_path)]) != 0
 
 
+@pytest.mark.slow
 def test_baselines_from_the_command_line(tmp_path, capsys):
     p = sample_paths()
     assert main(["baseline", "mc", p["ed_sax"], "--myo", "2", "--smooth", "--out", str(tmp_path / "mc.ply")]) == 0
@@ -52,6 +53,7 @@ def test_baselines_from_the_command_line(tmp_path, capsys):
         assert json.load(fh)["options"]["model"] == "coord"
 
 
+@pytest.mark.slow
 def test_benchmark_writes_markdown_and_csv(tmp_path, capsys):
     assert main(["benchmark", "--cases", "sparse-5", "--quiet", "--out", str(tmp_path / "b")]) == 0
     md = (tmp_path / "b" / "comparison.md").read_text()

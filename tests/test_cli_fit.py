@@ -35,7 +35,7 @@ def test_fit_writes_all_outputs(fitted, samples):
     assert sorted(os.listdir(out)) == ["mesh.ply", "overlay.png", "params.npz", "report.json"]
     with open(out / "report.json") as fh:
         rep = json.load(fh)
-    assert rep["dice"]["overall"] > 0.95 and rep["gar"] >= 0.9 and rep["mesh"]["watertight"]
+    assert rep["dice"]["overall"] > 0.95 and rep["gar"] >= 0.9 and rep["mesh"]["self_intersections"] == 0
     assert set(rep["dice"]["per_input"]) == {"ed_sax.nii.gz", "ed_lax_4ch.nii.gz"}
     assert rep["options"]["myo"] == 2 and rep["options"]["cavity"] == 1 and rep["options"]["rv"] == 3
     assert {"meshrecon", "numpy", "nlopt", "libigl"} <= set(rep["versions"])
@@ -106,6 +106,7 @@ def test_interrupt_while_writing_leaves_nothing(tmp_path, samples, monkeypatch):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_demo_runs_end_to_end(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(["demo", "--quiet"]) == 0

@@ -3,7 +3,7 @@ import pytest
 
 from meshrecon.lv.clinical import clinical_measures, face_regions_from_vertices, strains, volumes
 from meshrecon.fitting.fit import FitOptions, fit_labels
-from meshrecon.lv.phantoms import dense_stack, end_diastole, end_systole, lax_slice, sax_stack
+from meshrecon.lv.phantoms import dense_stack, end_diastole, end_systole, lax_slice, sax_stack, surface_motion
 
 
 def test_face_regions_are_recovered_from_vertex_regions(template_2000):
@@ -29,6 +29,7 @@ def test_strains_of_a_known_deformation(template_2000):
     assert abs(none["gls_pct"]) < 1e-9 and abs(none["gcs_pct"]) < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["sax+lax", "dense"])
 def test_ef_volumes_and_strains_on_phantoms(case):
     ed = end_diastole()
@@ -47,8 +48,16 @@ def test_ef_volumes_and_strains_on_phantoms(case):
     assert m["ef_pct"] == pytest.approx(true_ef, abs=2.0)
     assert m["edv_ml"] == pytest.approx(ed.cavity_volume_ml, rel=0.03)
     assert m["esv_ml"] == pytest.approx(es.cavity_volume_ml, rel=0.03)
-    # the phantom shortens by 12 % along the axis and 28 % radially at the endocardium
-    assert -25 < m["gls_pct"] < -8 and -35 < m["gcs_pct"] < -15
+    # the analytic strains: the phantom's own motion (each wall scaled about its centre) applied
+    # to the ED fit's vertices, measured by the same operator
+    reg = t.vertex_regions
+    V_true = a.V.copy()
+    for wall, code in (("endo", 0), ("epi", 1)):
+        V_true[reg == code] = surface_motion(ed, es, a.V[reg == code], wall)
+    ref = clinical_measures(a.V, V_true, t.F, reg, t.frames, t.V)
+    for key in ("gls_pct", "gcs_pct", "gls_midwall_pct", "gcs_midwall_pct"):
+        assert m[key] == pytest.approx(ref[key], abs=3.0), (key, m[key], ref[key])  # 3 strain points
+    assert ref["gcs_pct"] == pytest.approx(-28.0, abs=0.5)  # the endocardium contracts radially to 72 %
     assert m["gcs_midwall_pct"] > m["gcs_endo_pct"]  # the endocardium shortens most
 
 

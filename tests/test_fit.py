@@ -7,7 +7,6 @@ from meshrecon.fitting.fit import DEFAULT_STAGES, FitOptions, Stage, fit_labels
 from meshrecon.io.volumes import LabelVolume
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
-from meshrecon.geometry.topology import mesh_report
 
 FAST = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 30))
 
@@ -31,7 +30,7 @@ def test_five_short_axis_slices(sparse_fit, truth, ed):
     r = sparse_fit
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.93
     rep = r.report()
-    assert rep["gar"] >= 0.9 and rep["mesh"]["watertight"] and rep["mesh"]["genus"] == 0
+    assert rep["gar"] >= 0.9 and rep["mesh"]["self_intersections"] == 0
     assert rep["dice"]["overall"] >= 0.95
     assert rep["evaluations"] <= 400  # quasi-Newton: a few hundred evaluations at most
     assert [s["name"] for s in rep["stages"]] == [s.name for s in DEFAULT_STAGES]
@@ -59,15 +58,21 @@ def test_deterministic_for_a_seed(ed):
     np.testing.assert_array_equal(a.V, b.V)
 
 
+# 3-D Dice floors of the two-stage FAST schedule (the template at its initial pose scores 0.81;
+# measured: coord 0.923, mma 0.912, scipy 0.911, vertex 0.951, face 0.946, default 0.911)
+VARIANT_FLOORS = {"coord": 0.90, "mma": 0.89, "scipy": 0.89, "vertex-quadrature": 0.93, "face-quadrature": 0.92}
+
+
 @pytest.mark.parametrize("kw", [dict(model="coord"), dict(optimizer="mma"), dict(optimizer="scipy"),
                                 dict(occupancy="vertex"), dict(occupancy="face")],
-                         ids=["coord", "mma", "scipy", "vertex-quadrature", "face-quadrature"])
-def test_other_models_optimisers_and_occupancies_run(ed, kw):
-    stages = FAST if kw.get("occupancy") in (None, "sdf") else (Stage("pose", 0, 4.0, 600, 8), Stage("ghd-4", 4, 2.0, 800, 8))
-    r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=stages, **kw))
+                         ids=list(VARIANT_FLOORS))
+def test_other_models_optimisers_and_occupancies_fit(ed, truth, kw, request):
+    r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=FAST, shifts="none", **kw))
     rep = r.report()
-    assert rep["stages"][-1]["loss_end"] <= rep["stages"][0]["loss_start"]
-    assert mesh_report(r.V, r.F).closed
+    assert mesh_dice(r.V, r.F, truth, 2) >= VARIANT_FLOORS[request.node.callspec.id]
+    assert rep["mesh"]["self_intersections"] == 0  # no fold, no wall through the other
+    for st in rep["stages"]:  # every stage improved its own objective
+        assert st["loss_end"] < st["loss_start"]
     if kw.get("optimizer") == "mma":
         assert any("constraints" in s for s in rep["stages"][1:])
 

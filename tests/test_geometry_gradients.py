@@ -69,3 +69,22 @@ def test_wrong_vjp_fails_the_checker(smooth_mesh):
     rep = check_vjp(lambda x: G.face_areas(x, F), lambda x, w: 1.01 * G.face_areas_vjp(x, F, w), V)
     assert not rep.passed
     assert rep.max_rel_error > 1e-3
+
+
+def _double_areas(V, F):
+    X = V[F]
+    return np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
+
+
+@pytest.mark.parametrize("name,forward,vjp", [
+    ("corner_dots", lambda V, F: __import__("meshrecon.geometry.angles", fromlist=["x"]).corner_dots(V, F),
+     lambda V, F, g: __import__("meshrecon.geometry.angles", fromlist=["x"]).corner_dots_vjp(V, F, g)),
+    ("double_areas", _double_areas,
+     lambda V, F, g: __import__("meshrecon.geometry.angles", fromlist=["x"]).double_areas_vjp(V, F, g)),
+    ("area_vectors (private)", G.face_area_vectors,
+     lambda V, F, g: __import__("meshrecon.geometry.faces", fromlist=["x"])._area_vectors_vjp(V, F, g)),
+], ids=["corner_dots", "double_areas", "area_vectors"])
+def test_helper_vjps_checked_directly(name, forward, vjp, scale):
+    """VJPs that were checked only through their callers, now checked on their own."""
+    V, F = _meshes.bumpy_sphere(level=1, seed=2, amplitude=0.1)
+    check_vjp(lambda x: forward(x, F), lambda x, w: vjp(x, F, w), V * scale, name=name, full=True).raise_if_failed()

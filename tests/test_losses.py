@@ -100,3 +100,19 @@ def test_dvs_loss_with_winding_number_has_zero_gradient_and_empty_set(dvs_case):
         dvs_loss(V, F, samples, WindingNumber(), loss="l2")
     with pytest.raises(ValueError, match="empty"):
         dvs_loss(V, F, samples.subset(np.zeros(samples.n_points, bool)), WindingNumber())
+
+
+def test_bce_gradient_in_the_clipping_branch():
+    """Occupancies beyond [clip, 1 - clip] are clipped: value constant there, gradient zero."""
+    from meshrecon.testing import check_gradient
+
+    o = np.array([1e-9, 0.3, 0.7, 1.0 - 1e-9, 0.5])
+    y = np.array([0.0, 1.0, 0.0, 1.0, 1.0])
+    v, g = bce_loss(o, y, clip=1e-6)
+    assert g[0] == 0.0 and g[3] == 0.0 and np.all(g[1:3] != 0)
+    eps = 1e-10  # moving a clipped occupancy (inside its clipped range) leaves the value unchanged
+    assert bce_loss(o + [eps, 0, 0, -eps, 0], y, clip=1e-6)[0] == v
+    inner = np.array([1, 2, 4])
+    rep = check_gradient(lambda x: (lambda r: (r[0], r[1][inner]))(bce_loss(np.r_[o[0], x[:2], o[3], x[2]], y, clip=1e-6)),
+                         o[inner], name="bce/unclipped", rel_step=1e-6, full=True)
+    rep.raise_if_failed()

@@ -16,7 +16,8 @@ def sphere_volume():
     return V, F, mesh_labels([(V, F, 1)], A, (61, 61, 61))
 
 
-def test_dice_of_a_mesh_with_its_own_rasterization_is_one(sphere_volume):
+def test_smoke_dice_of_a_mesh_with_its_own_rasterization(sphere_volume):
+    """A smoke test only (1 by construction); the shifted-sphere test below is the real check."""
     V, F, vol = sphere_volume
     assert mesh_dice(V, F, vol, 1) == pytest.approx(1.0)
 

@@ -21,6 +21,7 @@ def test_outputs_are_stripped(path):
             assert not cell.outputs and cell.execution_count is None, f"{path}: strip outputs before committing"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=os.path.basename)
 def test_notebook_executes(path, tmp_path):
     from nbclient import NotebookClient

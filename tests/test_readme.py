@@ -15,7 +15,6 @@ def test_readme_python_example_runs(capsys):
     text = _read(README)
     blocks = [b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "read_labels(" not in b]
     assert len(blocks) >= 2
-    assert blocks
     for b in blocks:
         exec(compile(b, "README.md", "exec"), {})
     assert "PASSED" in capsys.readouterr().out

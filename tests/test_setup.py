@@ -14,7 +14,9 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: import name -> distribution name, where they differ
-DIST = {"igl": "libigl", "skimage": "scikit-image", "mpl_toolkits": "matplotlib"}
+DIST = {"igl": "libigl", "skimage": "scikit-image", "mpl_toolkits": "matplotlib", "distributed": "dask"}
+#: imported only when present, with the feature they enable left out otherwise
+OPTIONAL = {"pyarrow"}
 STDLIB = set(sys.stdlib_module_names)
 
 
@@ -47,7 +49,7 @@ def _imports(folder):
 
 def test_every_imported_package_is_declared_with_a_floor():
     req = _requirements()
-    for name in sorted(_imports("meshrecon")):
+    for name in sorted(_imports("meshrecon") - OPTIONAL):
         dist = DIST.get(name, name).lower()
         assert dist in req, f"meshrecon imports {name!r} but setup.cfg does not declare {dist!r}"
         assert req[dist], f"setup.cfg: {dist} has no version floor"
@@ -64,7 +66,7 @@ def test_version_floors_admit_the_apis_used():
 def test_dev_extras_cover_the_tests():
     dev = _requirements("options.extras_require", "dev")
     declared = set(_requirements()) | set(dev)
-    for name in sorted(_imports("tests") - {"_cli", "_meshes", "conftest"} - set(os.listdir(os.path.join(ROOT, "tests")))):
+    for name in sorted(_imports("tests") - {"_cli", "_meshes", "conftest"}):
         dist = DIST.get(name, name).lower()
         assert dist in declared, f"the tests import {name!r}; declare {dist!r} in the dev extras"
 

@@ -67,11 +67,19 @@ def test_analytic_values(template_small):
     t = template_small
     v = enclosed_volume(t.V, t.F) / 1000.0
     assert volume_term(t.V, t.F, v)[0] == pytest.approx(0.0, abs=1e-20)
-    assert laplacian_term(t.V, t.F, t.V)[0] == 0.0
-    assert edge_term(t.V, t.F, edge_lengths(t.V, t.F))[0] == 0.0
+    # Laplacian of a displacement: blind to translations, quadratic in the displacement
+    D = _meshes.deformed_template(t, amplitude=1.0)[0] - t.V
+    one = laplacian_term(t.V + D, t.F, t.V)[0]
+    assert one > 0 and laplacian_term(t.V + 2 * D + [5.0, -3.0, 1.0], t.F, t.V)[0] == pytest.approx(4 * one)
+    # every edge 10 % longer: ((l - l0) / l0)^2 = 0.01 on every edge
+    assert edge_term(1.1 * t.V, t.F, edge_lengths(t.V, t.F), weight=2.0)[0] == pytest.approx(0.02)
     assert chamfer_term(t.V, t.F, t.V, t.V, t.F)[0] == pytest.approx(0.0, abs=1e-18)
-    shifted = chamfer_term(t.V + [0.0, 0.0, 0.5], t.F, t.V, t.V, t.F)[0]
-    assert 0 < shifted <= 2 * 0.25 + 1e-9
+    # concentric spheres 1 mm apart: every distance is 1 mm (to the polyhedral error), both ways
+    S, SF = _meshes.icosphere(4, radius=10.0)
+    from meshrecon.geometry import surface_points
+
+    c = chamfer_term(S * 1.1, SF, surface_points(S, SF, 4000, seed=1), S, SF)[0]
+    assert c == pytest.approx(2.0, rel=0.03)
 
 
 def test_bad_inputs(template_small):
@@ -84,3 +92,45 @@ def test_bad_inputs(template_small):
         thickness_penalty(template_small.V, thickness_precompute(template_small), min_mm=-1.0)
     with pytest.raises(ValueError, match="target_ml"):
         volume_term(template_small.V, template_small.F, 0.0)
+
+
+@pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
+def test_wall_thickness_vjp_at_the_undeformed_template(template_small, scale):
+    """The soft-minimum thickness is differentiable where fits start (ties between faces included)."""
+    from meshrecon.testing import check_vjp
+
+    pre = thickness_precompute(template_small)
+    V = template_small.V * scale
+    rep = check_vjp(lambda x: wall_thickness(x, pre, 0.1 * scale)[0], lambda x, w: wall_thickness(x, pre, 0.1 * scale)[1](w),
+                    V, name="wall_thickness", **FD)
+    rep.raise_if_failed()
+    rep = check_gradient(lambda x: thickness_penalty(x, pre, min_mm=7.0 * scale, softness_mm=0.5 * scale,
+                                                     temperature_mm=0.1 * scale), V, name="penalty@template", **FD)
+    rep.raise_if_failed()
+    assert np.median(rep.taylor_slopes) > 1.9
+
+
+def test_soft_thickness_stays_a_thickness_in_mm(template_2000):
+    """Between the closest-face distance and that plus a few temperatures."""
+    from meshrecon.dvs.closest import closest_points
+
+    t = template_2000
+    pre = thickness_precompute(t)
+    hard = closest_points(t.V[pre.query], t.V, pre.faces).distance
+    soft, _ = wall_thickness(t.V, pre)
+    assert np.all(soft >= hard - 1e-9) and np.all(soft <= hard + 3 * 0.1)
+
+
+def test_scatter_barycentric_is_the_adjoint_of_barycentric_interpolation(template_small, rng):
+    from meshrecon.dvs.closest import closest_points, scatter_barycentric
+    from meshrecon.testing import check_vjp
+
+    t = template_small
+    P = t.V[::5] + rng.normal(0.0, 2.0, t.V[::5].shape)
+    cp = closest_points(P, t.V, t.F)
+
+    def interpolate(V):  # the closest points as a function of the vertices, faces and weights held
+        return np.einsum("nc,nck->nk", cp.bary, V[cp.corners])
+
+    check_vjp(interpolate, lambda V, G: scatter_barycentric(cp, G, V.shape[0]), t.V, name="scatter_barycentric",
+              full=False).raise_if_failed()

@@ -1,4 +1,3 @@
-import json
 
 import numpy as np
 import pytest
@@ -31,7 +30,6 @@ def test_convergence_plot_from_a_fit_report(tmp_path):
     rep = {"stages": [{"name": "a", "n_evals": 3, "history": [1.0, 0.5, 0.4]},
                       {"name": "b", "n_evals": 2, "history": [0.3, 0.2]}]}
     _png(convergence_plot(rep, tmp_path / "c.png"))
-    json.dumps(rep)
 
 
 def test_slice_overlay_thins_many_slices(tmp_path, lv_phantom, template_small):

@@ -157,9 +157,13 @@ class ShiftsBlock:
     shifts : (S, 2) float ndarray, optional
         Starting shifts in the slices' own axes (mm; default zero).
     groups : (S,) int ndarray, optional
-        Gauge: the shifted slices of each group (e.g. of one input without a reference)
-        have mean shift zero, so the shifts cannot trade places with the pose. ``-1``: no
-        constraint. The constraint is built into the map (``shift = x - mean_group(x)``).
+        Gauge: the shifts of the shifted slices of each group (e.g. of one stack without a
+        reference) have no component along ``gauge`` (by default their mean is zero), so
+        they cannot trade places with the pose. ``-1``: no constraint. The constraint is
+        built into the map: ``shift = C x`` with ``C`` the orthogonal projection.
+    gauge : (S, g) float ndarray, optional
+        Per-slice columns the shifts of a group are made orthogonal to (default: ones, the
+        mean; ones and the slice height also remove the linear trend, a tilt).
 
     ``x`` holds the two in-plane components of every shifted slice, in mm.
     """
@@ -168,7 +172,7 @@ class ShiftsBlock:
     reads = None
     writes = "P"
 
-    def __init__(self, points, slice_ids, axes, shifted, shifts=None, groups=None, free: bool = True):
+    def __init__(self, points, slice_ids, axes, shifted, shifts=None, groups=None, gauge=None, free: bool = True):
         self.P0 = np.asarray(points, float)
         self.sid = np.asarray(slice_ids, np.int64)
         self.axes = np.asarray(axes, float)
@@ -179,10 +183,12 @@ class ShiftsBlock:
         g = np.full(S, -1) if groups is None else np.asarray(groups, np.int64)
         # centring matrix of the gauge over the shifted slices: shift = C x
         gi = g[self.index]
+        B = np.ones((S, 1)) if gauge is None else np.asarray(gauge, float).reshape(S, -1)
         C = np.eye(self.index.size)
         for grp in np.unique(gi[gi >= 0]):
-            m = gi == grp
-            C[np.ix_(m, m)] -= 1.0 / m.sum()
+            m = np.flatnonzero(gi == grp)
+            Q, _ = np.linalg.qr(B[self.index[m]])
+            C[np.ix_(m, m)] -= Q @ Q.T
         self.C = C
         self.free = free and self.index.size > 0
         self.size = 2 * self.index.size if self.free else 0

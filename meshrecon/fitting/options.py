@@ -80,7 +80,7 @@ class FitOptions:
     volume_weight: float = 1.0
     smooth_weight: float = 0.5
     allow_border: bool = False
-    shifts: str = "none"
+    shifts: str = "auto"
     shift_sigma_mm: float = 3.0
     shift_lax: bool = False
     check: bool = True

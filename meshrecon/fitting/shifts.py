@@ -53,15 +53,18 @@ def slice_axes(volumes, slices) -> np.ndarray:
     return out
 
 
-def _centroid_line_shifts(P, sid, axes, members, normal):
-    """Initial shifts of the slices ``members`` of one stack: centroid offsets from a smooth curve."""
-    C = np.array([P[sid == s].mean(axis=0) for s in members])
-    h = C @ normal
-    deg = 1 if len(members) <= 5 else 2
-    if len(members) <= deg:
-        return np.zeros((len(members), 2))
+def _centroid_line_shifts(C, h, axes):
+    """Initial shifts of a stack's slices: their centroids' in-plane offsets from a smooth curve.
+
+    ``C`` (k, 3) are the slices' centroids (world), ``h`` (k,) their heights along the stack,
+    ``axes`` (k, 2, 3) their in-plane directions.
+    """
+    k = C.shape[0]
+    deg = 1 if k <= 5 else 2
+    if k <= deg + 1:
+        return np.zeros((k, 2))
     X = np.vander(h - h.mean(), deg + 1)
-    w = np.ones(len(members))
+    w = np.ones(k)
     for _ in range(10):  # iteratively reweighted (Huber-like) least squares: one bad slice does not drag the curve
         sw = np.sqrt(w)[:, None]
         coef, *_ = np.linalg.lstsq(X * sw, C * sw, rcond=None)
@@ -69,8 +72,7 @@ def _centroid_line_shifts(P, sid, axes, members, normal):
         scale = max(np.median(r), 0.5)
         w = np.minimum(1.0, 1.5 * scale / np.maximum(r, 1e-12))
     offset = C - X @ coef  # the content of a slice displaced by s puts its centroid s off the curve
-    return np.stack([np.einsum("sk,sk->s", offset, axes[members, 0]), np.einsum("sk,sk->s", offset, axes[members, 1])],
-                    axis=1)
+    return np.einsum("sk,sak->sa", offset, axes)
 
 
 @dataclass
@@ -89,6 +91,7 @@ class ShiftModel:
     axes: np.ndarray
     shifted: np.ndarray
     groups: np.ndarray
+    gauge: np.ndarray
     shifts: np.ndarray
     initial: np.ndarray
     sigma_mm: float
@@ -120,31 +123,41 @@ class ShiftModel:
         reference = has_myo & ~movable
         groups = np.full(S, -1)
         notes = []
-        if not reference.any():  # no reference: each input's shifts have mean zero
-            groups = np.where(movable, slice_input, -1)
-            notes.append("shifts: no long-axis reference; each stack's slice shifts have mean zero")
         axes = slice_axes(volumes, samples.slices)
+        heights = np.zeros(S)
+        for s, (i, ax, k) in enumerate(samples.slices):
+            heights[s] = float(k) * np.linalg.norm(volumes[i].affine[:3, ax])
+        gauge = np.stack([np.ones(S), heights], axis=1)
+        if not reference.any():  # no reference: the common shift and its linear trend are unobservable
+            groups = np.where(movable, slice_input, -1)
+            notes.append("shifts: no long-axis reference; each stack's slice shifts have zero mean and no linear "
+                         "trend along the stack (those are the heart's position and tilt)")
         init = np.zeros((S, 2))
+        base = {i: next(s for s, sl in enumerate(samples.slices) if sl[0] == i) for i in stacks}
         for i in stacks:
             members = np.flatnonzero(movable & (slice_input == i))
             if members.size >= 3:
+                # centroid of the myocardium and cavity (a filled disc) of every slice, from all its voxels
                 v = volumes[i]
-                n = v.affine[:3, slice_axis(v)]
-                # positives only: the centroid of the myocardium in the slice
-                init[members] = _centroid_line_shifts(samples.points[pos], samples.slice_ids[pos], axes, members,
-                                                       n / np.linalg.norm(n))
+                ax = slice_axis(v)
+                ijk = v.indices_of([x for x in (options.myo, options.cavity) if x is not None])
+                W = v.voxel_to_world(ijk.astype(np.float64))
+                k = members - base[i]
+                C = np.array([W[ijk[:, ax] == kk].mean(axis=0) for kk in k])
+                init[members] = _centroid_line_shifts(C, heights[members], axes[members])
         if not reference.any():
             for grp in np.unique(groups[groups >= 0]):
                 m = groups == grp
-                init[m] -= init[m].mean(axis=0)
-        return cls(axes=axes, shifted=movable, groups=groups, shifts=init.copy(), initial=init.copy(),
+                Q, _ = np.linalg.qr(gauge[m])
+                init[m] -= Q @ (Q.T @ init[m])
+        return cls(axes=axes, shifted=movable, groups=groups, gauge=gauge, shifts=init.copy(), initial=init.copy(),
                    sigma_mm=float(options.shift_sigma_mm), slices=tuple(samples.slices), sources=tuple(samples.sources),
                    notes=notes)
 
     def for_stage(self, stage, samples: SampleSet) -> _StageShifts:
         """The shifts block of a stage's sample subset: held in the similarity stage, free after it."""
         block = ShiftsBlock(samples.points, samples.slice_ids, self.axes, self.shifted, self.shifts, self.groups,
-                            free=stage.modes != 0)
+                            self.gauge, free=stage.modes != 0)
         return _StageShifts(block, self.sigma_mm)
 
     def keep(self, stage_shifts: _StageShifts) -> None:

@@ -32,6 +32,9 @@ from .template import spheroid_cap_volume
 
 __all__ = [
     "breath_hold_shifts",
+    "cohort_subject",
+    "write_phantom_cohort",
+    "surface_motion",
     "LABELS",
     "Phantom",
     "end_diastole",
@@ -161,6 +164,22 @@ def end_systole(ed: Phantom, radial: float = 0.72, longitudinal: float = 0.88) -
             lo = k
     k = 0.5 * (lo + hi)
     return replace(ed, endo=endo, epi=(A * k, B * k, Cs), base_height=hs, phase="ES")
+
+
+def surface_motion(ed: Phantom, es: Phantom, P, wall: str = "endo") -> np.ndarray:
+    """Where points of the ED ``wall`` (world mm, ``(N, 3)``) go at ES: the analytic motion.
+
+    Each wall of :func:`end_systole` is its ED spheroid scaled about its own centre, with
+    the centre moved from ``base_height`` to the ES ``base_height`` below the base; a point
+    goes with that affine map (the homogeneous deformation the phantom defines). The
+    reference motion for strains.
+    """
+    as_choice(wall, "wall", ("endo", "epi"))
+    a0, a1 = (ed.endo, es.endo) if wall == "endo" else (ed.epi, es.epi)
+    X = ed.to_local(P)
+    X = X + [0.0, 0.0, ed.base_height]  # about the spheroid centre
+    X = X * (np.asarray(a1) / np.asarray(a0))
+    return es.to_world(X - [0.0, 0.0, es.base_height])
 
 
 def _volume(phantom: Phantom, affine: np.ndarray, shape, shifts=None, noise: float = 0.0, seed: int = 0) -> LabelVolume:
@@ -321,3 +340,53 @@ def write_sample_set(folder: str, n_slices: int = 5, seed: int = 0, force: bool 
         write_labels(path, vol.labels, vol.affine, force=force)
         out[name] = path
     return out
+
+
+def cohort_subject(seed: int, ef_range=(35.0, 70.0)) -> tuple:
+    """A random subject: ED and ES phantoms of seeded size, pose and ejection fraction.
+
+    Size 0.85-1.15 of the typical adult, the long axis tilted 20-50 degrees in a random
+    direction, EF uniform in ``ef_range`` (percent; the radial contraction is solved for it
+    at a longitudinal shortening of 10 %). Returns ``(ed, es, ef_pct)``.
+    """
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    axis[2] = 0.0
+    R = rotation_matrix(quaternion_from_axis_angle(axis / np.linalg.norm(axis), np.radians(rng.uniform(20, 50))))
+    ed = end_diastole(rotation=R, centre=rng.uniform(-20, 20, 3), scale=float(rng.uniform(0.85, 1.15)))
+    target = float(rng.uniform(*ef_range))
+    lo, hi = 0.3, 1.0
+    for _ in range(60):  # EF falls as the radial factor grows
+        mid = 0.5 * (lo + hi)
+        ef = 100.0 * (1.0 - end_systole(ed, radial=mid, longitudinal=0.9).cavity_volume_ml / ed.cavity_volume_ml)
+        lo, hi = (mid, hi) if ef > target else (lo, mid)
+    es = end_systole(ed, radial=0.5 * (lo + hi), longitudinal=0.9)
+    return ed, es, 100.0 * (1.0 - es.cavity_volume_ml / ed.cavity_volume_ml)
+
+
+def write_phantom_cohort(folder: str, n_subjects: int, seed: int = 0, n_slices: int = 8, lax: bool = True) -> dict:
+    """A synthetic UK-Biobank-style cohort: ``folder/IDnnnn/seg_sa_ED.nii.gz``, ``seg_sa_ES.nii.gz``
+    (short-axis stacks, 10 mm apart) and, with ``lax``, ``seg_la_2ch_ED.nii.gz``-style long-axis slices.
+
+    Labels follow UK Biobank (1 cavity, 2 myocardium, 3 RV). Returns ``{subject: (ed, es,
+    ef_pct)}``, the truth of every subject (see :func:`cohort_subject`).
+    """
+    os.makedirs(folder, exist_ok=True)
+    ukbb = {"cavity": 1, "myocardium": 2, "rv": 3}
+    truth = {}
+    for k in range(int(n_subjects)):
+        name = f"ID{k + 1:04d}"
+        ed, es, ef = cohort_subject(seed * 1000 + k)
+        sub = os.path.join(folder, name)
+        os.makedirs(sub, exist_ok=True)
+        for phase, ph in (("ED", ed), ("ES", es)):
+            images = {f"seg_sa_{phase}": sax_stack(ph, n_slices=n_slices, slice_spacing=10.0, seed=k)}
+            if lax:
+                images.update({f"seg_la_{v}_{phase}": lax_slice(ph, v) for v in ("2ch", "4ch")})
+            for fname, v in images.items():
+                lab = v.labels.copy()
+                for key, val in ukbb.items():  # the phantoms' own values are the same convention
+                    lab[v.labels == LABELS[key]] = val
+                write_labels(os.path.join(sub, f"{fname}.nii.gz"), lab, v.affine, force=True)
+        truth[name] = (ed, es, ef)
+    return truth

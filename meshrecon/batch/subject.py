@@ -1,0 +1,120 @@
+"""One subject of a cohort: both phases fitted, the clinical numbers, a summary row; all or nothing.
+
+``DIR/<subject>/`` receives ``ed/`` and ``es/`` (each the outputs of ``meshrecon fit``),
+``clinical.json`` and, written last, ``done.json`` (the completion marker, holding the
+summary row and the inputs it was made from). Everything is written in a hidden temporary
+folder next to it and renamed into place, so a subject folder either is complete or does
+not exist; a subject whose ``done.json`` matches its manifest row is complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+
+import numpy as np
+
+__all__ = ["SUMMARY_COLUMNS", "process_subject", "completed_row", "row_signature"]
+
+SUMMARY_COLUMNS = ("subject", "status", "reason", "edv_ml", "esv_ml", "sv_ml", "ef_pct", "lv_mass_g", "gls_pct",
+                   "gcs_pct", "dice_ed", "dice_es", "gar", "seconds")
+DONE = "done.json"
+
+
+def row_signature(row: dict) -> dict:
+    """What a subject's result depends on: its manifest row and the files' sizes and times."""
+    files = {}
+    for col in ("ed_sax", "es_sax", "ed_lax", "es_lax", "sax_4d"):
+        for p in str(row.get(col, "")).split(";"):
+            if p:
+                try:
+                    st = os.stat(p)
+                    files[p] = [st.st_size, int(st.st_mtime)]
+                except OSError:
+                    files[p] = None
+    return {"row": {k: str(v) for k, v in row.items()}, "files": files}
+
+
+def completed_row(out_dir: str, row: dict):
+    """The summary row of a subject already done with these inputs, or None."""
+    path = os.path.join(out_dir, str(row["subject"]), DONE)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            done = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return done.get("summary") if done.get("signature") == row_signature(row) else None
+
+
+def _failed(subject, reason, seconds):
+    return {"subject": subject, "status": "failed", "reason": " ".join(str(reason).split()),
+            **{k: None for k in SUMMARY_COLUMNS[3:-1]}, "seconds": round(seconds, 2)}
+
+
+def _clear_leftovers(out_dir: str, subject: str) -> None:
+    """Remove the hidden temporary folders a killed worker left for this subject."""
+    for name in os.listdir(out_dir):
+        if name.startswith(f".{subject}.") and os.path.isdir(os.path.join(out_dir, name)):
+            shutil.rmtree(os.path.join(out_dir, name), ignore_errors=True)
+
+
+def process_subject(row: dict, out_dir: str, mode: str = "edes") -> dict:
+    """Fit one subject and write ``DIR/<subject>/`` atomically; return its summary row.
+
+    Any failure (unreadable file, missing label, a fit that does not converge) becomes a
+    row with ``status="failed"`` and a one-line ``reason``; nothing is written for it.
+    """
+    os.environ["MESHRECON_THREADS"] = "1"  # one thread per worker: workers do not oversubscribe the cores
+    from .. import __version__
+    from ..fitting import FitOptions, fit_labels
+    from ..io.fit_outputs import replace_path, write_fit_outputs
+    from ..io.volumes import read_label_volumes
+    from ..lv.clinical import clinical_measures
+    from .manifest import subject_files, subject_options
+
+    subject = str(row["subject"])
+    t0 = time.perf_counter()
+    if mode != "edes":
+        return _failed(subject, f"mode {mode!r} is not available; use 'edes'", 0.0)
+    _clear_leftovers(out_dir, subject)
+    tmp = tempfile.mkdtemp(prefix=f".{subject}.", dir=out_dir)
+    try:
+        options = FitOptions(**subject_options(row))
+        fits, dice = {}, {}
+        for phase in ("ed", "es"):
+            files = subject_files(row, phase)
+            if not files:
+                raise ValueError(f"no {phase.upper()} label files")
+            vols = read_label_volumes(files)
+            r = fit_labels(vols, options)
+            rep = write_fit_outputs(r, vols, os.path.join(tmp, phase))
+            if not rep["converged"]:
+                raise RuntimeError(f"{phase.upper()} fit did not converge (optimizer code {rep['optimizer_code']})")
+            fits[phase], dice[phase] = (r, rep), rep["dice"]["overall"]
+        (ed, rep_ed), (es, _) = fits["ed"], fits["es"]
+        t = ed.template
+        frames = (t.frames, t.V) if t.frames is not None else (None, None)
+        m = clinical_measures(ed.V, es.V, t.F, t.vertex_regions, *frames)
+        with open(os.path.join(tmp, "clinical.json"), "w", encoding="utf-8") as fh:
+            json.dump(m, fh, indent=2)
+        summary = {"subject": subject, "status": "ok", "reason": "", "edv_ml": m["edv_ml"], "esv_ml": m["esv_ml"],
+                   "sv_ml": m["sv_ml"], "ef_pct": m["ef_pct"], "lv_mass_g": m["lv_mass_ed_g"],
+                   "gls_pct": m.get("gls_pct"), "gcs_pct": m.get("gcs_pct"), "dice_ed": dice["ed"],
+                   "dice_es": dice["es"], "gar": rep_ed["gar"], "seconds": round(time.perf_counter() - t0, 2),
+                   "meshrecon": __version__, "numpy": np.__version__}
+        summary = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in summary.items()}
+        with open(os.path.join(tmp, DONE), "w", encoding="utf-8") as fh:  # the completion marker, last
+            json.dump({"summary": summary, "signature": row_signature(row)}, fh, indent=2)
+        os.chmod(tmp, 0o755)
+        replace_path(tmp, os.path.join(out_dir, subject))
+        return summary
+    except Exception as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        return _failed(subject, f"{type(exc).__name__}: {exc}" if not isinstance(exc, (ValueError, OSError, RuntimeError))
+                       else str(exc), time.perf_counter() - t0)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

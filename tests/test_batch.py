@@ -1,0 +1,167 @@
+"""Cohorts on a real Dask LocalCluster: manifests, scans, failures as rows, lost workers, interrupts, resume."""
+
+import json
+import os
+import signal
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from meshrecon.batch import read_manifest, run_batch, scan_folder
+from meshrecon.cli import main
+from meshrecon.io.volumes import read_labels, write_labels
+from meshrecon.lv.phantoms import write_phantom_cohort
+
+from _cli import cli_process, one_line_error
+
+FAST = json.dumps({"faces": 800, "modes": 25})
+
+
+@pytest.fixture(scope="module")
+def cohort(tmp_path_factory):
+    """Four UK-Biobank-style subjects, one with a corrupt file, one without the myocardium label."""
+    folder = tmp_path_factory.mktemp("cohort")
+    truth = write_phantom_cohort(str(folder / "data"), 4, seed=2)
+    (folder / "data" / "ID0003" / "seg_sa_ES.nii.gz").write_bytes(b"not a NIfTI file")
+    for p in (folder / "data" / "ID0004").glob("seg_*_ED.nii.gz"):  # the ED myocardium is not labelled
+        v = read_labels(p)
+        write_labels(p, np.where(v.labels == 2, 0, v.labels), v.affine)
+    df, skipped = scan_folder(folder / "data", "ukbb")
+    df.to_csv(folder / "manifest.csv", index=False)
+    return folder, truth
+
+
+def test_scan_ukbb_layout(cohort):
+    folder, _ = cohort
+    (folder / "data" / "notes").mkdir(exist_ok=True)
+    df, skipped = scan_folder(folder / "data", "ukbb")
+    assert list(df["subject"]) == ["ID0001", "ID0002", "ID0003", "ID0004"] and set(df["preset"]) == {"ukbb"}
+    assert all(len(x.split(";")) == 2 for x in df["ed_lax"])  # 2ch and 4ch long-axis slices found
+    assert skipped == ["notes: no seg_sa_ED.nii.gz and seg_sa_ES.nii.gz"]
+
+
+def test_scan_acdc_layout(tmp_path):
+    for k, (ed, es) in enumerate(((1, 12), (1, 9)), start=1):
+        d = tmp_path / f"patient{k:03d}"
+        d.mkdir()
+        (d / "Info.cfg").write_text(f"ED: {ed}\nES: {es}\nGroup: NOR\n")
+        for f in (ed, es):
+            (d / f"patient{k:03d}_frame{f:02d}_gt.nii.gz").write_bytes(b"")
+    (tmp_path / "patient003").mkdir()
+    (tmp_path / "patient003" / "Info.cfg").write_text("ED: 1\n")
+    df, skipped = scan_folder(tmp_path, "acdc")
+    assert list(df["subject"]) == ["patient001", "patient002"] and set(df["preset"]) == {"acdc"}
+    assert df["es_sax"][0].endswith("patient001_frame12_gt.nii.gz")
+    assert skipped == ["patient003: Info.cfg gives no ED and ES frame numbers"]
+    with pytest.raises(ValueError, match="layout: expected one of 'acdc', 'ukbb'"):
+        scan_folder(tmp_path, "mnms")
+
+
+def test_manifest_errors(tmp_path):
+    good = {"subject": ["a"], "ed_sax": ["a.nii.gz"], "preset": ["ukbb"]}
+    read_manifest(pd.DataFrame(good))
+    for change, msg in (({"subject": ["a"], "preset": ["ukbb"]}, "'ed_sax' is required"),
+                        ({**good, "subject": [".."]}, "not usable as a folder name"),
+                        ({**good, "preset": ["xyz"]}, "preset 'xyz'"),
+                        ({**good, "preset": [""]}, "give a preset"),
+                        ({**good, "options": ["{bad"]}, "options are not JSON"),
+                        ({**good, "options": ['{"colour": 1}']}, "unknown option"),
+                        ({**good, "extra": ["1"]}, "unknown column")):
+        with pytest.raises(ValueError, match=msg):
+            read_manifest(pd.DataFrame(change))
+    with pytest.raises(ValueError, match="listed twice"):
+        read_manifest(pd.DataFrame({"subject": ["a", "a"], "ed_sax": ["x", "y"], "preset": ["ukbb"] * 2}))
+
+
+@pytest.mark.slow
+def test_run_failures_become_rows_and_rerun_reuses(cohort, capsys):
+    folder, truth = cohort
+    out = folder / "out"
+    rc = main(["batch", "run", str(folder / "manifest.csv"), "--out", str(out), "--workers", "2", "--quiet"])
+    assert rc == 1  # not every subject succeeded
+    cap = capsys.readouterr()
+    assert "Dask dashboard at http://" in cap.out and "2 of 4 subjects ok (4 computed, 0 already done)" in cap.out
+    t = pd.read_csv(out / "summary.csv")
+    cols = "subject,status,reason,edv_ml,esv_ml,sv_ml,ef_pct,lv_mass_g,gls_pct,gcs_pct,dice_ed,dice_es,gar,seconds"
+    assert list(t.columns[:14]) == cols.split(",")
+    assert list(t["status"]) == ["ok", "ok", "failed", "failed"]
+    assert "seg_sa_ES.nii.gz: not a readable NIfTI file" in t["reason"][2]
+    assert "label value 2 not present" in t["reason"][3]
+    for _, r in t[t["status"] == "ok"].iterrows():
+        assert r["ef_pct"] == pytest.approx(truth[r["subject"]][2], abs=3.0)
+    assert (out / "summary.png").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(os.listdir(out / "ID0001")) == ["clinical.json", "done.json", "ed", "es"]
+    assert not (out / "ID0003").exists() and not any(n.startswith(".") for n in os.listdir(out))
+    res = run_batch(folder / "manifest.csv", out, workers=1, progress=False)
+    assert (res.computed, res.reused) == (2, 2)  # the done subjects are not recomputed
+    assert list(res.summary["status"]) == ["ok", "ok", "failed", "failed"]
+
+
+@pytest.mark.slow
+def test_a_killed_worker_is_survived(cohort, tmp_path):
+    import psutil
+
+    folder, _ = cohort
+    df = pd.read_csv(folder / "manifest.csv", keep_default_na=False).iloc[:2]
+    df["options"] = FAST  # a smaller template: these tests are about the machinery
+    df.to_csv(tmp_path / "m.csv", index=False)
+    out = tmp_path / "out"
+    proc = cli_process(["batch", "run", tmp_path / "m.csv", "--out", out, "--workers", "2", "--quiet"])
+    killed = None
+    deadline = time.monotonic() + 180
+    try:
+        while time.monotonic() < deadline and proc.poll() is None and killed is None:
+            if out.exists() and any(n.startswith(".ID") for n in os.listdir(out)):  # a task is writing
+                workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+                           if "spawn_main" in " ".join(c.cmdline())]
+                if workers:
+                    killed = workers[0].pid
+                    workers[0].kill()
+            time.sleep(0.05)
+        _, err = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert killed is not None, "no worker process was found to kill"
+    assert proc.returncode == 0, err
+    t = pd.read_csv(out / "summary.csv")
+    assert list(t["status"]) == ["ok", "ok"]
+    assert not any(n.startswith(".") for n in os.listdir(out))
+
+
+@pytest.mark.slow
+def test_interrupt_and_resume(cohort, tmp_path):
+    folder, _ = cohort
+    df = pd.read_csv(folder / "manifest.csv", keep_default_na=False).iloc[:2]
+    df["options"] = FAST  # a smaller template: these tests are about the machinery
+    df.to_csv(tmp_path / "m.csv", index=False)
+    out = tmp_path / "out"
+    proc = cli_process(["batch", "run", tmp_path / "m.csv", "--out", out, "--workers", "1", "--quiet"])
+    deadline = time.monotonic() + 180
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out / "ID0001" / "done.json").exists():
+                break
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert "interrupted (SIGINT)" in err
+    assert sorted(os.listdir(out)) == ["ID0001"]  # no half-written subject, no hidden folder, no summary
+    res = run_batch(tmp_path / "m.csv", out, workers=1, progress=False)
+    assert (res.computed, res.reused) == (1, 1) and res.all_ok
+
+
+def test_cli_batch_errors(tmp_path, capsys):
+    assert main(["batch", "run", str(tmp_path / "none.csv"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such manifest file" in one_line_error(capsys.readouterr().err, "batch")
+    assert main(["batch", "scan", str(tmp_path), "--layout", "ukbb", "--out", str(tmp_path / "m.csv")]) == 2
+    assert "no subject in the ukbb layout" in one_line_error(capsys.readouterr().err, "batch")
+    assert not (tmp_path / "o").exists() and not (tmp_path / "m.csv").exists()

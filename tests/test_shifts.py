@@ -1,0 +1,127 @@
+"""Breath-hold shift correction: estimates against the phantoms' true shifts, the gauge, errors, outputs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from meshrecon.cli import main
+from meshrecon.dvs.sampling import sample_labels
+from meshrecon.evaluation.metrics import mesh_dice
+from meshrecon.fitting import FitOptions, fit_labels
+from meshrecon.fitting.shifts import ShiftModel
+from meshrecon.io.volumes import read_labels
+from meshrecon.lv.phantoms import breath_hold_shifts, dense_stack, end_diastole, lax_slice, sax_stack
+
+from _cli import entries, mk, one_line_error
+
+
+@pytest.fixture(scope="module")
+def ed():
+    return end_diastole()
+
+
+@pytest.fixture(scope="module")
+def truth(ed):
+    return dense_stack(ed, spacing=(2.0, 2.0, 2.0))
+
+
+def _detrended(e):
+    X = np.vander(np.arange(e.shape[0]) - (e.shape[0] - 1) / 2.0, 2)
+    return e - X @ np.linalg.lstsq(X, e, rcond=None)[0]
+
+
+@pytest.mark.slow
+def test_shifts_recovered_with_long_axis_reference(ed, truth):
+    n, rms = 5, 2.0
+    vols = [sax_stack(ed, n_slices=n, shift_mm=rms, seed=3), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
+    true = breath_hold_shifts(ed, n, rms, seed=3)
+    r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts="inplane"))
+    rows = r.shifts["slices"]
+    est = np.array([row["shift_world_mm"] for row in rows[:n]])
+    err = float(np.sqrt(np.mean(np.sum((est - true) ** 2, axis=1))))
+    assert err < 0.6, err
+    assert not any(row["shifted"] for row in rows[n:])  # the long-axis slices are the reference
+    assert mesh_dice(r.V, r.F, truth, 2) > 0.96
+    after = [row["dice_after"] for row in rows[:n]]
+    before = [row["dice_before"] for row in rows[:n]]
+    assert np.mean(after) > np.mean(before) + 0.05  # the corrected slices agree with the mesh
+    assert r.report()["shifts"]["n_shifted"] == n
+
+
+def test_initial_shifts_from_the_centroid_curve(ed):
+    """Without a reference, the pre-step alone recovers the shifts up to the unobservable mean and trend."""
+    n, rms = 9, 4.0
+    vols = [sax_stack(ed, n_slices=n, slice_spacing=9.0, shift_mm=rms, seed=5)]
+    samples = sample_labels(vols, 2)
+    m = ShiftModel.build(vols, samples, FitOptions(myo=2, shifts="inplane"))
+    est = (m.initial[:, :1] * m.axes[:, 0] + m.initial[:, 1:] * m.axes[:, 1])[:n]
+    true = breath_hold_shifts(ed, n, rms, seed=5)
+    err = np.sqrt(np.mean(np.sum(_detrended(est - true) ** 2, axis=1)))
+    raw = np.sqrt(np.mean(np.sum(_detrended(true) ** 2, axis=1)))
+    assert err < 0.5 * raw, (err, raw)
+    np.testing.assert_allclose(m.shifts[m.shifted].mean(axis=0), 0.0, atol=1e-9)  # the gauge
+    assert "no long-axis reference" in m.notes[0]
+
+
+def test_slices_without_myocardium_get_no_shift(ed):
+    vols = [sax_stack(ed, n_slices=8, shift_mm=2.0, seed=1)]  # 16 mm apart: the last planes pass the apex
+    samples = sample_labels(vols, 2)
+    m = ShiftModel.build(vols, samples, FitOptions(myo=2, shifts="inplane"))
+    pos = samples.labels > 0.5
+    empty = np.bincount(samples.slice_ids[pos], minlength=samples.n_slices) == 0
+    assert empty.any() and not m.shifted[empty].any() and np.all(m.shifts[empty] == 0)
+
+
+def test_auto_needs_a_stack_of_three_and_requests_are_checked(ed):
+    two = [sax_stack(ed, n_slices=2)]
+    samples = sample_labels(two, 2)
+    assert ShiftModel.build(two, samples, FitOptions(myo=2, shifts="auto")) is None
+    one = [lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
+    with pytest.raises(ValueError, match="at least two image slices with myocardium that can move"):
+        ShiftModel.build(one, sample_labels(one, 2), FitOptions(myo=2, shifts="inplane"))
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="shift_sigma_mm: the prior's standard deviation must be a positive"):
+            FitOptions(myo=2, shift_sigma_mm=bad)
+    with pytest.raises(ValueError, match="shifts: expected one of 'auto', 'none', 'inplane'"):
+        FitOptions(myo=2, shifts="rigid")
+
+
+def test_cli_refuses_an_absurd_prior_and_a_single_slice(tmp_path, capsys):
+    from meshrecon.lv.sample_data import sample_paths
+
+    p = sample_paths()
+    assert main(["fit", p["ed_sax"], "--myo", "2", "--shift-sigma", "0", "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert "shift_sigma_mm" in one_line_error(capsys.readouterr().err, "fit")
+    assert main(["fit", p["ed_lax_4ch"], p["ed_lax_2ch"], "--myo", "2", "--shifts", "inplane", "--quiet",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "single-slice inputs are the reference" in one_line_error(capsys.readouterr().err, "fit")
+    assert entries(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_cli_reports_and_writes_corrected_inputs(tmp_path, capsys, ed):
+    def shifted(d, A):
+        v = sax_stack(ed, n_slices=5, shift_mm=3.0, seed=2)
+        return v.labels.astype(np.int64), v.affine
+
+    src = mk(tmp_path / "sax.nii.gz", shifted)
+    out = tmp_path / "o"
+    rc = main(["fit", src, "--myo", "2", "--cavity", "1", "--rv", "3", "--quiet", "--write-corrected", "--out",
+               str(out)])
+    assert rc == 0, capsys.readouterr().err
+    rep = json.loads((out / "report.json").read_text())
+    rows = rep["shifts"]["slices"]
+    assert len(rows) == 5 and all(len(r["shift_world_mm"]) == 3 and len(r["shift_image_mm"]) == 2 for r in rows)
+    assert all("dice_before" in r and "dice_after" in r for r in rows)
+    assert rep["outputs"]["corrected"] == ["corrected/sax.nii.gz"]
+    fixed = read_labels(out / "corrected" / "sax.nii.gz")
+    orig = read_labels(src)
+    np.testing.assert_allclose(fixed.affine, orig.affine)  # same geometry, labels moved
+    assert fixed.shape == orig.shape and not np.array_equal(fixed.labels, orig.labels)
+    # the corrected stack is better aligned: its slices' myocardium centroids lie closer to a line
+    def scatter(v):
+        ijk = v.indices_of(2).astype(float)
+        c = np.array([v.voxel_to_world(ijk[ijk[:, 2] == k]).mean(0) for k in range(5)])
+        return np.sqrt(np.mean(np.sum(_detrended(c) ** 2, axis=1)))
+    assert scatter(fixed) < 0.7 * scatter(orig)
