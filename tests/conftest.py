@@ -19,6 +19,22 @@ def template_small():
 
 
 @pytest.fixture(scope="session")
+def ed():
+    """The analytic end-diastole phantom."""
+    from meshrecon.lv.phantoms import end_diastole
+
+    return end_diastole()
+
+
+@pytest.fixture(scope="session")
+def truth(ed):
+    """Its dense truth, 2 mm voxels: what 3-D Dice floors are measured against."""
+    from meshrecon.lv.phantoms import dense_stack
+
+    return dense_stack(ed, spacing=(2.0, 2.0, 2.0))
+
+
+@pytest.fixture(scope="session")
 def template_2000():
     return lv_template(2000)
 

@@ -5,12 +5,7 @@ from meshrecon.evaluation.baselines import interpolate_mask, marching_cubes_mesh
 from meshrecon.geometry import enclosed_volume
 from meshrecon.io.volumes import LabelVolume
 from meshrecon.evaluation.metrics import mesh_dice, mesh_quality
-from meshrecon.lv.phantoms import dense_stack, end_diastole, sax_stack
-
-
-@pytest.fixture(scope="module")
-def ed():
-    return end_diastole()
+from meshrecon.lv.phantoms import dense_stack, sax_stack
 
 
 def test_marching_cubes_of_a_dense_stack_recovers_the_volume(ed):

@@ -99,34 +99,50 @@ def test_run_failures_become_rows_and_rerun_reuses(cohort, capsys):
     assert list(res.summary["status"]) == ["ok", "ok", "failed", "failed"]
 
 
-@pytest.mark.slow
-def test_a_killed_worker_is_survived(cohort, tmp_path):
-    import psutil
-
+def _two_subjects(cohort, tmp_path):
     folder, _ = cohort
     df = pd.read_csv(folder / "manifest.csv", keep_default_na=False).iloc[:2]
     df["options"] = FAST  # a smaller template: these tests are about the machinery
     df.to_csv(tmp_path / "m.csv", index=False)
-    out = tmp_path / "out"
-    proc = cli_process(["batch", "run", tmp_path / "m.csv", "--out", out, "--workers", "2", "--quiet"])
-    killed = None
-    deadline = time.monotonic() + 180
+    return tmp_path / "m.csv", tmp_path / "out"
+
+
+def _run_and_act(argv, act, seconds=180):
+    """Run the CLI as a child, call ``act(proc)`` until it returns True (bounded), wait for the end."""
+    proc = cli_process(argv)
+    deadline = time.monotonic() + seconds
+    acted = False
     try:
-        while time.monotonic() < deadline and proc.poll() is None and killed is None:
-            if out.exists() and any(n.startswith(".ID") for n in os.listdir(out)):  # a task is writing
-                workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                           if "spawn_main" in " ".join(c.cmdline())]
-                if workers:
-                    killed = workers[0].pid
-                    workers[0].kill()
+        while time.monotonic() < deadline and proc.poll() is None and not acted:
+            acted = act(proc)
             time.sleep(0.05)
         _, err = proc.communicate(timeout=240)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert killed is not None, "no worker process was found to kill"
-    assert proc.returncode == 0, err
+    return acted, proc.returncode, err
+
+
+@pytest.mark.slow
+def test_a_killed_worker_is_survived(cohort, tmp_path):
+    import psutil
+
+    manifest, out = _two_subjects(cohort, tmp_path)
+
+    def kill_a_worker(proc):
+        if out.exists() and any(n.startswith(".ID") for n in os.listdir(out)):  # a task is writing
+            workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
+                       if "spawn_main" in " ".join(c.cmdline())]
+            if workers:
+                workers[0].kill()
+                return True
+        return False
+
+    killed, rc, err = _run_and_act(["batch", "run", manifest, "--out", out, "--workers", "2", "--quiet"],
+                                   kill_a_worker)
+    assert killed, "no worker process was found to kill"
+    assert rc == 0, err
     t = pd.read_csv(out / "summary.csv")
     assert list(t["status"]) == ["ok", "ok"]
     assert not any(n.startswith(".") for n in os.listdir(out))
@@ -134,28 +150,21 @@ def test_a_killed_worker_is_survived(cohort, tmp_path):
 
 @pytest.mark.slow
 def test_interrupt_and_resume(cohort, tmp_path):
-    folder, _ = cohort
-    df = pd.read_csv(folder / "manifest.csv", keep_default_na=False).iloc[:2]
-    df["options"] = FAST  # a smaller template: these tests are about the machinery
-    df.to_csv(tmp_path / "m.csv", index=False)
-    out = tmp_path / "out"
-    proc = cli_process(["batch", "run", tmp_path / "m.csv", "--out", out, "--workers", "1", "--quiet"])
-    deadline = time.monotonic() + 180
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if (out / "ID0001" / "done.json").exists():
-                break
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 130, err
+    manifest, out = _two_subjects(cohort, tmp_path)
+
+    def interrupt_after_one(proc):
+        if (out / "ID0001" / "done.json").exists():
+            proc.send_signal(signal.SIGINT)
+            return True
+        return False
+
+    acted, rc, err = _run_and_act(["batch", "run", manifest, "--out", out, "--workers", "1", "--quiet"],
+                                  interrupt_after_one)
+    assert acted, err
+    assert rc == 130, err
     assert "interrupted (SIGINT)" in err
     assert sorted(os.listdir(out)) == ["ID0001"]  # no half-written subject, no hidden folder, no summary
-    res = run_batch(tmp_path / "m.csv", out, workers=1, progress=False)
+    res = run_batch(manifest, out, workers=1, progress=False)
     assert (res.computed, res.reused) == (1, 1) and res.all_ok
 
 

@@ -6,19 +6,9 @@ import pytest
 from meshrecon.fitting.fit import DEFAULT_STAGES, FitOptions, Stage, fit_labels
 from meshrecon.io.volumes import LabelVolume
 from meshrecon.evaluation.metrics import mesh_dice
-from meshrecon.lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
+from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
 
 FAST = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 30))
-
-
-@pytest.fixture(scope="module")
-def ed():
-    return end_diastole()
-
-
-@pytest.fixture(scope="module")
-def truth(ed):
-    return dense_stack(ed, spacing=(2.0, 2.0, 2.0))
 
 
 @pytest.fixture(scope="module")

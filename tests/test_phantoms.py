@@ -6,11 +6,6 @@ from meshrecon.io.volumes import read_labels
 from meshrecon.dvs.sampling import slice_axis
 
 
-@pytest.fixture(scope="module")
-def ed():
-    return end_diastole()
-
-
 def test_analytic_volumes_match_voxel_counts(ed):
     d = dense_stack(ed, spacing=(1.0, 1.0, 1.0))
     vox = float(np.prod(d.spacing)) / 1000.0

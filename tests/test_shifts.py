@@ -11,19 +11,9 @@ from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.fitting.shifts import ShiftModel
 from meshrecon.io.volumes import read_labels
-from meshrecon.lv.phantoms import breath_hold_shifts, dense_stack, end_diastole, lax_slice, sax_stack
+from meshrecon.lv.phantoms import breath_hold_shifts, lax_slice, sax_stack
 
 from _cli import entries, mk, one_line_error
-
-
-@pytest.fixture(scope="module")
-def ed():
-    return end_diastole()
-
-
-@pytest.fixture(scope="module")
-def truth(ed):
-    return dense_stack(ed, spacing=(2.0, 2.0, 2.0))
 
 
 def _detrended(e):

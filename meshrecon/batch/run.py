@@ -17,7 +17,7 @@ import shutil
 import time
 
 from .manifest import read_manifest
-from .subject import SUMMARY_COLUMNS, completed_row, process_subject
+from .subject import SINGLE_THREAD_ENV, SUMMARY_COLUMNS, completed_row, process_subject
 
 __all__ = ["run_batch", "summary_figure", "BatchResult"]
 
@@ -42,7 +42,7 @@ def _client(client, scheduler, workers):
     if scheduler:
         return Client(scheduler, timeout="30s"), None, True
     cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=":0",
-                           env={"MESHRECON_THREADS": "1", "OMP_NUM_THREADS": "1"}, silence_logs=40)
+                           env=dict(SINGLE_THREAD_ENV), silence_logs=40)
     return Client(cluster), cluster, True
 
 
@@ -147,11 +147,9 @@ def _write_summary(table, out_dir: str) -> dict:
     paths = {"csv": os.path.join(out_dir, "summary.csv"), "png": os.path.join(out_dir, "summary.png")}
     with atomic_path(paths["csv"]) as tmp:
         table.to_csv(tmp, index=False)
-    try:
-        import pyarrow  # noqa: F401  (optional)
-    except ImportError:
-        pass
-    else:
+    import importlib.util
+
+    if importlib.util.find_spec("pyarrow") is not None:  # Parquet only where pyarrow is installed
         paths["parquet"] = os.path.join(out_dir, "summary.parquet")
         with atomic_path(paths["parquet"]) as tmp:
             table.to_parquet(tmp, index=False)

@@ -22,6 +22,11 @@ __all__ = ["SUMMARY_COLUMNS", "process_subject", "completed_row", "row_signature
 SUMMARY_COLUMNS = ("subject", "status", "reason", "edv_ml", "esv_ml", "sv_ml", "ef_pct", "lv_mass_g", "gls_pct",
                    "gcs_pct", "dice_ed", "dice_es", "gar", "seconds")
 DONE = "done.json"
+#: One thread per worker for every library that would start its own: meshrecon's kernels,
+#: libigl's parallel loops (AABB queries, winding numbers), OpenMP and BLAS. Workers then
+#: do not oversubscribe the cores, and N workers give about N times the throughput.
+SINGLE_THREAD_ENV = {"MESHRECON_THREADS": "1", "IGL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+                     "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def row_signature(row: dict) -> dict:
@@ -67,7 +72,7 @@ def process_subject(row: dict, out_dir: str, mode: str = "edes") -> dict:
     Any failure (unreadable file, missing label, a fit that does not converge) becomes a
     row with ``status="failed"`` and a one-line ``reason``; nothing is written for it.
     """
-    os.environ["MESHRECON_THREADS"] = "1"  # one thread per worker: workers do not oversubscribe the cores
+    os.environ.update(SINGLE_THREAD_ENV)  # also on clusters not started by run_batch (before libigl first runs)
     from .. import __version__
     from ..fitting import FitOptions, fit_labels
     from ..io.fit_outputs import replace_path, write_fit_outputs

@@ -268,6 +268,20 @@ def _fmm_vjp(X, M, Q, w, eps):
     return gX, -grad
 
 
+_KERNELS = {
+    "forward": {"dense": _dense_forward, "compiled": _compiled_forward, "fmm": _fmm_forward},
+    "vjp": {"dense": _dense_vjp, "compiled": _compiled_vjp, "fmm": _fmm_vjp},
+    "points_vjp": {"dense": _dense_points_vjp, "compiled": _compiled_points_vjp, "fmm": _fmm_points_vjp},
+}
+
+
+def _run(kind: str, method: str, eps: float, X, M, Q, *w):
+    """The ``kind`` kernel of the strategy ``method`` resolves to (FMM also takes ``eps``)."""
+    chosen = chosen_method(method, X.shape[0], Q.shape[0])
+    fn = _KERNELS[kind][chosen]
+    return fn(X, M, Q, *w, eps) if chosen == "fmm" else fn(X, M, Q, *w)
+
+
 def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS) -> np.ndarray:
     """``o(q) = 1/(4 pi) sum_s <m_s, x_s - q> / |x_s - q|^3`` at every query.
 
@@ -289,12 +303,7 @@ def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS) -> np.nd
     """
     X, M, Q = _check(X, M, Q)
     eps = as_positive_float(eps, "eps")
-    chosen = chosen_method(method, X.shape[0], Q.shape[0])
-    if chosen == "dense":
-        return _dense_forward(X, M, Q)
-    if chosen == "compiled":
-        return _compiled_forward(X, M, Q)
-    return _fmm_forward(X, M, Q, eps)
+    return _run("forward", method, eps, X, M, Q)
 
 
 def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, prune: float = 0.0):
@@ -322,12 +331,7 @@ def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, p
         Q, w = Q[keep], w[keep]
     if Q.shape[0] == 0 or not np.any(w):
         return np.zeros_like(X), np.zeros_like(X)
-    chosen = chosen_method(method, X.shape[0], Q.shape[0])
-    if chosen == "dense":
-        return _dense_vjp(X, M, Q, w)
-    if chosen == "compiled":
-        return _compiled_vjp(X, M, Q, w)
-    return _fmm_vjp(X, M, Q, w, eps)
+    return _run("vjp", method, eps, X, M, Q, w)
 
 
 def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS) -> np.ndarray:
@@ -349,9 +353,4 @@ def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT
     eps = as_positive_float(eps, "eps")
     if Q.shape[0] == 0 or X.shape[0] == 0 or not np.any(w):
         return np.zeros_like(Q)
-    chosen = chosen_method(method, X.shape[0], Q.shape[0])
-    if chosen == "dense":
-        return _dense_points_vjp(X, M, Q, w)
-    if chosen == "compiled":
-        return _compiled_points_vjp(X, M, Q, w)
-    return _fmm_points_vjp(X, M, Q, w, eps)
+    return _run("points_vjp", method, eps, X, M, Q, w)

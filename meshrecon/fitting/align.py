@@ -20,28 +20,14 @@ Works for any orientation of the acquisition: everything is in world mm.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..io.volumes import LabelVolume
 from ..ghd.rotation import quaternion_from_matrix
 from ..dvs.sampling import slice_axis
-from ..lv.template import Template
+from ..lv.template import AnatomicalFrame, Template
 
 __all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose"]
-
-
-@dataclass(frozen=True)
-class AnatomicalFrame:
-    """An LV frame in world mm."""
-
-    base_centre: np.ndarray
-    long_axis: np.ndarray  # apex -> base
-    septal: np.ndarray
-    radius: float  # mean myocardium distance from the axis
-    axial_range: tuple  # (t_min, t_max) of the myocardium along the axis, relative to base_centre
-    notes: tuple = field(default_factory=tuple)
 
 
 def _unit(v):

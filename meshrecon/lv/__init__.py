@@ -8,7 +8,7 @@ from .template import (
     REGION_BASE,
     REGION_ENDO,
     REGION_EPI,
-    Anatomy,
+    AnatomicalFrame,
     LVShape,
     Template,
     cavity_mesh,
@@ -20,6 +20,6 @@ __all__ = [
     "phantoms", "clinical_measures", "strains", "volumes",
     "Phantom", "dense_stack", "end_diastole", "end_systole", "lax_slice", "sax_stack", "write_sample_set",
     "sample_folder", "sample_paths",
-    "REGION_BASE", "REGION_ENDO", "REGION_EPI", "Anatomy", "LVShape", "Template", "cavity_mesh", "load_template",
+    "REGION_BASE", "REGION_ENDO", "REGION_EPI", "AnatomicalFrame", "LVShape", "Template", "cavity_mesh", "load_template",
     "lv_template",
 ]

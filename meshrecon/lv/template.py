@@ -32,7 +32,7 @@ __all__ = [
     "REGION_BASE",
     "REGION_NAMES",
     "LVShape",
-    "Anatomy",
+    "AnatomicalFrame",
     "Template",
     "lv_template",
     "load_template",
@@ -102,13 +102,33 @@ class LVShape:
 
 
 @dataclass(frozen=True)
-class Anatomy:
-    """Anatomical frame of a template, in its own coordinates (mm)."""
+class AnatomicalFrame:
+    """An LV frame in mm: of a template (its own coordinates) or of labels (world).
 
-    apex: np.ndarray
+    Attributes
+    ----------
+    base_centre : (3,) ndarray
+    long_axis : (3,) ndarray
+        Unit vector, apex to base.
+    septal : (3,) ndarray
+        Unit vector towards the septum (the right ventricle).
+    apex : (3,) ndarray or None
+        Where the template's apex is (templates).
+    radius : float or None
+        Mean myocardium distance from the long axis (labels).
+    axial_range : (float, float) or None
+        Extent of the myocardium along the axis, relative to ``base_centre`` (labels).
+    notes : tuple of str
+        How the frame was found (labels).
+    """
+
     base_centre: np.ndarray
     long_axis: np.ndarray
     septal: np.ndarray
+    apex: np.ndarray | None = None
+    radius: float | None = None
+    axial_range: tuple | None = None
+    notes: tuple = field(default_factory=tuple)
 
 
 @dataclass(frozen=True)
@@ -127,7 +147,7 @@ class Template:
         ``frames[v, 0]`` longitudinal (apex to base), ``frames[v, 1]`` circumferential
         (counter-clockwise about the long axis), ``frames[v, 2]`` radial (transmural,
         away from the cavity).
-    anatomy : Anatomy or None
+    anatomy : AnatomicalFrame or None
     shape : LVShape or None
         The analytic shape of a procedural template.
     recipe : dict or None
@@ -140,7 +160,7 @@ class Template:
     vertex_regions: np.ndarray | None = None
     face_regions: np.ndarray | None = None
     frames: np.ndarray | None = None
-    anatomy: Anatomy | None = None
+    anatomy: AnatomicalFrame | None = None
     shape: LVShape | None = None
     name: str = "lv"
     notes: tuple = field(default_factory=tuple)
@@ -333,7 +353,7 @@ def lv_template(n_faces: int = 4000, shape: LVShape | None = None) -> Template:
     if notes:  # the construction orients outward by design
         raise RuntimeError("lv_template: construction produced inward faces: " + "; ".join(notes))
     ez = np.array([0.0, 0.0, 1.0])
-    anatomy = Anatomy(
+    anatomy = AnatomicalFrame(
         apex=np.array([0.0, 0.0, -(shape.base_height + shape.epi_length)]),
         base_centre=np.zeros(3),
         long_axis=ez,
