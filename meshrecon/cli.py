@@ -400,7 +400,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--spacing-range", nargs=2, type=float, default=list(SPACING_RANGE_MM), metavar=("LO", "HI"),
                    help=f"plausible voxel sizes in mm (default {SPACING_RANGE_MM[0]:g} {SPACING_RANGE_MM[1]:g})")
     f.add_argument("--shifts", choices=SHIFT_MODES, default="auto",
-                   help="per-slice breath-hold shift correction (auto: on for stacks of 3 or more slices)")
+                   help="per-slice breath-hold shift correction (auto: on for slice stacks with 3 or more slices)")
     f.add_argument("--shift-sigma", type=float, default=3.0, metavar="MM",
                    help="standard deviation of the Gaussian prior on each slice shift (default 3 mm)")
     f.add_argument("--shift-lax", action="store_true", help="let long-axis slices shift too (default: the reference)")

@@ -226,13 +226,14 @@ class SignedDistance(_Model):
         o = 0.5 * (1.0 + np.tanh(-d / (2.0 * self.tau)))  # sigmoid(-d / tau), overflow-free
         u = cp.directions(P)
         n = V.shape[0]
-        do_dd = -o * (1.0 - o) / self.tau
 
         def dV(g):
-            return scatter_barycentric(cp, (-g * do_dd * s)[:, None] * u, n)  # dd/dx_i = -b_i s u
+            gd = -g * o * (1.0 - o) / self.tau  # d o / d d
+            return scatter_barycentric(cp, (-gd * s)[:, None] * u, n)  # dd/dx_i = -b_i s u
 
         def dP(g):
-            return (g * do_dd * s)[:, None] * u  # dd/dq = s u
+            gd = -g * o * (1.0 - o) / self.tau
+            return (gd * s)[:, None] * u  # dd/dq = s u
 
         return o, _pullback(dV, dP, P.shape[0])
 

@@ -106,7 +106,7 @@ class ModesBlock:
     def pullback(self, x, _, G):
         if not self.free:
             return np.zeros(0), None
-        return self.c * (self.basis.U[:, : self.K].T @ G).ravel(), None
+        return self.c * (self.basis.U.T @ G)[: self.K].ravel(), None
 
     def update(self, x) -> None:
         self.phi = self.values(x)

@@ -18,7 +18,8 @@ PRESETS = {"acdc": (2, 3, 1), "ukbb": (2, 1, 3), "mmwhs": (205, 500, 600)}
 OCCUPANCIES = ("sdf", "vertex", "face")
 #: Deformation models: GHD modes plus a similarity, or free vertices (the Coord baseline).
 MODELS = ("ghd", "coord")
-#: Per-slice shift correction: ``auto`` (on for stacks of 3 or more slices), ``none``, ``inplane``.
+#: Per-slice shift correction: ``auto`` (on for slice stacks with 3 or more slices of myocardium,
+#: planes at least twice the pixel size apart), ``none``, ``inplane``.
 SHIFT_MODES = ("auto", "none", "inplane")
 #: Relative change of the objective at which a stage stops (a Dice change of 1e-6).
 FTOL_REL = 1e-5

@@ -75,6 +75,13 @@ def _centroid_line_shifts(C, h, axes):
     return np.einsum("sk,sak->sa", offset, axes)
 
 
+def _sparse(volume) -> bool:
+    """A slice stack (planes at least twice the pixel size apart), not a dense volume like CT."""
+    ax = slice_axis(volume)
+    sp = volume.spacing
+    return bool(sp[ax] >= 2.0 * np.delete(sp, ax).max())
+
+
 @dataclass
 class _StageShifts:
     block: ShiftsBlock
@@ -101,7 +108,8 @@ class ShiftModel:
 
     @classmethod
     def build(cls, volumes, samples: SampleSet, options, frame=None):
-        """The shift model of a fit, or None when ``options.shifts`` is off (or "auto" finds no stack)."""
+        """The shift model of a fit, or None when ``options.shifts`` is off (or "auto" finds no stack
+        of three or more slices of myocardium at least twice the pixel size apart)."""
         mode = options.shifts
         if mode == "none":
             return None
@@ -112,7 +120,7 @@ class ShiftModel:
         slice_input = np.array([i for i, _, _ in samples.slices])
         in_stack = np.isin(slice_input, stacks)
         planes = [int(np.sum(has_myo & (slice_input == i))) for i in stacks]
-        if mode == "auto" and not any(n >= 3 for n in planes):
+        if mode == "auto" and not any(n >= 3 and _sparse(volumes[i]) for n, i in zip(planes, stacks)):
             return None
         movable = has_myo & (in_stack | bool(options.shift_lax))
         if int(movable.sum()) < 2:
