@@ -114,3 +114,10 @@ def test_modes_beyond_the_template_are_reported(tmp_path, capsys):
     assert "modes: 400 requested" in err and f"using {used}" in err
     assert any(f"using {used}" in w for w in rep["warnings"])
     assert np.load(out / "params.npz")["phi"].shape == (used, 3)
+
+
+def test_clinical_refuses_an_unreadable_parameter_file(tmp_path, capsys):
+    big, small = _fit_folder(tmp_path / "big", 1.0), _fit_folder(tmp_path / "small", 0.9)
+    (big / "params.npz").write_bytes(b"not an npz")
+    rc, out, err = run(["clinical", "--ed", big, "--es", small], capsys)
+    assert rc == 2 and "params.npz: not a readable fit parameter file" in one_line_error(err, "clinical")

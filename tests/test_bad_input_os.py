@@ -78,3 +78,12 @@ def test_huge_label_values_and_reader_notes(tmp_path, capsys):
     assert any("rounded floating-point labels" in w for w in rep["warnings"])
     assert (out / "overlay.png").stat().st_size > 5000
     assert entries(tmp_path) == ["b.nii.gz", "o"]
+
+
+def test_output_under_a_file_is_refused(tmp_path, capsys, monkeypatch):
+    _no_fit(monkeypatch)
+    f = tmp_path / "file"
+    f.write_text("x")
+    rc, out, err = run(["fit", SAMPLES["ed_sax"], *LABELS, "--out", f / "o"], capsys)
+    assert rc == 2 and "is not a folder" in one_line_error(err, "fit")
+    assert entries(tmp_path) == ["file"]

@@ -96,3 +96,18 @@ def test_shifts_block(rng, gauge):
     if not gauge:
         np.testing.assert_allclose(moved[b.sid == first], 1.0)
         assert np.all(moved[b.sid != first] == 0)
+
+
+def test_template_precompute_refuses_an_open_template(template_small):
+    from meshrecon.fitting.precompute import template_precompute
+    from meshrecon.lv.template import Template, template_from_recipe
+
+    holed = Template(V=template_small.V, F=template_small.F[1:])
+    with pytest.raises(ValueError, match="boundary edges \\(holes\\); the occupancies need a closed surface"):
+        template_precompute(holed, 9)
+    pre = template_precompute(template_small, 9)
+    assert pre.basis.n_modes == 9 and pre.thickness is not None and pre.cavity is not None
+    again = template_from_recipe(template_small.recipe)
+    np.testing.assert_array_equal(again.F, template_small.F)
+    with pytest.raises(ValueError, match="unknown template generator"):
+        template_from_recipe({"generator": "heart_from_nowhere"})
