@@ -67,7 +67,7 @@ def _cmd_template(args) -> int:
 
 
 def _labels(args):
-    from .fitting.fit import PRESETS
+    from .fitting import PRESETS
 
     myo, cavity, rv = PRESETS[args.preset] if args.preset else (None, None, None)
     myo = args.myo if args.myo is not None else myo
@@ -101,7 +101,7 @@ def _print_summary(report, out, seconds, truth_dice=None):
 def _run_fit(inputs, options, out, force, truth=None, render=False, corrected=False):
     import time
 
-    from .fitting.fit import fit_labels
+    from .fitting import fit_labels
     from .io.volumes import read_label_volumes
     from .io.fit_outputs import write_fit_outputs
 
@@ -132,7 +132,7 @@ def _nifti_inputs(paths, option="INPUT"):
 
 
 def _cmd_fit(args) -> int:
-    from .fitting.fit import FitOptions
+    from .fitting import FitOptions
 
     myo, cavity, rv = _labels(args)
     options = FitOptions(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces, modes=args.modes,
@@ -144,7 +144,7 @@ def _cmd_fit(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from .fitting.fit import FitOptions
+    from .fitting import FitOptions
     from .lv.sample_data import sample_paths
 
     paths = sample_paths()
@@ -235,7 +235,7 @@ def _cmd_baseline(args) -> int:
     from .io.volumes import read_label_volumes
 
     if args.method == "coord":
-        from .fitting.fit import FitOptions
+        from .fitting import FitOptions
 
         myo, cavity, rv = _labels(args)
         options = FitOptions(myo=myo, cavity=cavity, rv=rv, model="coord", progress=not args.quiet)

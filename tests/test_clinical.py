@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from meshrecon.lv.clinical import clinical_measures, face_regions_from_vertices, strains, volumes
-from meshrecon.fitting.fit import FitOptions, fit_labels
+from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.lv.phantoms import dense_stack, end_diastole, end_systole, lax_slice, sax_stack, surface_motion
 
 

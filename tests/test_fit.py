@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshrecon.fitting.fit import DEFAULT_STAGES, FitOptions, Stage, fit_labels
+from meshrecon.fitting import DEFAULT_STAGES, FitOptions, Stage, fit_labels
 from meshrecon.io.volumes import LabelVolume
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
@@ -107,7 +107,7 @@ def test_cavity_volume_bounds_pull_the_cavity_into_range(ed):
 
 
 def test_mesh_to_mesh_chamfer_fit_ghd_beats_vertex_wise():
-    from meshrecon.fitting.fit import fit_mesh
+    from meshrecon.fitting import fit_mesh
     from meshrecon.geometry import good_angle_ratio
     from meshrecon.lv.template import LVShape, lv_template
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._validate import as_choice
 from .baselines import marching_cubes_mesh, taubin_smooth
-from ..fitting.fit import FitOptions, fit_labels
+from ..fitting import FitOptions, fit_labels
 from .metrics import label_surface, mesh_dice, mesh_quality, slice_dices, surface_distances
 from ..lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
 

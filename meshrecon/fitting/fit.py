@@ -29,7 +29,6 @@ from ..lv.template import Template, load_template, lv_template
 from .align import anatomical_frame, initial_pose
 from .blocks import ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
-from .mesh_fit import fit_mesh
 from .objective import (
     CavityBoundConstraint,
     CavityVolumeTerm,
@@ -41,15 +40,14 @@ from .objective import (
     ThicknessTerm,
 )
 from .optimize import Constraint, minimize
-from .options import DEFAULT_STAGES, FTOL_REL, OCCUPANCIES, PRESETS, FitOptions, Stage
+from .options import FTOL_REL, FitOptions, Stage
 from .plausibility import reader_warnings
 from .precompute import template_precompute
 from .result import FitResult
 from .shifts import ShiftModel
 
-__all__ = ["Stage", "DEFAULT_STAGES", "FitOptions", "FitResult", "fit_labels", "fit_mesh", "OCCUPANCIES", "PRESETS",
-           "occupancy_model", "stage_objective", "FitSetup", "FitState", "StageProblem", "fit_setup", "initial_state",
-           "stage_problem"]
+__all__ = ["fit_labels", "occupancy_model", "stage_objective", "FitSetup", "FitState", "StageProblem", "fit_setup",
+           "initial_state", "stage_problem"]
 
 
 def occupancy_model(kind: str, softness: float):
@@ -164,7 +162,7 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
     if pre.basis.n_modes < options.modes:
         warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
                         f"supports {pre.basis.n_modes}; using {pre.basis.n_modes}")
-    shift_model = ShiftModel.build(volumes, samples, options, frame)
+    shift_model = ShiftModel.build(volumes, samples, options)
     if shift_model is not None:
         warnings += shift_model.notes
     return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model)

@@ -49,7 +49,8 @@ class DataTerm:
     """Soft Dice (paper section 3.2) of an occupancy of the sample points against their labels.
 
     Reads the sample points ``P`` from the state when a shifts block moves them, else
-    ``samples.points``.
+    ``samples.points``; pulls a cotangent back to them only when they vary with ``x``
+    (``"P"`` in ``state["varying"]``; a state without that entry is taken to vary in all).
     """
 
     samples: SampleSet
@@ -59,10 +60,9 @@ class DataTerm:
 
     def __call__(self, state):
         P = state.get("P")
-        moved = P is not None
-        o, vjp = self.occupancy._forward(state["V"], self.F, P if moved else self.samples.points)
+        o, vjp = self.occupancy._forward(state["V"], self.F, self.samples.points if P is None else P)
         value, g = soft_dice_loss(o, self.samples.labels, self.samples.weights)
-        if moved:
+        if P is not None and "P" in state.get("varying", ("P",)):
             dV, dP = vjp(g, points=True)
             return value, {"V": dV, "P": dP}
         return value, {"V": vjp(g)}
@@ -116,10 +116,10 @@ class ModePriorTerm:
 
 @dataclass(frozen=True)
 class ShiftPriorTerm:
-    """Gaussian prior on the slice shifts: ``|d|^2 / (2 sigma^2) / n_points``-scaled.
+    """Gaussian prior on the slice shifts: ``weight * sum_s |d_s|^2 / sigma^2`` (``d_s`` in mm).
 
-    ``weight * sum_s |d_s|^2 / sigma^2`` with ``d_s`` in mm; the weight makes it comparable
-    with the (dimensionless) Dice loss.
+    The negative log of independent normal shifts of standard deviation ``sigma``, up to the
+    factor ``2 weight`` that puts it on the scale of the (dimensionless) Dice loss.
     """
 
     sigma_mm: float
@@ -224,6 +224,7 @@ class Objective:
             s["V"] = self.shape.forward(self.part(x, self.shape))
         if self.shifts is not None:
             s["P"] = self.shifts.forward(self.part(x, self.shifts))
+        s["varying"] = {"V"} | ({"P"} if self.shifts is not None and self.shifts.free else set())
         return s
 
     def _sum(self, terms, s):

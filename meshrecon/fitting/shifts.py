@@ -107,7 +107,7 @@ class ShiftModel:
     notes: list = field(default_factory=list)
 
     @classmethod
-    def build(cls, volumes, samples: SampleSet, options, frame=None):
+    def build(cls, volumes, samples: SampleSet, options):
         """The shift model of a fit, or None when ``options.shifts`` is off (or "auto" finds no stack
         of three or more slices of myocardium at least twice the pixel size apart)."""
         mode = options.shifts

@@ -42,6 +42,9 @@ class LabelVolume:
         ``"sform"``, ``"qform"`` or ``"pixdim"`` (NIfTI), ``"given"`` (``.npy``).
     notes : tuple of str
         Anything done to the data on reading (rounding, unit conversion, squeezing).
+
+    The label array is treated as immutable (make a new volume to change it): what is found
+    in it (:meth:`indices_of`) is kept.
     """
 
     labels: np.ndarray
@@ -49,6 +52,7 @@ class LabelVolume:
     path: str = ""
     affine_source: str = "given"
     notes: tuple = field(default_factory=tuple)
+    _found: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def name(self) -> str:
@@ -86,9 +90,14 @@ class LabelVolume:
     def indices_of(self, values) -> np.ndarray:
         """``(N, 3)`` int64 voxel indices (C order) whose label is one of ``values``.
 
-        Works slab by slab, so memory is O(N + one slab) rather than a mask of the grid.
+        Works slab by slab, so memory is O(N + one slab) rather than a mask of the grid. The
+        result is kept (read-only): the checks, the frame and the sampling of a fit all ask
+        for the same labels, and the grid is passed over once per set of values.
         """
         vals = np.atleast_1d(np.asarray(values, dtype=np.int64))
+        key = tuple(sorted(set(vals.tolist())))
+        if key in self._found:
+            return self._found[key]
         out, i0 = [], 0
         for block in self._slabs():
             hit = block == vals[0] if vals.size == 1 else np.isin(block, vals)
@@ -97,7 +106,10 @@ class LabelVolume:
                 ijk[:, 0] += i0
                 out.append(ijk)
             i0 += block.shape[0]
-        return np.concatenate(out).astype(np.int64) if out else np.zeros((0, 3), np.int64)
+        found = np.concatenate(out).astype(np.int64) if out else np.zeros((0, 3), np.int64)
+        found.setflags(write=False)
+        self._found[key] = found
+        return found
 
     def mask(self, value: int) -> np.ndarray:
         """Boolean mask of ``value``; ``ValueError`` listing the values present if absent."""
