@@ -13,7 +13,7 @@ TEMPLATE = SAMPLES["lv_template_2000"] if "lv_template_2000" in SAMPLES else os.
 
 
 def _no_fit(monkeypatch):
-    import meshrecon.fitting.fit as fitmod
+    import meshrecon.fitting as fitmod  # where the CLI looks fit_labels up
 
     def fail(*a, **k):
         raise AssertionError("the fit ran although the output cannot be written")

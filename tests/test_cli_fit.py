@@ -84,7 +84,7 @@ def test_unreadable_input(tmp_path, capsys):
 
 
 def test_interrupted_fit_leaves_nothing(tmp_path, samples, monkeypatch, capsys):
-    import meshrecon.fitting.fit as fitmod
+    import meshrecon.fitting as fitmod  # where the CLI looks fit_labels up
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
