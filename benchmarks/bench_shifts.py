@@ -10,8 +10,11 @@ it (``shifts="inplane"``); the unshifted stack fitted without correction is the 
   linear trend along the stack are the heart's position and tilt and cannot be told from
   the slices alone: the fit sets them to zero (the gauge), and the error is measured after
   removing them from both (``shift_error_gauge``: "mean+trend" or "none").
-* ``dice_3d_*``: against the dense truth (2 mm voxels); ``dice_3d_with_mean_aligned``
-  compares the corrected mesh moved by the true mean shift (the unobservable position).
+* ``dice_3d_*``: against the dense truth (2 mm voxels). Without long-axis slices,
+  ``dice_3d_with_gauge_aligned`` compares the corrected mesh moved back by the true shifts'
+  unobservable part (their mean and linear trend along the stack, applied to every vertex
+  at its height: a translation and a shear), i.e. the shape recovered up to what no
+  method can see from the stack alone; with them it equals ``dice_3d_with``.
 
 Run: ``python benchmarks/bench_shifts.py [--slices 5 9] [--rms 0 1 2 4]``.
 """
@@ -27,6 +30,20 @@ import numpy as np
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.lv.phantoms import breath_hold_shifts, dense_stack, end_diastole, lax_slice, sax_stack
+
+
+def _gauge_part(stack, true):
+    """The mean and linear trend of ``true`` (per-slice world shifts) along ``stack``, as a
+    function of world position: the part of the shifts a stack alone cannot reveal."""
+    n = true.shape[0]
+    A = stack.affine
+    step = np.linalg.norm(A[:3, 2])
+    coef = np.linalg.lstsq(np.vander(np.arange(n) - (n - 1) / 2.0, 2), true, rcond=None)[0]
+
+    def at(V):
+        k = (V - A[:3, 3]) @ (A[:3, 2] / step) / step
+        return np.vander(k - (n - 1) / 2.0, 2) @ coef
+    return at
 
 
 def _fit(vols, shifts):
@@ -56,9 +73,11 @@ def main(argv=None):
                 corr, t_corr = _fit(vols, "inplane")
                 est = np.array([row["shift_world_mm"] for row in corr.shifts["slices"][:n]])
                 err = est - true
+                aligned = corr.V
                 if not lax:  # remove the unobservable mean and trend (see the module notes)
                     X = np.vander(np.arange(n) - (n - 1) / 2.0, 2)
                     err = err - X @ np.linalg.lstsq(X, err, rcond=None)[0]
+                    aligned = corr.V - _gauge_part(vols[0], true)(corr.V)
                 print(json.dumps({
                     "name": f"shifts/sax{n}" + ("+lax2" if lax else ""), "slices": n, "lax": lax,
                     "rms_true_mm": round(float(np.sqrt(np.mean(np.sum(true**2, axis=1)))), 3),
@@ -67,8 +86,8 @@ def main(argv=None):
                     "dice_3d_unshifted": round(dice_ref, 4),
                     "dice_3d_without": round(mesh_dice(plain.V, plain.F, truth, 2), 4),
                     "dice_3d_with": round(mesh_dice(corr.V, corr.F, truth, 2), 4),
-                    "dice_3d_with_mean_aligned": round(mesh_dice(corr.V - (0 if lax else true.mean(axis=0)), corr.F,
-                                                                 truth, 2), 4),
+                    "dice_3d_with_gauge_aligned": round(mesh_dice(aligned, corr.F, truth, 2), 4),
+                    "prior_sigma_mm": corr.shifts["sigma_mm"],
                     "seconds_without": round(t_plain, 2), "seconds_with": round(t_corr, 2),
                     "time_ratio": round(t_corr / t_plain, 2),
                     "evaluations_without": plain.report()["evaluations"],

@@ -401,8 +401,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"plausible voxel sizes in mm (default {SPACING_RANGE_MM[0]:g} {SPACING_RANGE_MM[1]:g})")
     f.add_argument("--shifts", choices=SHIFT_MODES, default="auto",
                    help="per-slice breath-hold shift correction (auto: on for slice stacks with 3 or more slices)")
-    f.add_argument("--shift-sigma", type=float, default=3.0, metavar="MM",
-                   help="standard deviation of the Gaussian prior on each slice shift (default 3 mm)")
+    f.add_argument("--shift-sigma", type=float, default=None, metavar="MM",
+                   help="standard deviation of the Gaussian prior on each slice shift (default: from the data, "
+                        "twice the RMS of the centroid pre-step's shifts, 0.1-5 mm)")
     f.add_argument("--shift-lax", action="store_true", help="let long-axis slices shift too (default: the reference)")
     f.add_argument("--write-corrected", action="store_true",
                    help="also write the inputs moved by their estimated shifts (corrected/*.nii.gz)")

@@ -54,6 +54,33 @@ def test_initial_shifts_from_the_centroid_curve(ed):
     assert "no long-axis reference" in m.notes[0]
 
 
+def test_prior_width_from_the_centroid_pre_step(ed):
+    """An aligned stack holds its slices (a narrow prior); a misregistered one lets them move."""
+    from meshrecon.fitting.shifts import SIGMA_FACTOR, SIGMA_RANGE_MM
+
+    def model(rms, **kw):
+        vols = [sax_stack(ed, n_slices=9, slice_spacing=9.0, shift_mm=rms, seed=3)]
+        return ShiftModel.build(vols, sample_labels(vols, 2), FitOptions(myo=2, shifts="inplane", **kw))
+
+    aligned, moved = model(0.0), model(2.0)
+    assert aligned.sigma_mm < 0.3 and aligned.sigma_source.startswith("data:")
+    pre = np.sqrt(np.mean(np.sum(moved.initial[moved.shifted] ** 2, axis=1)))
+    assert moved.sigma_mm == pytest.approx(np.clip(SIGMA_FACTOR * pre, *SIGMA_RANGE_MM)) and moved.sigma_mm > 1.0
+    given = model(2.0, shift_sigma_mm=0.7)
+    assert given.sigma_mm == 0.7 and given.sigma_source == "given"
+    assert model(0.0).report(sample_labels([sax_stack(ed, n_slices=9, slice_spacing=9.0)], 2))["sigma_source"] \
+        .startswith("data:")
+
+
+@pytest.mark.slow
+def test_correction_does_no_harm_on_an_aligned_stack(ed, truth):
+    vols = [sax_stack(ed, n_slices=9, slice_spacing=9.0), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
+    plain = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts="none"))
+    corr = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts="inplane"))
+    assert corr.shifts["rms_mm"] < 0.1, corr.shifts["rms_mm"]
+    assert mesh_dice(corr.V, corr.F, truth, 2) > mesh_dice(plain.V, plain.F, truth, 2) - 0.003
+
+
 def test_slices_without_myocardium_get_no_shift(ed):
     vols = [sax_stack(ed, n_slices=8, shift_mm=2.0, seed=1)]  # 16 mm apart: the last planes pass the apex
     samples = sample_labels(vols, 2)
@@ -70,7 +97,7 @@ def test_auto_needs_a_stack_of_three_and_requests_are_checked(ed):
     one = [lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
     with pytest.raises(ValueError, match="at least two image slices with myocardium that can move"):
         ShiftModel.build(one, sample_labels(one, 2), FitOptions(myo=2, shifts="inplane"))
-    for bad in (0.0, -1.0, float("nan")):
+    for bad in (0.0, -1.0, float("nan"), True, "3"):
         with pytest.raises(ValueError, match="shift_sigma_mm: the prior's standard deviation must be a positive"):
             FitOptions(myo=2, shift_sigma_mm=bad)
     with pytest.raises(ValueError, match="shifts: expected one of 'auto', 'none', 'inplane'"):

@@ -82,7 +82,7 @@ class FitOptions:
     smooth_weight: float = 0.5
     allow_border: bool = False
     shifts: str = "auto"
-    shift_sigma_mm: float = 3.0
+    shift_sigma_mm: float | None = None
     shift_lax: bool = False
     check: bool = True
     spacing_range_mm: tuple = SPACING_RANGE_MM
@@ -97,10 +97,11 @@ class FitOptions:
         as_choice(self.optimizer, "optimizer", METHODS)
         as_choice(self.occupancy, "occupancy", OCCUPANCIES)
         as_choice(self.shifts, "shifts", SHIFT_MODES)
-        if not (isinstance(self.shift_sigma_mm, (int, float)) and np.isfinite(self.shift_sigma_mm)
-                and self.shift_sigma_mm > 0):
-            raise ValueError(f"shift_sigma_mm: the prior's standard deviation must be a positive number of mm, "
-                             f"got {self.shift_sigma_mm!r}")
+        if self.shift_sigma_mm is not None and not (
+                isinstance(self.shift_sigma_mm, (int, float)) and not isinstance(self.shift_sigma_mm, bool)
+                and np.isfinite(self.shift_sigma_mm) and self.shift_sigma_mm > 0):
+            raise ValueError(f"shift_sigma_mm: the prior's standard deviation must be a positive number of mm "
+                             f"(or None: from the data), got {self.shift_sigma_mm!r}")
         as_positive_float(self.thickness_mm, "thickness_mm", allow_zero=True)
         as_positive_float(self.margin_mm, "margin_mm", allow_zero=True)
         for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv")):

@@ -11,6 +11,10 @@ the slice's own in-plane axes):
 * **gauge**: with a reference, nothing more is needed; without one, the shifts of each
   stack have mean zero (the pose carries the common translation).
 * **prior**: a Gaussian on every shift, ``sigma`` mm (:class:`~meshrecon.fitting.objective.ShiftPriorTerm`).
+  Unless given, ``sigma`` comes from the data (empirical Bayes): twice the RMS of the
+  centroid pre-step's shifts, clipped to 0.1-5 mm. An aligned stack (pre-step shifts of a
+  few hundredths of a mm) then holds its slices in place, so that the shape's own
+  residual is not absorbed by spurious shifts, while a misregistered one lets them move.
 * **initialisation** (before the joint optimisation): the per-slice myocardium
   centroids of a stack are fitted by a smooth curve along the stack axis (a line, or a
   parabola from six slices on) by iteratively reweighted least squares; a slice's
@@ -30,11 +34,15 @@ from ..dvs.sampling import SampleSet, slice_axis
 from .blocks import ShiftsBlock
 from .objective import ShiftPriorTerm
 
-__all__ = ["ShiftModel", "slice_axes", "SHIFT_PRIOR_WEIGHT"]
+__all__ = ["ShiftModel", "slice_axes", "SHIFT_PRIOR_WEIGHT", "SIGMA_RANGE_MM", "SIGMA_FACTOR"]
 
 #: Weight of the Gaussian prior per slice against the soft Dice data term (which is of
 #: order 0.01-0.1 near a good fit): a shift of one sigma costs half of it.
-SHIFT_PRIOR_WEIGHT = 1e-3
+SHIFT_PRIOR_WEIGHT = 1e-4
+#: Range of the prior's standard deviation chosen from the data (mm), and its factor over
+#: the centroid pre-step's RMS shift (which underestimates the truth: the curve absorbs some).
+SIGMA_RANGE_MM = (0.1, 5.0)
+SIGMA_FACTOR = 2.0
 
 
 def slice_axes(volumes, slices) -> np.ndarray:
@@ -102,6 +110,7 @@ class ShiftModel:
     shifts: np.ndarray
     initial: np.ndarray
     sigma_mm: float
+    sigma_source: str
     slices: tuple
     sources: tuple
     notes: list = field(default_factory=list)
@@ -158,8 +167,15 @@ class ShiftModel:
                 m = groups == grp
                 Q, _ = np.linalg.qr(gauge[m])
                 init[m] -= Q @ (Q.T @ init[m])
+        if options.shift_sigma_mm is not None:
+            sigma, source = float(options.shift_sigma_mm), "given"
+        else:
+            rms = float(np.sqrt(np.mean(np.sum(init[movable] ** 2, axis=1))))
+            sigma = float(np.clip(SIGMA_FACTOR * rms, *SIGMA_RANGE_MM))
+            source = f"data: {SIGMA_FACTOR:g} x {rms:.3f} mm RMS of the centroid pre-step, clipped to " \
+                     f"{SIGMA_RANGE_MM[0]:g}-{SIGMA_RANGE_MM[1]:g} mm"
         return cls(axes=axes, shifted=movable, groups=groups, gauge=gauge, shifts=init.copy(), initial=init.copy(),
-                   sigma_mm=float(options.shift_sigma_mm), slices=tuple(samples.slices), sources=tuple(samples.sources),
+                   sigma_mm=sigma, sigma_source=source, slices=tuple(samples.slices), sources=tuple(samples.sources),
                    notes=notes)
 
     def for_stage(self, stage, samples: SampleSet) -> _StageShifts:
@@ -203,5 +219,5 @@ class ShiftModel:
             rows.append(row)
         moved = self.shifted
         rms = float(np.sqrt(np.mean(np.sum(W[moved] ** 2, axis=1)))) if moved.any() else 0.0
-        return {"sigma_mm": self.sigma_mm, "rms_mm": round(rms, 3), "n_shifted": int(moved.sum()), "slices": rows,
+        return {"sigma_mm": round(self.sigma_mm, 4), "sigma_source": self.sigma_source, "rms_mm": round(rms, 3), "n_shifted": int(moved.sum()), "slices": rows,
                 "notes": list(self.notes)}
