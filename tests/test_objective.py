@@ -114,9 +114,12 @@ def test_mesh_fit_objectives(template_small):
 # initial pose with a long-axis slice, the phantom's 4-chamber plane contains the template's
 # symmetry axis, and the signed distance of sample points on that axis ties between a whole
 # ring of closest points (a kink of the data term, not a gradient error); a generic start
-# avoids that measure-zero set, as the house style asks.
+# avoids that measure-zero set, as the house style asks. With shifts, at the exact initial
+# state the ghd-9 objective's derivative along the sixth test direction is 7.7e-6 (the data
+# term and the narrow shift prior nearly cancel there), so its rounding (5e-11 absolute, like
+# every other direction) reads as a relative error of 1.6e-6; the same move avoids that too.
 CASES = {
-    "ghd+shifts": dict(inputs=["ed_sax"], options=dict(shifts="inplane"), perturb=0.0),
+    "ghd+shifts": dict(inputs=["ed_sax"], options=dict(shifts="inplane"), perturb=0.05),
     "ghd+lax+mma": dict(inputs=["ed_sax", "ed_lax_4ch"], options=dict(optimizer="mma", cavity_volume_ml=(90.0, 130.0)),
                         perturb=0.05),
     "coord": dict(inputs=["ed_sax"], options=dict(model="coord", shifts="none"), perturb=0.0),
