@@ -40,6 +40,7 @@ MODELS = [
     FaceQuadrature(method="fmm", eps=1e-12),
     FaceQuadrature(method="compiled"),
     SignedDistance(tau=1.5),
+    SignedDistance(tau=1.5, sign="pseudonormal"),
 ]
 
 
@@ -113,6 +114,17 @@ def test_signed_distance_on_a_sphere():
     o, _ = SignedDistance(tau).forward(V, F, P)
     d = np.linalg.norm(P, axis=1) - 20.0
     np.testing.assert_allclose(o, 1 / (1 + np.exp(d / tau)), atol=2e-3)
+
+
+def test_pseudonormal_sign_equals_the_winding_number_on_a_closed_mesh(template_2000):
+    """The fits' one-search sign agrees with the winding number's, point for point."""
+    t = template_2000
+    P = np.random.default_rng(5).uniform(t.V.min(0) - 8, t.V.max(0) + 8, (20000, 3))
+    a, _ = SignedDistance(0.5).forward(t.V, t.F, P)
+    b, _ = SignedDistance(0.5, sign="pseudonormal").forward(t.V, t.F, P)
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="sign: expected one of 'winding', 'pseudonormal'"):
+        SignedDistance(sign="normal")
 
 
 def test_sharpen_values_and_derivative():

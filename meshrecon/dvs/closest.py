@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import igl
 import numpy as np
 
-__all__ = ["ClosestPoints", "closest_points", "closest_on_triangles", "scatter_barycentric"]
+__all__ = ["ClosestPoints", "closest_points", "signed_closest_points", "closest_on_triangles", "scatter_barycentric"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,26 @@ def closest_points(P, V, F) -> ClosestPoints:
     B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
     dist = np.sqrt(np.maximum(np.asarray(sqrD, dtype=np.float64).ravel(), 0.0))
     return ClosestPoints(distance=dist, points=C, corners=tri, bary=B)
+
+
+def signed_closest_points(P, V, F):
+    """Closest points of ``P`` on a closed mesh and which side each point is on, in one search.
+
+    The sign is libigl's angle-weighted pseudonormal test at the closest feature (exact for
+    a closed, oriented, manifold mesh, such as a template and every fit of it; the winding
+    number, not this, is the robust choice for open or self-intersecting meshes).
+
+    Returns
+    -------
+    cp : ClosestPoints
+    inside : (N,) bool ndarray
+    """
+    S, I, C, _ = igl.signed_distance(P, V, F, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
+    tri = F[np.asarray(I, dtype=np.int64).ravel()]
+    C = np.asarray(C, dtype=np.float64)
+    B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
+    S = np.asarray(S, dtype=np.float64).ravel()
+    return ClosestPoints(distance=np.abs(S), points=C, corners=tri, bary=B), S < 0
 
 
 def closest_on_triangles(P, A, B, C):

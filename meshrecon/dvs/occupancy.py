@@ -35,7 +35,7 @@ import igl
 import numpy as np
 
 from .._validate import as_choice, as_finite_array, as_mesh, as_points, as_positive_float
-from .closest import closest_points, scatter_barycentric
+from .closest import closest_points, scatter_barycentric, signed_closest_points
 from .dipoles import DEFAULT_EPS, check_method, dipole_sum, dipole_sum_points_vjp, dipole_sum_vjp
 from ..geometry import (
     face_area_vectors,
@@ -199,7 +199,10 @@ class SignedDistance(_Model):
     """``sigmoid(-d / tau)``: a smooth occupancy from the signed distance ``d`` (mm).
 
     ``d = s |q - c(q)|`` with ``c(q)`` the closest point on the mesh (libigl AABB) and
-    ``s = -1`` inside (winding number > 1/2), ``+1`` outside.
+    ``s = -1`` inside, ``+1`` outside: by the winding number (> 1/2 inside; any mesh) or,
+    with ``sign="pseudonormal"``, by the pseudonormal at the closest feature, found in the
+    same tree search (a closed manifold mesh, such as a template and its fits; about a
+    third less time).
 
     Notes
     -----
@@ -211,16 +214,21 @@ class SignedDistance(_Model):
     """
 
     tau: float = 1.0
+    sign: str = "winding"
     name = "sdf"
 
     def __post_init__(self):
+        as_choice(self.sign, "sign", ("winding", "pseudonormal"))
         tau = as_positive_float(self.tau, "tau")
         if not (TAU_RANGE_MM[0] <= tau <= TAU_RANGE_MM[1]):
             raise ValueError(f"tau: a band of {tau} mm is absurd; expected {TAU_RANGE_MM[0]}..{TAU_RANGE_MM[1]} mm")
 
     def _forward(self, V, F, P):
-        cp = closest_points(P, V, F)
-        inside = np.asarray(igl.fast_winding_number(V, F, P)) > 0.5
+        if self.sign == "pseudonormal":
+            cp, inside = signed_closest_points(P, V, F)
+        else:
+            cp = closest_points(P, V, F)
+            inside = np.asarray(igl.fast_winding_number(V, F, P)) > 0.5
         s = np.where(inside, -1.0, 1.0)
         d = s * cp.distance
         o = 0.5 * (1.0 + np.tanh(-d / (2.0 * self.tau)))  # sigmoid(-d / tau), overflow-free

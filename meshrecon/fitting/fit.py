@@ -53,7 +53,7 @@ __all__ = ["fit_labels", "occupancy_model", "stage_objective", "FitSetup", "FitS
 def occupancy_model(kind: str, softness: float):
     """The occupancy of a stage: signed distance with band ``softness`` mm, or a sharpened quadrature."""
     if kind == "sdf":
-        return SignedDistance(tau=softness)
+        return SignedDistance(tau=softness, sign="pseudonormal")  # the template and its fits are closed
     model = VertexQuadrature() if kind == "vertex" else FaceQuadrature()
     return SoftOccupancy(model, beta=6.0 / softness)
 

@@ -5,6 +5,8 @@ Every term has the house shape ``value, dV = term(V, ..., pre)``.
 
 from __future__ import annotations
 
+import itertools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,11 +104,15 @@ def wall_thickness(V, pre: ThicknessPre, temperature_mm: float = THICKNESS_TEMPE
     d_near = closest_points(Q, V, pre.faces).distance
     tri = V[pre.faces]
     centre = tri.mean(axis=1)
-    reach = float(np.linalg.norm(tri - centre[:, None], axis=2).max())
+    reach = np.sqrt(np.einsum("fkj,fkj->fk", tri - centre[:, None], tri - centre[:, None]).max(axis=1))
     window = _SOFTMIN_CUTOFF * T
-    lists = cKDTree(centre).query_ball_point(Q, d_near + window + reach)
+    lists = cKDTree(centre).query_ball_point(Q, d_near + window + float(reach.max()))
     qi = np.repeat(np.arange(k), [len(x) for x in lists])
-    fi = np.fromiter((f for x in lists for f in x), dtype=np.int64, count=qi.size)
+    fi = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=qi.size)
+    # |q - centre| - reach is a lower bound of the distance to the face: drop those that cannot count
+    off = Q[qi] - centre[fi]
+    near = np.sqrt(np.einsum("ij,ij->i", off, off)) - reach[fi] <= d_near[qi] + window
+    qi, fi = qi[near], fi[near]
     cp, bary = closest_on_triangles(Q[qi], tri[fi, 0], tri[fi, 1], tri[fi, 2])
     diff = Q[qi] - cp
     d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
