@@ -5,19 +5,29 @@ and a dense stack, each fitted with the default options (2 000-face template, GH
 unless told otherwise. The 3-D Dice is against the dense truth (2 mm voxels) of the
 same phantom.
 
-Run: ``python benchmarks/bench_fit.py [--cases sax5 dense] [--shifts none] [--occupancy vertex]``.
+Then (unless ``--no-cli``) the wall time of ``meshrecon fit`` as a subprocess, process
+start, imports and outputs included, on the shipped 5-slice sample and on the dense stack
+written as NIfTI: rows ``cli/sample_sax5`` and ``cli/dense``.
+
+Run: ``python benchmarks/bench_fit.py [--cases sax5 dense] [--shifts none] [--occupancy vertex] [--no-cli]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.fitting.options import DEFAULT_STAGES, OCCUPANCIES, SHIFT_MODES
+from meshrecon.io.volumes import write_labels
 from meshrecon.lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
+from meshrecon.lv.sample_data import sample_paths
 
 CASES = ("sax5", "sax5+lax2", "dense")
 
@@ -29,6 +39,7 @@ def main(argv=None):
     ap.add_argument("--occupancy", choices=OCCUPANCIES, default="sdf")
     ap.add_argument("--faces", type=int, default=2000)
     ap.add_argument("--quick", action="store_true", help="two short stages (a smoke run, not a measurement)")
+    ap.add_argument("--no-cli", action="store_true", help="skip the subprocess wall-time rows")
     args = ap.parse_args(argv)
     ed = end_diastole()
     truth = dense_stack(ed, spacing=(2.0, 2.0, 2.0))
@@ -55,6 +66,33 @@ def main(argv=None):
             "gar": rep["gar"], "self_intersections": rep["mesh"]["self_intersections"], "converged": rep["converged"],
             "myocardium_ml": rep["volumes"]["myocardium_ml"], "true_myocardium_ml": round(ed.myocardial_volume_ml, 3),
         }), flush=True)
+
+    if not args.no_cli:
+        _cli_rows(ed, args)
+
+
+def _cli_rows(ed, args):
+    """``meshrecon fit`` as a user runs it: a fresh process, wall clock."""
+    with tempfile.TemporaryDirectory() as tmp:
+        dense = os.path.join(tmp, "dense.nii.gz")
+        d = dense_stack(ed)
+        write_labels(dense, d.labels, d.affine)
+        for name, path in (("sample_sax5", sample_paths()["ed_sax"]), ("dense", dense)):
+            out = os.path.join(tmp, f"out_{name}")
+            cmd = [sys.executable, "-m", "meshrecon", "fit", path, "--preset", "ukbb", "--quiet", "--out", out,
+                   "--occupancy", args.occupancy, "--shifts", args.shifts]
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, capture_output=True, text=True)
+            sec = time.perf_counter() - t0
+            if p.returncode != 0:
+                raise SystemExit(f"bench_fit: {' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()}")
+            with open(os.path.join(out, "report.json")) as f:
+                rep = json.load(f)
+            print(json.dumps({
+                "name": f"cli/{name}", "seconds_wall": round(sec, 3), "seconds_fit": rep["seconds"]["total"],
+                "evaluations": rep["evaluations"], "stages_at_budget": rep["stages_at_budget"],
+                "occupancy": args.occupancy, "shifts": args.shifts,
+            }), flush=True)
 
 
 if __name__ == "__main__":

@@ -118,3 +118,12 @@ def test_mesh_to_mesh_chamfer_fit_ghd_beats_vertex_wise():
     Vc, rc = fit_mesh(t, TV, target.F, model="coord", maxeval=100)
     assert rg.fun < 0.05 and rg.fun < rc.fun  # GHD converges further with the same budget (paper Fig. 4)
     assert good_angle_ratio(Vg, t.F) >= 0.95
+
+
+def test_a_stage_stopped_by_its_budget_is_reported_and_warned(ed, tmp_path, capsys):
+    short = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 4))
+    r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=short, shifts="none"))
+    rep = r.report()
+    assert rep["stages_at_budget"] == ["ghd-9"] and not rep["stages"][1]["converged"]
+    assert [w for w in rep["warnings"] if w.startswith("stage ghd-9: stopped at its budget of 4 evaluations")]
+    assert not [w for w in rep["warnings"] if w.startswith("stage pose")]

@@ -50,6 +50,10 @@ __all__ = ["fit_labels", "occupancy_model", "stage_objective", "FitSetup", "FitS
            "initial_state", "stage_problem"]
 
 
+#: nlopt's code for a run stopped by its evaluation budget.
+_MAXEVAL_REACHED = 5
+
+
 def occupancy_model(kind: str, softness: float):
     """The occupancy of a stage: signed distance with band ``softness`` mm, or a sharpened quadrature."""
     if kind == "sdf":
@@ -220,6 +224,10 @@ def fit_labels(volumes, options: FitOptions) -> FitResult:
         res = minimize(prob.objective, prob.objective.x0(), method=prob.method, maxeval=st.maxeval, ftol_rel=FTOL_REL,
                        constraints=prob.constraints, progress=st.name if options.progress else False)
         prob.objective.update(res.x)
+        if res.status == _MAXEVAL_REACHED:
+            setup.warnings.append(
+                f"stage {st.name}: stopped at its budget of {st.maxeval} evaluations before converging (relative "
+                f"change still above {FTOL_REL:g}); the fit may be improvable (report.json 'stages_at_budget')")
         if prob.shifts is not None:
             setup.shift_model.keep(prob.shifts)
         stages.append({
