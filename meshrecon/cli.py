@@ -143,6 +143,51 @@ def _cmd_fit(args) -> int:
     return _run_fit(args.inputs, options, args.out, args.force, render=args.render, corrected=args.write_corrected)
 
 
+def _cmd_cycle(args) -> int:
+    import time
+
+    from .cycle import fit_cycle
+    from .cycle.outputs import write_cycle_outputs
+    from .fitting import FitOptions
+    from .io.cine import read_cine_inputs, select_frames
+
+    t0 = time.perf_counter()
+    myo, cavity, rv = _labels(args)
+    options = FitOptions(myo=myo, cavity=cavity, rv=rv, faces=args.faces, modes=args.modes, seed=args.seed,
+                         shifts=args.shifts, check=not args.skip_checks)
+    out = _check_out(args.out, "folder", args.force)
+    views = read_cine_inputs(_nifti_inputs(args.inputs))
+    frames = select_frames(len(views[0]), args.frames)
+    for name in ("ed", "es"):
+        v = getattr(args, name)
+        if v is not None and v not in frames:
+            raise ValueError(f"--{name}: frame {v} is not among the selected frames ({frames[0]}..{frames[-1]})")
+    step = next((v.time_step_ms for v in views if v.time_step_ms), None)
+    if not args.quiet:
+        print(f"meshrecon cycle: {len(frames)} frames of {len(views)} view(s): "
+              + ", ".join(os.path.basename(v.source) for v in views), file=sys.stderr)
+
+    def progress(k, n, r):
+        if not args.quiet:
+            rep = r.report()
+            print(f"  frame {frames[k]} ({k + 1}/{n}): {rep['evaluations']} evaluations, {r.seconds:.1f} s, "
+                  f"Dice {rep['dice']['overall']:.3f}", file=sys.stderr)
+        for w in r.warnings:
+            if not w.startswith("shifts: no long-axis reference"):
+                print(f"meshrecon: warning: frame {frames[k]}: {w}", file=sys.stderr)
+
+    result = fit_cycle(views, options, frames=frames, ed=args.ed, es=args.es, time_step_ms=step, progress=progress)
+    rep = write_cycle_outputs(result, out, force=args.force, animation=not args.no_animation)
+    print(f"wrote {out}/ (frames/mesh_*.ply, cycle.npz, curves.csv, curves.png, report.json"
+          + (", animation.gif" if not args.no_animation else "") + ")")
+    print(f"  ED frame {rep['ed_frame']}, ES frame {rep['es_frame']}: EDV {rep['edv_ml']:.1f} ml, ESV {rep['esv_ml']:.1f} ml, "
+          f"SV {rep['sv_ml']:.1f} ml, EF {rep['ef_pct']:.1f} %")
+    print(f"  peak GLS {rep['gls_pct']:.1f} %, peak GCS {rep['gcs_pct']:.1f} % (endocardial); myocardial volume varies "
+          f"{rep['myocardium_ml_range_pct']:.1f} % over the cycle")
+    print(f"  {rep['evaluations']} objective evaluations, time {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from .fitting import FitOptions
     from .lv.sample_data import sample_paths
@@ -414,6 +459,28 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--render", action="store_true", help="also write render.png (Open3D off-screen; matplotlib if unavailable)")
     f.add_argument("--out", required=True, help="output folder")
     f.set_defaults(func=_cmd_fit)
+
+    cy = sub.add_parser("cycle", help="fit every frame of cine (4-D) label files: meshes, volume and strain curves")
+    cy.add_argument("inputs", nargs="+", metavar="INPUT",
+                    help="4-D label files (x, y, z, t), one per view (short axis, long axis), same frame count; "
+                         "or 3-D files of one view in time order")
+    cy.add_argument("--myo", type=int, help="myocardium label value")
+    cy.add_argument("--cavity", type=int, help="LV cavity label value")
+    cy.add_argument("--rv", type=int, help="right-ventricle label value")
+    cy.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
+    cy.add_argument("--frames", metavar="SPEC", help="frames to fit: start:stop:step (e.g. 0:50:2) or a,b,c (default all)")
+    cy.add_argument("--ed", type=int, help="end-diastole frame (default: the largest fitted cavity)")
+    cy.add_argument("--es", type=int, help="end-systole frame (default: the smallest fitted cavity)")
+    cy.add_argument("--faces", type=int, default=2000, help="face count of the canonical template (default 2000)")
+    cy.add_argument("--modes", type=int, default=49, help="GHD modes (default 49)")
+    cy.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
+    cy.add_argument("--shifts", choices=SHIFT_MODES, default="auto", help="per-slice shift correction, every frame")
+    cy.add_argument("--skip-checks", action="store_true", help="skip the plausibility checks")
+    cy.add_argument("--no-animation", action="store_true", help="do not write animation.gif")
+    cy.add_argument("--quiet", action="store_true", help="no per-frame progress")
+    cy.add_argument("--force", action="store_true", help="replace an existing output folder")
+    cy.add_argument("--out", required=True, help="output folder")
+    cy.set_defaults(func=_cmd_cycle)
 
     d = sub.add_parser("demo", help="fit the shipped end-diastole sample end to end")
     d.add_argument("--out", help="output folder (default: a new ./meshrecon-demo*)")

@@ -123,6 +123,7 @@ CASES = {
     "ghd+lax+mma": dict(inputs=["ed_sax", "ed_lax_4ch"], options=dict(optimizer="mma", cavity_volume_ml=(90.0, 130.0)),
                         perturb=0.05),
     "coord": dict(inputs=["ed_sax"], options=dict(model="coord", shifts="none"), perturb=0.0),
+    "ghd+incompressible": dict(inputs=["ed_sax"], options=dict(myocardial_volume_ml=90.0, shifts="none"), perturb=0.0),
     "ghd+quadrature": dict(inputs=["ed_sax"], options=dict(occupancy="vertex", shifts="none"), perturb=0.0),
 }
 
@@ -147,5 +148,7 @@ def test_every_stage_objective_handed_to_the_optimiser(case):
             check_gradient(con.fun, x0, name=f"{case}/{st.name}/{con.name}", scale=1.0, **STAGE_FD).raise_if_failed()
         if case == "ghd+shifts" and st.modes != 0:
             assert prob.objective.slices.get("shifts") is not None  # the shifts are unknowns of this stage
+        if case == "ghd+incompressible":  # the wall-volume term is in every stage with modes
+            assert any(type(t).__name__ == "IncompressibilityTerm" for t in prob.objective.terms) == (st.modes != 0)
         if case == "ghd+lax+mma" and st.modes != 0:
             assert {con.name for con in prob.constraints} >= {"min_thickness>=4mm"}

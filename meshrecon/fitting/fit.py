@@ -32,6 +32,7 @@ from .inputs import check_inputs
 from .objective import (
     CavityBoundConstraint,
     CavityVolumeTerm,
+    IncompressibilityTerm,
     DataTerm,
     MinThicknessConstraint,
     ModePriorTerm,
@@ -106,6 +107,8 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
         terms.append(ThicknessTerm(pre, options.thickness_mm, options.thickness_weight))
     if bounds_penalty:
         terms.append(CavityVolumeTerm(pre, tuple(bounds), options.volume_weight))
+    if has_modes and options.myocardial_volume_ml is not None and options.incompressibility_weight > 0:
+        terms.append(IncompressibilityTerm(pre, float(options.myocardial_volume_ml), options.incompressibility_weight))
     if has_modes and options.shape_prior:
         terms.append(ModePriorTerm(options.shape_prior))
     if isinstance(shape, VerticesBlock):
@@ -172,10 +175,18 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
     return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model)
 
 
-def initial_state(setup: FitSetup) -> FitState:
-    """The template on the labels' anatomical frame (:func:`meshrecon.fitting.align.initial_pose`), no deformation."""
-    q, s, t = initial_pose(setup.template, setup.frame)
+def initial_state(setup: FitSetup, start: GHDParams | None = None) -> FitState:
+    """The template on the labels' anatomical frame (:func:`meshrecon.fitting.align.initial_pose`), no
+    deformation; or, given ``start`` (e.g. the neighbouring frame's solution), that pose and deformation."""
     basis = setup.pre.basis
+    if start is not None:
+        phi = np.asarray(start.phi, float)
+        if phi.shape != (basis.n_modes, 3):
+            raise ValueError(f"start: expected GHD coefficients of shape {(basis.n_modes, 3)} for this template and "
+                             f"mode count, got {phi.shape}")
+        return FitState(PoseBlock(np.asarray(start.q, float), float(start.s), np.asarray(start.t, float),
+                                  setup.frame.radius), ModesBlock(basis, phi.copy(), 0, free=False))
+    q, s, t = initial_pose(setup.template, setup.frame)
     return FitState(PoseBlock(q, s, t, setup.frame.radius), ModesBlock(basis, np.zeros((basis.n_modes, 3)), 0, free=False))
 
 
@@ -201,7 +212,7 @@ def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> Sta
     return StageProblem(objective, constraints, method, sub, shifts)
 
 
-def fit_labels(volumes, options: FitOptions) -> FitResult:
+def fit_labels(volumes, options: FitOptions, start: GHDParams | None = None) -> FitResult:
     """Fit the template to label volumes; see the module notes for the method.
 
     Parameters
@@ -209,6 +220,10 @@ def fit_labels(volumes, options: FitOptions) -> FitResult:
     volumes : LabelVolume or sequence of LabelVolume
         Inputs in one world frame (e.g. a short-axis stack and long-axis slices).
     options : FitOptions
+    start : GHDParams, optional
+        Start from these parameters (same template and mode count) instead of the
+        template on the labels' anatomical frame: a warm start, e.g. from the previous
+        frame of a cine sequence.
 
     Returns
     -------
@@ -216,7 +231,7 @@ def fit_labels(volumes, options: FitOptions) -> FitResult:
     """
     t_start = time.perf_counter()
     setup = fit_setup(volumes, options)
-    state = initial_state(setup)
+    state = initial_state(setup, start)
     n_modes = setup.pre.basis.n_modes
     stages = []
     for k, st in enumerate(options.stages):

@@ -29,12 +29,20 @@ import numpy as np
 from ..dvs.losses import soft_dice_loss
 from ..dvs.sampling import SampleSet
 from .precompute import TemplatePre
-from .terms import cavity_volume, cavity_volume_penalty, laplacian_term, min_thickness_constraint, thickness_penalty
+from .terms import (
+    cavity_volume,
+    cavity_volume_penalty,
+    laplacian_term,
+    min_thickness_constraint,
+    thickness_penalty,
+    volume_term,
+)
 
 __all__ = [
     "DataTerm",
     "ThicknessTerm",
     "CavityVolumeTerm",
+    "IncompressibilityTerm",
     "ModePriorTerm",
     "ShiftPriorTerm",
     "SmoothnessTerm",
@@ -93,6 +101,21 @@ class CavityVolumeTerm:
 
     def __call__(self, state):
         v, g = cavity_volume_penalty(state["V"], self.pre.template, self.bounds_ml, self.weight, self.pre.cavity)
+        return v, {"V": g}
+
+
+@dataclass(frozen=True)
+class IncompressibilityTerm:
+    """Weak incompressibility: the wall volume held to a target (paper eq. 9,
+    :func:`meshrecon.fitting.terms.volume_term`), e.g. every frame's to the end-diastolic fit's."""
+
+    pre: TemplatePre
+    target_ml: float
+    weight: float
+    reads = ("V",)
+
+    def __call__(self, state):
+        v, g = volume_term(state["V"], self.pre.F, self.target_ml, self.weight)
         return v, {"V": g}
 
 

@@ -79,6 +79,8 @@ class FitOptions:
     shape_prior: float = 3e-4
     cavity_volume_ml: tuple | None = None
     volume_weight: float = 1.0
+    myocardial_volume_ml: float | None = None
+    incompressibility_weight: float = 20.0
     smooth_weight: float = 0.5
     allow_border: bool = False
     shifts: str = "auto"
@@ -107,6 +109,9 @@ class FitOptions:
         for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv")):
             if v is not None and (isinstance(v, bool) or not float(v).is_integer()):
                 raise TypeError(f"{name}: expected an integer label value, got {v!r}")
+        if self.myocardial_volume_ml is not None:
+            as_positive_float(self.myocardial_volume_ml, "myocardial_volume_ml")
+        as_positive_float(self.incompressibility_weight, "incompressibility_weight", allow_zero=True)
         if self.cavity_volume_ml is not None:
             lo, hi = self.cavity_volume_ml
             if not (0 < float(lo) <= float(hi)):

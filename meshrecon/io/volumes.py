@@ -195,26 +195,35 @@ def _shape3(data: np.ndarray, name: str) -> tuple[np.ndarray, list]:
         data = data[..., 0]
         notes.append("squeezed a singleton trailing axis")
     if data.ndim != 3:
-        raise ValueError(f"{name}: expected a 3-D label volume (or 4-D with one time point), got shape {data.shape}")
+        raise ValueError(f"{name}: expected a 3-D label volume (or 4-D with one time point), got shape {data.shape}"
+                         + ("; for a cine file with several frames use meshrecon cycle (meshrecon.io.cine.read_cine)"
+                            if data.ndim == 4 else ""))
     if data.size == 0:
         raise ValueError(f"{name}: the volume is empty (shape {data.shape})")
     return data, notes
 
 
 def _read_nifti(path: str, tolerance: float) -> LabelVolume:
+    name = os.path.basename(path)
+    data, A, src, notes, _ = _nifti_image(path)
+    data, n1 = _shape3(np.asarray(data), name)
+    labels, n2 = _integral_labels(data, name, tolerance)
+    return LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes + n1 + n2))
+
+
+def _nifti_image(path: str):
+    """``(data, affine_mm, affine_source, notes, header)`` of a NIfTI file (data as stored, any
+    number of axes; the affine from the sform, else the qform, else the voxel sizes)."""
     import nibabel as nib
 
     name = os.path.basename(path)
     try:
         img = nib.load(path)
         hdr = img.header
-        data = np.asanyarray(img.dataobj)
+        data = np.asarray(np.asanyarray(img.dataobj))
     except Exception as exc:
         raise ValueError(f"{name}: not a readable NIfTI file ({type(exc).__name__}: {exc})") from exc
     notes = []
-    data, n1 = _shape3(np.asarray(data), name)
-    labels, n2 = _integral_labels(data, name, tolerance)
-    notes += n1 + n2
     sform, scode = hdr.get_sform(coded=True)
     qform, qcode = hdr.get_qform(coded=True)
     if scode and scode > 0:
@@ -233,7 +242,7 @@ def _read_nifti(path: str, tolerance: float) -> LabelVolume:
         A[:3, :] *= factor
         notes.append(f"spatial unit {unit!r} converted to mm (x{factor:g})")
     A = _check_affine(A, f"{name}: affine")
-    return LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes))
+    return data, A, src, notes, hdr
 
 
 def read_labels(path, spacing=None, affine=None, tolerance: float = 1e-3) -> LabelVolume:

@@ -43,6 +43,11 @@ __all__ = [
     "sax_stack",
     "lax_slice",
     "write_sample_set",
+    "contraction",
+    "cardiac_cycle",
+    "cycle_strains",
+    "cine_stack",
+    "cine_lax",
 ]
 
 #: Default label values.
@@ -164,6 +169,111 @@ def end_systole(ed: Phantom, radial: float = 0.72, longitudinal: float = 0.88) -
             lo = k
     k = 0.5 * (lo + hi)
     return replace(ed, endo=endo, epi=(A * k, B * k, Cs), base_height=hs, phase="ES")
+
+
+def contraction(phase: float, es_fraction: float = 0.35) -> float:
+    """How far through systolic contraction a phase of the cycle is: 0 at ED, 1 at ES.
+
+    ``phase`` in [0, 1) (0 is end-diastole); a cosine ramp up to ``es_fraction`` (ES, a
+    third of the cycle as in a resting heart), a cosine ramp back down to the next ED.
+    Smooth and periodic.
+    """
+    p = float(phase) % 1.0
+    e = float(es_fraction)
+    if not 0.0 < e < 1.0:
+        raise ValueError(f"es_fraction: expected a fraction of the cycle in (0, 1), got {es_fraction!r}")
+    if p <= e:
+        return 0.5 * (1.0 - np.cos(np.pi * p / e))
+    return 0.5 * (1.0 + np.cos(np.pi * (p - e) / (1.0 - e)))
+
+
+def cardiac_cycle(ed: Phantom, n_frames: int = 25, es_fraction: float = 0.35, radial: float = 0.72,
+                  longitudinal: float = 0.88) -> list:
+    """A dynamic phantom: ``n_frames`` evenly spaced phases of one cycle, frame 0 at ED.
+
+    Frame ``k`` is :func:`end_systole` of ``ed`` with the radial and longitudinal
+    factors scaled by :func:`contraction` of its phase, so the cavity volume is analytic
+    at every frame, the myocardial volume is the same at every frame to rounding
+    (incompressible), the base descends and the walls thicken; the true ES frame is the
+    one nearest ``es_fraction`` of the cycle.
+    """
+    n = as_int_in_range(n_frames, "n_frames", 2, 200)
+    out = []
+    for k in range(n):
+        f = contraction(k / n, es_fraction)
+        ph = end_systole(ed, 1.0 - f * (1.0 - radial), 1.0 - f * (1.0 - longitudinal)) if f > 0 else ed
+        out.append(replace(ph, phase=f"frame {k}"))
+    return out
+
+
+def _arc(p: float, c: float, top: float, n: int = 4001) -> float:
+    """Length of the meridian of the spheroid (semi-axis ``p`` across, ``c`` along) from its
+    apex up to the level ``top`` above its centre."""
+    th = np.linspace(0.0, np.arccos(-top / c), n)
+    return float(np.trapezoid(np.sqrt((p * np.cos(th)) ** 2 + (c * np.sin(th)) ** 2), th))
+
+
+def _perimeter(p: float, q: float, n: int = 4001) -> float:
+    th = np.linspace(0.0, 2.0 * np.pi, n)
+    return float(np.trapezoid(np.sqrt((p * np.sin(th)) ** 2 + (q * np.cos(th)) ** 2), th))
+
+
+def cycle_strains(phantoms, reference: int = 0) -> dict:
+    """Analytic global longitudinal and circumferential strains (%) of a phantom sequence.
+
+    The measures :func:`meshrecon.cycle.strain.global_strains` takes on a mesh, here on
+    the analytic surfaces: the longitudinal length is the mean of the four meridians in the
+    planes through the long axis along and across the septal direction (apex to base); the
+    circumferential length is the perimeter in the plane half-way between the base and the
+    endocardial apex. Mid-wall: the mean of the endocardial and epicardial lengths.
+    Strain: relative change from frame ``reference`` (ED), in percent.
+
+    Returns
+    -------
+    dict of (T,) ndarrays: ``gls_endo``, ``gcs_endo``, ``gls_mid``, ``gcs_mid``.
+    """
+    L = {k: [] for k in ("l_endo", "c_endo", "l_mid", "c_mid")}
+    for ph in phantoms:
+        h = ph.base_height
+        a, b, c = ph.endo
+        A, B, C = ph.epi
+        le = 0.5 * (_arc(a, c, h) + _arc(b, c, h))
+        lp = 0.5 * (_arc(A, C, h) + _arc(B, C, h))
+        z = 0.5 * (h - c)  # half-way between the base (z = h) and the endocardial apex (z = -c), spheroid frame
+        ce = _perimeter(a * np.sqrt(1 - (z / c) ** 2), b * np.sqrt(1 - (z / c) ** 2))
+        cp = _perimeter(A * np.sqrt(1 - (z / C) ** 2), B * np.sqrt(1 - (z / C) ** 2))
+        L["l_endo"].append(le)
+        L["c_endo"].append(ce)
+        L["l_mid"].append(0.5 * (le + lp))
+        L["c_mid"].append(0.5 * (ce + cp))
+    out = {}
+    for k, name in (("l_endo", "gls_endo"), ("c_endo", "gcs_endo"), ("l_mid", "gls_mid"), ("c_mid", "gcs_mid")):
+        x = np.asarray(L[k])
+        out[name] = 100.0 * (x / x[reference] - 1.0)
+    return out
+
+
+def cine_stack(phantoms, n_slices: int = 10, slice_spacing: float = 10.0, **kw) -> list:
+    """A short-axis cine stack of a phantom sequence: one :class:`LabelVolume` per frame, all
+    on the planes of :func:`sax_stack` of the first frame (ED), fixed in the scanner; a
+    breath-hold shift (``shift_mm``) moves a slice alike in every frame.
+    Write it as one 4-D NIfTI with :func:`meshrecon.io.cine.write_cine`."""
+    first = sax_stack(phantoms[0], n_slices=n_slices, slice_spacing=slice_spacing, **kw)
+    shifts = None
+    if kw.get("shift_mm", 0.0) > 0:
+        shifts = breath_hold_shifts(phantoms[0], n_slices, kw["shift_mm"], kw.get("seed", 0), kw.get("tilt_deg", 4.0))
+    return _cine(phantoms, first, shifts, kw)
+
+
+def cine_lax(phantoms, view: str = "4ch", **kw) -> list:
+    """A long-axis cine slice: one single-slice :class:`LabelVolume` per frame, on the plane
+    of :func:`lax_slice` at ED, fixed."""
+    return _cine(phantoms, lax_slice(phantoms[0], view, **kw), None, kw)
+
+
+def _cine(phantoms, first: LabelVolume, shifts, kw) -> list:
+    return [first] + [_volume(ph, first.affine, first.shape, shifts, kw.get("noise", 0.0), kw.get("seed", 0))
+                      for ph in phantoms[1:]]
 
 
 def surface_motion(ed: Phantom, es: Phantom, P, wall: str = "endo") -> np.ndarray:

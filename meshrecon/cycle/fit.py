@@ -1,0 +1,181 @@
+"""Fitting a cardiac cycle: one template, every frame, each frame warm-started from its neighbour.
+
+The first selected frame is fitted as a single frame is (:func:`meshrecon.fitting.fit_labels`,
+the whole continuation from the template on the labels' anatomical frame). Every later
+frame starts from the previous frame's pose and GHD coefficients and runs the short
+:data:`WARM_STAGES` schedule: the pose with the shape held, then all modes at the two finest
+occupancy bands. Every frame shares the template, its harmonic basis and the mode count,
+so the meshes have one connectivity and vertex ``i`` is the same template point in every
+frame.
+
+With ``incompressibility`` (default) every later frame's fit also holds the myocardial
+volume to the first frame's (the paper's weak incompressibility term for 4-D motion).
+
+From the meshes: cavity and myocardial volume per frame, end-diastole and end-systole as
+the frames of largest and smallest cavity (unless given), EDV, ESV, SV, EF, and the global
+strains of :mod:`meshrecon.cycle.strain` relative to ED.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..fitting.fit import fit_labels
+from ..fitting.options import FitOptions, Stage
+from ..fitting.terms import cavity_volume
+from ..geometry import enclosed_volume
+from .strain import global_strains, wall_lengths
+
+__all__ = ["WARM_STAGES", "CycleResult", "fit_cycle"]
+
+#: The schedule of a warm-started frame: the pose first (the shape of the previous frame
+#: held), then all modes at the two finest bands of the default continuation.
+WARM_STAGES = (
+    Stage("pose", 0, 1.5, 3000, 30),
+    Stage("ghd-all", -1, 0.75, 10000, 60),
+    Stage("ghd-fine", -1, 0.4, 14000, 80),
+)
+
+
+@dataclass
+class CycleResult:
+    """The fitted sequence.
+
+    Attributes
+    ----------
+    frames : list of int
+        The input frame index of every fitted frame.
+    results : list of FitResult
+        One single-frame result per frame (same template and connectivity).
+    ed, es : int
+        Positions in ``frames`` of end-diastole and end-systole.
+    time_step_ms : float or None
+        Time between input frames, when the inputs say.
+    """
+
+    frames: list
+    results: list
+    ed: int
+    es: int
+    time_step_ms: float | None = None
+    seconds: float = 0.0
+    notes: list = field(default_factory=list)
+
+    @property
+    def F(self) -> np.ndarray:
+        return self.results[0].F
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """``(T, n, 3)`` every frame's vertices (world mm)."""
+        return np.stack([r.V for r in self.results])
+
+    def volumes(self) -> dict:
+        """``cavity_ml`` and ``myocardium_ml`` per frame, ``(T,)`` arrays."""
+        t = self.results[0].template
+        cav = np.array([cavity_volume(r.V, t)[0] / 1000.0 for r in self.results])
+        myo = np.array([enclosed_volume(r.V, r.F) / 1000.0 for r in self.results])
+        return {"cavity_ml": cav, "myocardium_ml": myo}
+
+    def strains(self) -> dict:
+        """GLS and GCS (%) per frame relative to ED (:func:`meshrecon.cycle.strain.global_strains`)."""
+        t = self.results[0].template
+        return global_strains([wall_lengths(r.V, t, r.params.q) for r in self.results], self.ed)
+
+    def report(self) -> dict:
+        """Clinical numbers, per-frame curves and every frame's fit summary."""
+        vol = self.volumes()
+        st = self.strains()
+        cav, myo = vol["cavity_ml"], vol["myocardium_ml"]
+        edv, esv = float(cav[self.ed]), float(cav[self.es])
+        rows = []
+        for k, (f, r) in enumerate(zip(self.frames, self.results)):
+            rep = r.report()
+            rows.append({
+                "frame": int(f), "time_ms": None if self.time_step_ms is None else round(f * self.time_step_ms, 3),
+                "cavity_ml": round(float(cav[k]), 3), "myocardium_ml": round(float(myo[k]), 3),
+                **{f"{name}_pct": round(float(v[k]), 3) for name, v in st.items()},
+                "dice": round(rep["dice"]["overall"], 4), "gar": rep["gar"], "evaluations": rep["evaluations"],
+                "converged": rep["converged"], "stages_at_budget": rep["stages_at_budget"], "seconds": round(r.seconds, 3),
+            })
+        return {
+            "edv_ml": round(edv, 3), "esv_ml": round(esv, 3), "sv_ml": round(edv - esv, 3),
+            "ef_pct": round(100.0 * (edv - esv) / edv, 3) if edv > 0 else None,
+            "ed_frame": int(self.frames[self.ed]), "es_frame": int(self.frames[self.es]),
+            "gls_pct": round(float(st["gls_endo"].min()), 3), "gcs_pct": round(float(st["gcs_endo"].min()), 3),
+            "gls_mid_pct": round(float(st["gls_mid"].min()), 3), "gcs_mid_pct": round(float(st["gcs_mid"].min()), 3),
+            "myocardium_ml_range_pct": round(float(100.0 * np.ptp(myo) / np.mean(myo)), 3),
+            "frames": rows,
+            "evaluations": int(sum(r["evaluations"] for r in rows)),
+            "seconds": round(self.seconds, 3),
+            "time_step_ms": self.time_step_ms,
+            "notes": list(self.notes),
+            "units": "mm, ml, % (strain relative to ED); world (scanner) coordinates",
+        }
+
+
+def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es: int | None = None,
+              time_step_ms: float | None = None, incompressibility: bool = True, progress=None) -> CycleResult:
+    """Fit every selected frame of a cine study.
+
+    Parameters
+    ----------
+    views : list of list of LabelVolume
+        One list of frames per view (a short-axis stack, long-axis slices), all with the
+        same number of frames (:func:`meshrecon.io.cine.read_cine_inputs`).
+    options : FitOptions
+        Options of the first frame's fit; the later frames use them with
+        :data:`WARM_STAGES`.
+    frames : list of int, optional
+        Input frames to fit, in time order (default all).
+    ed, es : int, optional
+        Input frame indices of end-diastole and end-systole (default: the frames of largest
+        and smallest fitted cavity volume).
+    incompressibility : bool
+        Hold every later frame's myocardial (wall) volume to the first frame's fitted one
+        (:class:`~meshrecon.fitting.objective.IncompressibilityTerm`, weight
+        ``options.incompressibility_weight``): the myocardium is nearly incompressible.
+    progress : callable, optional
+        Called as ``progress(k, n, result)`` after every frame.
+    """
+    views = [list(v) for v in views]
+    if not views or not views[0]:
+        raise ValueError("views: expected at least one view with frames")
+    n = len(views[0])
+    if any(len(v) != n for v in views):
+        raise ValueError("views: every view must have the same number of frames; found "
+                         + ", ".join(str(len(v)) for v in views))
+    frames = list(range(n)) if frames is None else [int(f) for f in frames]
+    if len(frames) < 2:
+        raise ValueError(f"frames: a cycle needs at least two frames, got {len(frames)}")
+    if any(not 0 <= f < n for f in frames):
+        raise ValueError(f"frames: indices must be in 0..{n - 1}, got {frames}")
+    for name, v in (("ed", ed), ("es", es)):
+        if v is not None and v not in frames:
+            raise ValueError(f"{name}: frame {v} is not among the fitted frames {frames[0]}..{frames[-1]}")
+    t0 = time.perf_counter()
+    warm = replace(options, stages=WARM_STAGES)
+    results, start = [], None
+    for k, f in enumerate(frames):
+        r = fit_labels([v[f] for v in views], options if start is None else warm, start=start)
+        results.append(r)
+        start = r.params
+        if k == 0 and incompressibility:
+            warm = replace(warm, myocardial_volume_ml=enclosed_volume(r.V, r.F) / 1000.0)
+        if progress is not None:
+            progress(k, len(frames), r)
+    t = results[0].template
+    cav = np.array([cavity_volume(r.V, t)[0] for r in results])
+    notes = []
+    if incompressibility:
+        notes.append(f"incompressibility: every frame's myocardial volume held to frame {frames[0]}'s "
+                     f"({warm.myocardial_volume_ml:.2f} ml; weight {options.incompressibility_weight:g})")
+    ed_i = frames.index(ed) if ed is not None else int(np.argmax(cav))
+    es_i = frames.index(es) if es is not None else int(np.argmin(cav))
+    if ed is None or es is None:
+        notes.append("end-diastole and end-systole: the frames of largest and smallest fitted cavity volume")
+    return CycleResult(frames=frames, results=results, ed=ed_i, es=es_i, time_step_ms=time_step_ms,
+                       seconds=time.perf_counter() - t0, notes=notes)

@@ -1,0 +1,149 @@
+"""What ``meshrecon cycle`` writes: per-frame meshes, the whole sequence, curves, report, animation.
+
+``OUT/``
+    ``frames/mesh_000.ply ...`` (one per fitted frame, one connectivity, world mm, with the
+    template's vertex regions); ``cycle.npz`` (``vertices`` ``(T, n, 3)``, ``faces``, the
+    input frame indices and every frame's GHD parameters); ``curves.csv`` and
+    ``curves.png`` (volumes and strains per frame); ``report.json``; ``animation.gif``
+    (the mesh over the cycle).
+
+The folder is written under a hidden temporary name and renamed when complete, so an
+interruption leaves either the old output or nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+
+import numpy as np
+
+from ..io.atomic import check_output
+from ..io.fit_outputs import json_safe, replace_path
+from ..io.meshes import write_mesh
+
+__all__ = ["write_cycle_outputs", "curves_table", "curves_plot", "cycle_animation"]
+
+CURVE_COLUMNS = ("frame", "time_ms", "cavity_ml", "myocardium_ml", "gls_endo_pct", "gcs_endo_pct", "gls_mid_pct",
+                 "gcs_mid_pct", "dice", "evaluations", "seconds")
+
+
+def curves_table(report: dict):
+    """The per-frame curves of a cycle report as a pandas DataFrame (the ``curves.csv`` columns)."""
+    import pandas as pd
+
+    return pd.DataFrame([{k: row.get(k) for k in CURVE_COLUMNS} for row in report["frames"]], columns=CURVE_COLUMNS)
+
+
+def curves_plot(report: dict, path, dpi: int = 90) -> str:
+    """Cavity and myocardial volume, and the four global strains, per frame (``curves.png``)."""
+    from ..viz.plots import pyplot, save_png
+
+    plt = pyplot()
+    rows = report["frames"]
+    use_time = all(r["time_ms"] is not None for r in rows)
+    x = np.array([r["time_ms"] if use_time else r["frame"] for r in rows], float)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9.5, 3.4))
+    a.plot(x, [r["cavity_ml"] for r in rows], "o-", ms=3, label="cavity")
+    a.plot(x, [r["myocardium_ml"] for r in rows], "s-", ms=3, label="myocardium")
+    for name, style in (("ed", "--"), ("es", ":")):
+        f = report[f"{name}_frame"]
+        xe = next(xx for xx, r in zip(x, rows) if r["frame"] == f)
+        a.axvline(xe, color="0.4", ls=style, lw=1)
+        a.text(xe, a.get_ylim()[1], f" {name.upper()}", va="top", fontsize=8)
+    a.set_ylabel("volume (ml)")
+    a.set_title(f"EF {report['ef_pct']:.1f} %, EDV {report['edv_ml']:.1f} ml, ESV {report['esv_ml']:.1f} ml", fontsize=9)
+    a.legend(fontsize=8)
+    for key, label in (("gls_endo_pct", "GLS endo"), ("gcs_endo_pct", "GCS endo"), ("gls_mid_pct", "GLS mid-wall"),
+                       ("gcs_mid_pct", "GCS mid-wall")):
+        b.plot(x, [r[key] for r in rows], lw=1.5, ls="-" if "endo" in key else "--", label=label)
+    b.axhline(0, color="0.6", lw=0.8)
+    b.set_ylabel("strain from ED (%)")
+    b.legend(fontsize=8)
+    for ax in (a, b):
+        ax.set_xlabel("time (ms)" if use_time else "frame")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_png(fig, path, dpi)
+
+
+def cycle_animation(vertices, F, path, fps: float = 10.0, dpi: int = 60, titles=None) -> str:
+    """The mesh over the cycle as an animated GIF (matplotlib's animation writer with Pillow)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    from ..io.atomic import atomic_path
+    from ..viz.plots import _draw, pyplot
+
+    plt = pyplot()
+    vertices = np.asarray(vertices, float)
+    fig = plt.figure(figsize=(3.6, 3.6))
+    ax = fig.add_subplot(111, projection="3d")
+    lo, hi = vertices.reshape(-1, 3).min(axis=0), vertices.reshape(-1, 3).max(axis=0)
+    c, r = 0.5 * (lo + hi), 0.55 * float((hi - lo).max())
+
+    def draw(k):
+        ax.cla()
+        _draw(ax, vertices[k], F)
+        ax.set_xlim(c[0] - r, c[0] + r)
+        ax.set_ylim(c[1] - r, c[1] + r)
+        ax.set_zlim(c[2] - r, c[2] + r)
+        ax.set_title(titles[k] if titles else f"frame {k}", fontsize=8)
+        return []
+
+    anim = FuncAnimation(fig, draw, frames=vertices.shape[0], blit=False)
+    path = os.fspath(path)
+    try:
+        with atomic_path(path) as tmp:
+            gif = tmp + ".gif"  # the writer picks the format from the name
+            try:
+                anim.save(gif, writer=PillowWriter(fps=fps), dpi=dpi)
+                os.replace(gif, tmp)
+            finally:
+                if os.path.exists(gif):
+                    os.remove(gif)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = True) -> dict:
+    """Write a :class:`~meshrecon.cycle.CycleResult` to ``out_dir`` (see the module notes).
+
+    Returns the report (as written).
+    """
+    out_dir = check_output(out_dir, kind="folder", force=force)
+    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=os.path.dirname(out_dir))
+    try:
+        report = json_safe(result.report())
+        t = result.results[0].template
+        attrs = {"region": t.vertex_regions} if t.vertex_regions is not None else None
+        os.mkdir(os.path.join(tmp, "frames"))
+        names = []
+        for f, r in zip(result.frames, result.results):
+            names.append(os.path.join("frames", f"mesh_{f:03d}.ply"))
+            write_mesh(os.path.join(tmp, names[-1]), r.V, r.F, attrs)
+        P = [r.params for r in result.results]
+        np.savez(os.path.join(tmp, "cycle.npz"), vertices=result.vertices, faces=result.F,
+                 frames=np.asarray(result.frames), ed_frame=report["ed_frame"], es_frame=report["es_frame"],
+                 phi=np.stack([p.phi for p in P]), q=np.stack([p.q for p in P]), s=np.array([p.s for p in P]),
+                 t=np.stack([p.t for p in P]), template=t.name,
+                 template_recipe=json.dumps(t.recipe) if t.recipe is not None else "")
+        curves_table(report).to_csv(os.path.join(tmp, "curves.csv"), index=False)
+        curves_plot(report, os.path.join(tmp, "curves.png"))
+        report["outputs"] = {"frames": names, "cycle": "cycle.npz", "curves": "curves.csv", "curves_plot": "curves.png",
+                             "report": "report.json"}
+        if animation:
+            cycle_animation(result.vertices, result.F, os.path.join(tmp, "animation.gif"),
+                            titles=[f"frame {f}" + (" (ED)" if f == report["ed_frame"] else " (ES)"
+                                                    if f == report["es_frame"] else "") for f in result.frames])
+            report["outputs"]["animation"] = "animation.gif"
+        with open(os.path.join(tmp, "report.json"), "w", encoding="utf-8") as fh:
+            json.dump(report, fh, indent=2, allow_nan=False)
+        os.chmod(tmp, 0o755)
+        replace_path(tmp, out_dir)
+        return report
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
