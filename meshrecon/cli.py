@@ -469,7 +469,8 @@ def build_parser() -> argparse.ArgumentParser:
     cy.add_argument("--rv", type=int, help="right-ventricle label value")
     cy.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
     cy.add_argument("--frames", metavar="SPEC", help="frames to fit: start:stop:step (e.g. 0:50:2) or a,b,c (default all)")
-    cy.add_argument("--ed", type=int, help="end-diastole frame (default: the largest fitted cavity)")
+    cy.add_argument("--ed", type=int, help="end-diastole frame (default: frame 0 if its fitted cavity is within 2 %% "
+                                           "of the largest, else the largest)")
     cy.add_argument("--es", type=int, help="end-systole frame (default: the smallest fitted cavity)")
     cy.add_argument("--faces", type=int, default=2000, help="face count of the canonical template (default 2000)")
     cy.add_argument("--modes", type=int, default=49, help="GHD modes (default 49)")

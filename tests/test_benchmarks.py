@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 
 BENCH = os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks")
 
@@ -44,7 +46,15 @@ def test_bench_basis_is_orthonormal():
 
 def test_bench_fit_reports_a_fit():
     """The README's fit table comes from this script: a quick run must produce a real, scored fit."""
-    rows = _lines("bench_fit.py", "--cases", "sax5", "--quick", "--faces", "800", "--shifts", "none")
+    rows = _lines("bench_fit.py", "--cases", "sax5", "--quick", "--faces", "800", "--shifts", "none", "--no-cli")
     r = rows[0]
     assert r["name"] == "fit/sax5" and r["faces"] < 900 and r["evaluations"] == sum(r["evaluations_per_stage"].values())
     assert r["dice_3d"] > 0.88 and r["self_intersections"] == 0
+
+
+@pytest.mark.slow
+def test_bench_cycle_scores_a_short_cycle():
+    rows = _lines("bench_cycle.py", "--frames", "3", "--settings", "incompressible")
+    r, cold = rows
+    assert r["name"] == "cycle/incompressible" and r["frames"] == 3 and cold["name"] == "cycle/cold_single_frame"
+    assert r["cavity_error_pct_max"] < 5 and r["myocardium_range_pct"] < 2 and r["ratio_to_cold_fit"] > 1

@@ -74,6 +74,14 @@ def test_shipped_samples_regenerate_identically():
     np.testing.assert_array_equal(v.labels, sax_stack(end_diastole()).labels)
     es = read_labels(os.path.join(sample_folder(), "es_sax.nii.gz"))
     np.testing.assert_array_equal(es.labels, sax_stack(end_systole(end_diastole())).labels)
+    from meshrecon.io.cine import read_cine
+    from meshrecon.lv.phantoms import CINE_SAMPLE, cardiac_cycle, cine_stack
+
+    cine = read_cine(os.path.join(sample_folder(), "cine_sax.nii.gz"))
+    ref = cine_stack(cardiac_cycle(end_diastole(), CINE_SAMPLE["frames"]), CINE_SAMPLE["slices"], CINE_SAMPLE["spacing_mm"])
+    assert len(cine) == CINE_SAMPLE["frames"] and cine.time_step_ms == pytest.approx(CINE_SAMPLE["time_step_ms"])
+    for a, b in zip(cine, ref):
+        np.testing.assert_array_equal(a.labels, b.labels)
 
 
 def test_cardiac_cycle_is_incompressible_with_analytic_volumes(ed):

@@ -11,9 +11,10 @@ frame.
 With ``incompressibility`` (default) every later frame's fit also holds the myocardial
 volume to the first frame's (the paper's weak incompressibility term for 4-D motion).
 
-From the meshes: cavity and myocardial volume per frame, end-diastole and end-systole as
-the frames of largest and smallest cavity (unless given), EDV, ESV, SV, EF, and the global
-strains of :mod:`meshrecon.cycle.strain` relative to ED.
+From the meshes: cavity and myocardial volume per frame; end-diastole (frame 0 when its
+cavity is within :data:`ED_FIRST_FRAME_TOLERANCE` of the largest, as in R-wave-triggered
+cine, else the largest) and end-systole (the smallest cavity), unless given; EDV, ESV,
+SV, EF, and the global strains of :mod:`meshrecon.cycle.strain` relative to ED.
 """
 
 from __future__ import annotations
@@ -29,7 +30,12 @@ from ..fitting.terms import cavity_volume
 from ..geometry import enclosed_volume
 from .strain import global_strains, wall_lengths
 
-__all__ = ["WARM_STAGES", "CycleResult", "fit_cycle"]
+__all__ = ["WARM_STAGES", "ED_FIRST_FRAME_TOLERANCE", "CycleResult", "fit_cycle"]
+
+#: ECG-gated cine starts at the R wave, so frame 0 is end-diastole unless another frame's fitted
+#: cavity is larger by more than this fraction (the fits' volume noise is about 1-2 %; in a
+#: full cycle the last frames come back to nearly the first one's volume).
+ED_FIRST_FRAME_TOLERANCE = 0.02
 
 #: The schedule of a warm-started frame: the pose first (the shape of the previous frame
 #: held), then all modes at the two finest bands of the default continuation.
@@ -173,9 +179,17 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     if incompressibility:
         notes.append(f"incompressibility: every frame's myocardial volume held to frame {frames[0]}'s "
                      f"({warm.myocardial_volume_ml:.2f} ml; weight {options.incompressibility_weight:g})")
-    ed_i = frames.index(ed) if ed is not None else int(np.argmax(cav))
+    if ed is not None:
+        ed_i = frames.index(ed)
+    elif frames[0] == 0 and cav[0] >= (1.0 - ED_FIRST_FRAME_TOLERANCE) * cav.max():
+        ed_i = 0
+        notes.append(f"end-diastole: frame 0 (cine is triggered on the R wave), its fitted cavity within "
+                     f"{100 * ED_FIRST_FRAME_TOLERANCE:g} % of the largest")
+    else:
+        ed_i = int(np.argmax(cav))
+        notes.append("end-diastole: the frame of largest fitted cavity volume")
     es_i = frames.index(es) if es is not None else int(np.argmin(cav))
-    if ed is None or es is None:
-        notes.append("end-diastole and end-systole: the frames of largest and smallest fitted cavity volume")
+    if es is None:
+        notes.append("end-systole: the frame of smallest fitted cavity volume")
     return CycleResult(frames=frames, results=results, ed=ed_i, es=es_i, time_step_ms=time_step_ms,
                        seconds=time.perf_counter() - t0, notes=notes)

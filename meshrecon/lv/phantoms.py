@@ -432,7 +432,9 @@ def lax_slice(phantom: Phantom, view: str = "4ch", pixel: float = 1.5, fov: floa
 
 def write_sample_set(folder: str, n_slices: int = 5, seed: int = 0, force: bool = False) -> dict:
     """Write the shipped sample set: ED and ES sparse short-axis stacks, 4- and 2-chamber
-    slices, and the ED dense truth, as ``.nii.gz`` in ``folder``. Returns name -> path."""
+    slices, the ED dense truth, and a cine (4-D) short-axis stack with 4- and 2-chamber cine
+    slices of the dynamic phantom (:data:`CINE_SAMPLE`), as ``.nii.gz`` in ``folder``.
+    Returns name -> path."""
     os.makedirs(folder, exist_ok=True)
     ed = end_diastole()
     es = end_systole(ed)
@@ -449,7 +451,20 @@ def write_sample_set(folder: str, n_slices: int = 5, seed: int = 0, force: bool 
         path = os.path.join(folder, f"{name}.nii.gz")
         write_labels(path, vol.labels, vol.affine, force=force)
         out[name] = path
+    from ..io.cine import write_cine
+
+    cycle = cardiac_cycle(ed, CINE_SAMPLE["frames"])
+    for name, frames in (("cine_sax", cine_stack(cycle, CINE_SAMPLE["slices"], CINE_SAMPLE["spacing_mm"])),
+                         ("cine_lax_4ch", cine_lax(cycle, "4ch")), ("cine_lax_2ch", cine_lax(cycle, "2ch"))):
+        path = os.path.join(folder, f"{name}.nii.gz")
+        write_cine(path, frames, CINE_SAMPLE["time_step_ms"], force=force)
+        out[name] = path
     return out
+
+
+#: The shipped cine sample: frames of the dynamic phantom (:func:`cardiac_cycle`), short-axis
+#: planes and their spacing, time between frames.
+CINE_SAMPLE = {"frames": 12, "slices": 8, "spacing_mm": 10.0, "time_step_ms": 70.0}
 
 
 def cohort_subject(seed: int, ef_range=(35.0, 70.0)) -> tuple:

@@ -12,7 +12,8 @@ import tempfile
 
 __all__ = ["SAMPLE_NAMES", "sample_folder", "sample_paths"]
 
-SAMPLE_NAMES = ("ed_sax", "ed_lax_4ch", "ed_lax_2ch", "es_sax", "es_lax_4ch", "es_lax_2ch", "ed_dense_truth")
+SAMPLE_NAMES = ("ed_sax", "ed_lax_4ch", "ed_lax_2ch", "es_sax", "es_lax_4ch", "es_lax_2ch", "ed_dense_truth",
+                "cine_sax", "cine_lax_4ch", "cine_lax_2ch")
 
 
 def sample_folder() -> str:
