@@ -52,6 +52,13 @@ def test_cycle_of_the_dynamic_phantom(cine_files, tmp_path, capsys):
     np.testing.assert_allclose(meshes[2].V, z["vertices"][2], atol=1e-4)
     assert (out / "animation.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "bullseye.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    aha = rep["aha"]
+    assert [a["segment"] for a in aha] == list(range(1, 18))
+    # the phantom's wall thickens everywhere from ED to ES (constant volume, smaller cavity)
+    assert all(a["thickening_pct"] > 10 for a in aha[:16]) and aha[16]["thickening_pct"] > 0
+    assert all(a["thickness_es_mm"] > a["thickness_ed_mm"] for a in aha)
+    assert all(a["circumferential_es_pct"] < 0 for a in aha)
     assert entries(tmp_path) == ["cycle"]  # nothing hidden left
 
 

@@ -53,8 +53,14 @@ def test_ctrl_c_inside_the_objective_surfaces_as_keyboard_interrupt():
             signal.raise_signal(signal.SIGINT)  # what Ctrl-C does
         return quad(x)
 
-    with pytest.raises(KeyboardInterrupt):
-        minimize(f, np.zeros(3), method="lbfgs")
+    # the default Ctrl-C handler, whatever state earlier tests left (this tests minimize, not them)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            r = minimize(f, np.zeros(3), method="lbfgs")
+            pytest.fail(f"minimize returned after {len(calls)} calls ({r.message}); previous SIGINT handler {previous!r}")
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert len(calls) == 3  # the run stopped at once
 
 

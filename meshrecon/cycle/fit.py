@@ -28,6 +28,7 @@ from ..fitting.fit import fit_labels
 from ..fitting.options import FitOptions, Stage
 from ..fitting.terms import cavity_volume
 from ..geometry import enclosed_volume
+from .segments import segmental_analysis
 from .strain import global_strains, wall_lengths
 
 __all__ = ["WARM_STAGES", "ED_FIRST_FRAME_TOLERANCE", "CycleResult", "fit_cycle"]
@@ -91,8 +92,12 @@ class CycleResult:
         t = self.results[0].template
         return global_strains([wall_lengths(r.V, t, r.params.q) for r in self.results], self.ed)
 
+    def segments(self) -> dict:
+        """AHA 17-segment analysis (:func:`meshrecon.cycle.segments.segmental_analysis`)."""
+        return segmental_analysis(self.vertices, self.results[0].template, self.ed)
+
     def report(self) -> dict:
-        """Clinical numbers, per-frame curves and every frame's fit summary."""
+        """Clinical numbers, per-frame curves, the AHA segments and every frame's fit summary."""
         vol = self.volumes()
         st = self.strains()
         cav, myo = vol["cavity_ml"], vol["myocardium_ml"]
@@ -114,6 +119,7 @@ class CycleResult:
             "gls_pct": round(float(st["gls_endo"].min()), 3), "gcs_pct": round(float(st["gcs_endo"].min()), 3),
             "gls_mid_pct": round(float(st["gls_mid"].min()), 3), "gcs_mid_pct": round(float(st["gcs_mid"].min()), 3),
             "myocardium_ml_range_pct": round(float(100.0 * np.ptp(myo) / np.mean(myo)), 3),
+            "aha": self._aha_rows(),
             "frames": rows,
             "evaluations": int(sum(r["evaluations"] for r in rows)),
             "seconds": round(self.seconds, 3),
@@ -121,6 +127,29 @@ class CycleResult:
             "notes": list(self.notes),
             "units": "mm, ml, % (strain relative to ED); world (scanner) coordinates",
         }
+
+
+    def _aha_rows(self) -> list:
+        rows = []
+        for seg in self.segments()["segments"]:
+            def r(x):
+                return None if not np.isfinite(x) else round(float(x), 3)
+            rows.append({
+                "segment": seg["segment"], "name": seg["name"],
+                "thickness_ed_mm": r(seg["thickness_mm"][self.ed]), "thickness_es_mm": r(seg["thickness_mm"][self.es]),
+                "thickening_pct": r(seg["radial_pct"][self.es]),
+                **{f"{k}_es_pct": r(seg[f"{k}_pct"][self.es]) for k in ("circumferential", "longitudinal")},
+                # peak: the value of largest magnitude over the frames, with its sign
+                **{f"peak_{k}_pct": r(_peak(seg[f"{k}_pct"])) for k in ("radial", "circumferential", "longitudinal")},
+            })
+        return rows
+
+
+def _peak(x) -> float:
+    x = np.asarray(x, float)
+    if not np.isfinite(x).any():
+        return float("nan")
+    return float(x[np.nanargmax(np.abs(x))])
 
 
 def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es: int | None = None,

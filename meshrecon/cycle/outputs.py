@@ -4,8 +4,9 @@
     ``frames/mesh_000.ply ...`` (one per fitted frame, one connectivity, world mm, with the
     template's vertex regions); ``cycle.npz`` (``vertices`` ``(T, n, 3)``, ``faces``, the
     input frame indices and every frame's GHD parameters); ``curves.csv`` and
-    ``curves.png`` (volumes and strains per frame); ``report.json``; ``animation.gif``
-    (the mesh over the cycle).
+    ``curves.png`` (volumes and strains per frame); ``bullseye.png`` (AHA 17-segment wall
+    thickening from ED to ES; every segment's numbers under ``aha`` in ``report.json``);
+    ``report.json``; ``animation.gif`` (the mesh over the cycle).
 
 The folder is written under a hidden temporary name and renamed when complete, so an
 interruption leaves either the old output or nothing.
@@ -15,13 +16,10 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 
 import numpy as np
 
-from ..io.atomic import check_output
-from ..io.fit_outputs import json_safe, replace_path
+from ..io.fit_outputs import json_safe, output_folder, write_report
 from ..io.meshes import write_mesh
 
 __all__ = ["write_cycle_outputs", "curves_table", "curves_plot", "cycle_animation"]
@@ -113,9 +111,7 @@ def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = 
 
     Returns the report (as written).
     """
-    out_dir = check_output(out_dir, kind="folder", force=force)
-    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=os.path.dirname(out_dir))
-    try:
+    with output_folder(out_dir, force) as tmp:
         report = json_safe(result.report())
         t = result.results[0].template
         attrs = {"region": t.vertex_regions} if t.vertex_regions is not None else None
@@ -132,18 +128,17 @@ def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = 
                  template_recipe=json.dumps(t.recipe) if t.recipe is not None else "")
         curves_table(report).to_csv(os.path.join(tmp, "curves.csv"), index=False)
         curves_plot(report, os.path.join(tmp, "curves.png"))
+        from .segments import bullseye_plot
+
+        thick = [np.nan if row["thickening_pct"] is None else row["thickening_pct"] for row in report["aha"]]
+        bullseye_plot(thick, os.path.join(tmp, "bullseye.png"), label="thickening ED to ES (%)", cmap="viridis",
+                      title=f"wall thickening, frame {report['ed_frame']} to {report['es_frame']}")
         report["outputs"] = {"frames": names, "cycle": "cycle.npz", "curves": "curves.csv", "curves_plot": "curves.png",
-                             "report": "report.json"}
+                             "bullseye": "bullseye.png", "report": "report.json"}
         if animation:
             cycle_animation(result.vertices, result.F, os.path.join(tmp, "animation.gif"),
                             titles=[f"frame {f}" + (" (ED)" if f == report["ed_frame"] else " (ES)"
                                                     if f == report["es_frame"] else "") for f in result.frames])
             report["outputs"]["animation"] = "animation.gif"
-        with open(os.path.join(tmp, "report.json"), "w", encoding="utf-8") as fh:
-            json.dump(report, fh, indent=2, allow_nan=False)
-        os.chmod(tmp, 0o755)
-        replace_path(tmp, out_dir)
-        return report
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        write_report(os.path.join(tmp, "report.json"), report)
+    return report

@@ -6,6 +6,7 @@ is written is it renamed into place, so an error or Ctrl-C leaves no half-writte
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -17,7 +18,7 @@ import numpy as np
 from .atomic import check_output
 from .meshes import write_mesh
 
-__all__ = ["write_fit_outputs", "fit_report", "json_safe", "replace_path"]
+__all__ = ["write_fit_outputs", "fit_report", "json_safe", "replace_path", "output_folder", "write_report"]
 
 
 def _slice_shifts(result) -> dict:
@@ -165,10 +166,7 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
 
     Returns the report (as written).
     """
-    out_dir = check_output(out_dir, kind="folder", force=force)
-    parent = os.path.dirname(out_dir)
-    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
-    try:
+    with output_folder(out_dir, force) as tmp:
         t = result.template
         attrs = {"region": t.vertex_regions} if t.vertex_regions is not None else None
         write_mesh(os.path.join(tmp, "mesh.ply"), result.V, result.F, attrs)
@@ -202,11 +200,30 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
             report["outputs"].update({"render": "render.png", "render_backend": how["backend"]})
             if "note" in how:
                 report["outputs"]["render_note"] = how["note"]
-        with open(os.path.join(tmp, "report.json"), "w", encoding="utf-8") as fh:
-            json.dump(report, fh, indent=2, allow_nan=False)
+        write_report(os.path.join(tmp, "report.json"), report)
+    return report
+
+
+@contextlib.contextmanager
+def output_folder(out_dir, force: bool = False):
+    """Build an output folder under a hidden temporary name next to ``out_dir``; when the block
+    succeeds, it replaces ``out_dir`` (:func:`replace_path`), otherwise it is removed.
+
+    ``out_dir`` is checked first (:func:`meshrecon.io.atomic.check_output`), so nothing is
+    done for an output that could not be written.
+    """
+    out_dir = check_output(out_dir, kind="folder", force=force)
+    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=os.path.dirname(out_dir))
+    try:
+        yield tmp
         os.chmod(tmp, 0o755)
         replace_path(tmp, out_dir)
-        return report
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def write_report(path, report: dict) -> None:
+    """A report as indented JSON (finite numbers only: :func:`json_safe` first)."""
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(report, fh, indent=2, allow_nan=False)

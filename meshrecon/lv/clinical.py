@@ -21,7 +21,8 @@ from .._validate import as_finite_array
 from ..geometry import enclosed_volume, face_areas
 from .template import REGION_BASE, REGION_ENDO, REGION_EPI, Template, cavity_mesh
 
-__all__ = ["MYOCARDIAL_DENSITY_G_PER_ML", "face_regions_from_vertices", "volumes", "strains", "clinical_measures"]
+__all__ = ["MYOCARDIAL_DENSITY_G_PER_ML", "face_regions_from_vertices", "volumes", "face_strains", "strains",
+           "clinical_measures"]
 
 MYOCARDIAL_DENSITY_G_PER_ML = 1.05
 
@@ -79,6 +80,18 @@ def _solve_2(E, d):
     return np.linalg.solve(G, r[..., None])[..., 0]
 
 
+def face_strains(V_ed, V, F, frames, template_V, which: int):
+    """Engineering strain ``|F d| - 1`` of every face from ED to ``V`` along a template direction.
+
+    ``which``: 0 longitudinal, 1 circumferential (the template's local frames, carried to the
+    ED configuration). Returns ``(strain, ok)``: per face, and where the direction is defined.
+    """
+    d, ok = _face_directions(template_V, F, frames, which)
+    d_ed = _push(template_V, V_ed, F, d)  # the direction in the ED configuration
+    d_t = _push(template_V, V, F, d)
+    return np.linalg.norm(d_t, axis=1) / np.linalg.norm(d_ed, axis=1) - 1.0, ok
+
+
 def strains(V_ed, V_es, F, vertex_regions, frames, template_V) -> dict:
     """Global longitudinal and circumferential strain (percent) between two fits.
 
@@ -104,11 +117,8 @@ def strains(V_ed, V_es, F, vertex_regions, frames, template_V) -> dict:
         Fr = F[freg == reg]
         A = face_areas(V_ed, Fr)
         for which, key in ((0, "longitudinal"), (1, "circumferential")):
-            d, ok = _face_directions(T, Fr, fr, which)
-            d_ed = _push(T, V_ed, Fr, d)  # the direction in the ED configuration
-            d_es = _push(T, V_es, Fr, d)
-            stretch = np.linalg.norm(d_es, axis=1) / np.linalg.norm(d_ed, axis=1)
-            out[f"{key}_{name}"] = float(np.sum((stretch - 1.0)[ok] * A[ok]) / np.sum(A[ok]) * 100.0)
+            e, ok = face_strains(V_ed, V_es, Fr, fr, T, which)
+            out[f"{key}_{name}"] = float(np.sum(e[ok] * A[ok]) / np.sum(A[ok]) * 100.0)
     return {
         "gls_endo_pct": out["longitudinal_endo"],
         "gcs_endo_pct": out["circumferential_endo"],
