@@ -58,3 +58,10 @@ def test_bench_cycle_scores_a_short_cycle():
     r, cold = rows
     assert r["name"] == "cycle/incompressible" and r["frames"] == 3 and cold["name"] == "cycle/cold_single_frame"
     assert r["cavity_error_pct_max"] < 5 and r["myocardium_range_pct"] < 2 and r["ratio_to_cold_fit"] > 1
+
+
+@pytest.mark.slow
+def test_bench_realistic_scores_a_case():
+    rows = _lines("bench_realistic.py", "--seeds", "2")
+    assert [r["name"] for r in rows] == ["realistic/2/sax", "realistic/2/sax+lax"]
+    assert all(r["dice_3d"] > 0.85 and 15 <= r["base_tilt_true_deg"] <= 30 for r in rows)

@@ -41,8 +41,8 @@ def test_long_axis_slices_contain_the_apex(ed):
         along = (P - ed.centre) @ ed.long_axis
         assert along.min() < -(ed.base_height + ed.epi[2]) + 3
         assert abs(lax.affine[:3, 2] @ ed.long_axis) < 1e-9
-    with pytest.raises(ValueError, match="view"):
-        lax_slice(ed, "3ch")
+    with pytest.raises(ValueError, match="view: expected one of .4ch., .2ch., .3ch."):
+        lax_slice(ed, "5ch")
 
 
 def test_breath_hold_shifts_and_label_noise_change_the_labels(ed):
@@ -99,3 +99,41 @@ def test_cardiac_cycle_is_incompressible_with_analytic_volumes(ed):
     assert np.all(st["gcs_mid"][1:] > st["gcs_endo"][1:])  # mid-wall shortens less than the endocardium
     with pytest.raises(ValueError, match="es_fraction"):
         contraction(0.2, 1.5)
+
+
+def test_tilted_notched_base(ed):
+    from dataclasses import replace
+
+    from meshrecon.lv.phantoms import _cut_spheroid_volume
+
+    assert _cut_spheroid_volume(ed.endo, ed.base_height, ed) / 1000 == pytest.approx(ed.cavity_volume_ml, rel=1e-4)
+    t = replace(ed, base_tilt_deg=25.0, base_tilt_azimuth_deg=0.0, notch_mm=6.0, notch_azimuth_deg=90.0)
+    # the base rises towards +x (the septum here) and dips at the notch (+y)
+    up = t.to_world(np.array([[28.0, 0.0, 8.0]]))
+    down = t.to_world(np.array([[-28.0, 0.0, -8.0]]))
+    notch = t.to_world(np.array([[0.0, 28.0, -3.0]]))
+    assert t.labels_at(up)[0] == LABELS["myocardium"] and ed.labels_at(up)[0] == 0
+    assert t.labels_at(down)[0] == 0 and ed.labels_at(down)[0] == LABELS["myocardium"]
+    assert t.labels_at(notch)[0] == 0 and ed.labels_at(notch)[0] == LABELS["myocardium"]
+    assert np.degrees(np.arccos(t.base_normal @ t.long_axis)) == pytest.approx(25.0)
+    # volumes under the tilted base: a dense voxel count agrees with the integral
+    d = dense_stack(t, spacing=(1.0, 1.0, 1.0))
+    vox = np.prod(d.spacing) / 1000.0
+    assert np.sum(d.labels == LABELS["cavity"]) * vox == pytest.approx(t.cavity_volume_ml, rel=0.01)
+    assert np.sum(d.labels == LABELS["myocardium"]) * vox == pytest.approx(t.myocardial_volume_ml, rel=0.02)
+
+
+def test_realistic_cases_draw_realistic_geometry():
+    from meshrecon.lv.phantoms import realistic_case
+
+    views = set()
+    for seed in range(6):
+        c = realistic_case(seed)
+        g = c["geometry"]
+        assert 6 <= g["sax_planes"] <= 12 and 8.0 <= g["sax_spacing_mm"] <= 18.0 and 1.4 <= g["pixel_mm"] <= 1.8
+        assert 15.0 <= g["base_tilt_deg"] <= 30.0 and 2 <= len(c["lax"]) <= 5 and 6.0 <= g["wall_mm"] <= 12.0
+        assert c["sax"].shape[2] == g["sax_planes"] and all(v.shape[2] == 1 for v in c["lax"])
+        assert all(np.any(v.labels == LABELS["myocardium"]) for v in [c["sax"]] + c["lax"])
+        views |= set(g["lax_views"])
+    assert {"4ch", "2ch", "3ch"} <= views
+    assert realistic_case(3)["geometry"] == realistic_case(3)["geometry"]  # seeded

@@ -48,6 +48,8 @@ __all__ = [
     "cycle_strains",
     "cine_stack",
     "cine_lax",
+    "realistic_case",
+    "LAX_VIEWS",
 ]
 
 #: Default label values.
@@ -68,6 +70,13 @@ class Phantom:
         Phantom frame to world.
     centre : (3,) ndarray
         World position of the base centre.
+    base_tilt_deg, base_tilt_azimuth_deg : float
+        The base (the mitral/aortic annulus) tilted about the base centre by this angle from
+        the plane perpendicular to the long axis, rising towards the azimuth (degrees from
+        the septal axis towards +y); 0 (default) is the flat base.
+    notch_mm, notch_azimuth_deg, notch_width_deg : float
+        An outflow-tract notch: the base lowered by up to ``notch_mm`` around that azimuth
+        (Gaussian in angle, standard deviation ``notch_width_deg``).
     """
 
     endo: tuple = (25.0, 23.0, 66.0)
@@ -76,14 +85,45 @@ class Phantom:
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
     centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
     phase: str = "ED"
+    base_tilt_deg: float = 0.0
+    base_tilt_azimuth_deg: float = 0.0
+    notch_mm: float = 0.0
+    notch_azimuth_deg: float = 45.0
+    notch_width_deg: float = 25.0
+
+    @property
+    def flat_base(self) -> bool:
+        return self.base_tilt_deg == 0.0 and self.notch_mm == 0.0
+
+    def base_height_at(self, x, y):
+        """Local height of the base surface above the base centre's plane at ``(x, y)`` (mm)."""
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        az = np.radians(self.base_tilt_azimuth_deg)
+        z = np.tan(np.radians(self.base_tilt_deg)) * (x * np.cos(az) + y * np.sin(az))
+        if self.notch_mm:
+            d = (np.degrees(np.arctan2(y, x)) - self.notch_azimuth_deg + 180.0) % 360.0 - 180.0
+            z = z - self.notch_mm * np.exp(-0.5 * (d / self.notch_width_deg) ** 2)
+        return z
+
+    @property
+    def base_normal(self) -> np.ndarray:
+        """World unit normal of the tilted base plane (towards the base; the notch aside)."""
+        az, t = np.radians(self.base_tilt_azimuth_deg), np.tan(np.radians(self.base_tilt_deg))
+        n = np.array([-t * np.cos(az), -t * np.sin(az), 1.0])
+        return self.rotation @ (n / np.linalg.norm(n))
+
+    def _cap_volume_ml(self, abc) -> float:
+        if self.flat_base:
+            return spheroid_cap_volume(*abc, self.base_height) / 1000.0
+        return _cut_spheroid_volume(tuple(abc), self.base_height, self) / 1000.0
 
     @property
     def cavity_volume_ml(self) -> float:
-        return spheroid_cap_volume(*self.endo, self.base_height) / 1000.0
+        return self._cap_volume_ml(self.endo)
 
     @property
     def myocardial_volume_ml(self) -> float:
-        return spheroid_cap_volume(*self.epi, self.base_height) / 1000.0 - self.cavity_volume_ml
+        return self._cap_volume_ml(self.epi) - self.cavity_volume_ml
 
     @property
     def long_axis(self) -> np.ndarray:
@@ -113,7 +153,7 @@ class Phantom:
             a, b, c = (s + dil for s in abc)
             return (x / a) ** 2 + (y / b) ** 2 + ((z + h) / c) ** 2 <= 1.0
 
-        below = z <= 0.0
+        below = z <= (0.0 if self.flat_base else self.base_height_at(x, y))
         out = np.zeros(X.shape[0], dtype=np.int64)
         # right ventricle: an ellipsoid on the septal side, outside the dilated LV
         rv_c = np.array([self.epi[0] + 2.0, 0.0, -0.45 * self.epi[2]])
@@ -122,6 +162,22 @@ class Phantom:
         out[inside(self.epi) & below] = labels["myocardium"]
         out[inside(self.endo) & below] = labels["cavity"]
         return out
+
+
+def _cut_spheroid_volume(abc, h, phantom, step: float = 0.05) -> float:
+    """Volume (mm^3) of the spheroid ``abc`` (centre ``h`` below the base centre) below the
+    phantom's base surface: the integral over ``(x, y)`` of each column's length, on a grid
+    of ``step`` mm (midpoint rule; error well below 0.1 %)."""
+    a, b, c = abc
+    x = np.arange(-a + step / 2, a, step)
+    out = 0.0
+    for y0 in np.arange(-b + step / 2, b, step):  # row by row: bounded memory
+        r2 = (x / a) ** 2 + (y0 / b) ** 2
+        m = r2 < 1.0
+        half = c * np.sqrt(1.0 - r2[m])
+        top = np.minimum(-h + half, phantom.base_height_at(x[m], np.full(m.sum(), y0)))
+        out += float(np.maximum(top - (-h - half), 0.0).sum())
+    return out * step * step
 
 
 def end_diastole(rotation=None, centre=None, scale: float = 1.0) -> Phantom:
@@ -415,13 +471,67 @@ def breath_hold_shifts(phantom: Phantom, n_slices: int, shift_mm: float, seed: i
     return rng.normal(0.0, shift_mm / np.sqrt(2), (int(n_slices), 2)) @ np.stack([u, v])
 
 
+#: In-plane direction of each long-axis view, degrees from the septal axis towards +y.
+LAX_VIEWS = {"4ch": 0.0, "2ch": 90.0, "3ch": 135.0}
+
+
 def lax_slice(phantom: Phantom, view: str = "4ch", pixel: float = 1.5, fov: float = 140.0, noise: float = 0.0,
               seed: int = 0) -> LabelVolume:
     """A single long-axis plane through the apex: ``"4ch"`` contains the septal direction,
-    ``"2ch"`` is perpendicular to it."""
-    as_choice(view, "view", ("4ch", "2ch"))
+    ``"2ch"`` is perpendicular to it, ``"3ch"`` (through the outflow tract) lies between them,
+    at 135 degrees from the septal direction towards anterior (+y)."""
+    as_choice(view, "view", LAX_VIEWS)
+    return _radial_slice(phantom, LAX_VIEWS[view], pixel, fov, noise, seed)
+
+
+def realistic_case(seed: int, lax: int | None = None) -> dict:
+    """A phantom and acquisition geometry like a real scan's, drawn from ``seed``.
+
+    The base tilted 15-30 degrees from the short-axis planes towards a random azimuth, with
+    an outflow-tract notch 3-8 mm deep; walls 6-12 mm thick; 6-12 short-axis planes 8-18 mm
+    apart covering base to apex (the first 4-10 mm below the base centre), tilted 2-8
+    degrees from the true long axis, 1.4-1.8 mm pixels; 2-5 long-axis planes (4-, 2- and
+    3-chamber, then planes at random angles), ``lax`` of them if given.
+
+    Returns
+    -------
+    dict
+        ``phantom``, ``sax`` (LabelVolume), ``lax`` (list of LabelVolume), and ``geometry``
+        (the drawn numbers, for reports).
+    """
+    rng = np.random.default_rng(int(seed) + 1000)
+    ed = end_diastole()
+    wall = float(rng.uniform(6.0, 12.0))
+    a, b, c = ed.endo
+    ph = replace(ed, epi=(a + wall, b + wall, c + 0.8 * wall), base_tilt_deg=float(rng.uniform(15.0, 30.0)),
+                 base_tilt_azimuth_deg=float(rng.uniform(-180.0, 180.0)), notch_mm=float(rng.uniform(3.0, 8.0)),
+                 notch_azimuth_deg=float(rng.uniform(20.0, 70.0)))
+    n = int(rng.integers(6, 13))
+    length = ph.base_height + ph.epi[2]
+    spacing = float(np.clip((length - 12.0) / (n - 1), 8.0, 18.0))
+    pixel = float(rng.uniform(1.4, 1.8))
+    tilt = float(rng.uniform(2.0, 8.0))
+    sax = sax_stack(ph, n_slices=n, slice_spacing=spacing, pixel=pixel, tilt_deg=tilt, fov=140.0)
+    k = int(rng.integers(2, 6)) if lax is None else int(lax)
+    views = ["4ch", "2ch", "3ch"][: min(k, 3)]
+    lax_vols = [lax_slice(ph, v, pixel=pixel) for v in views]
+    for j in range(k - len(views)):  # further radial planes at random angles
+        ang = float(rng.uniform(0.0, 180.0))
+        lax_vols.append(_radial_slice(ph, ang, pixel))
+        views.append(f"radial{ang:.0f}")
+    geometry = {"sax_planes": n, "sax_spacing_mm": round(spacing, 2), "pixel_mm": round(pixel, 3),
+                "stack_tilt_deg": round(tilt, 2), "lax_views": views, "wall_mm": round(wall, 2),
+                "base_tilt_deg": round(ph.base_tilt_deg, 2), "notch_mm": round(ph.notch_mm, 2)}
+    return {"phantom": ph, "sax": sax, "lax": lax_vols, "geometry": geometry}
+
+
+def _radial_slice(phantom: Phantom, angle_deg: float, pixel: float, fov: float = 140.0, noise: float = 0.0,
+                  seed: int = 0) -> LabelVolume:
+    """A long-axis plane through the axis, its in-plane direction ``angle_deg`` from the septal
+    axis towards +y."""
     w = phantom.long_axis
-    s = phantom.septal if view == "4ch" else np.cross(phantom.long_axis, phantom.septal)
+    ang = np.radians(angle_deg)
+    s = np.cos(ang) * phantom.septal + np.sin(ang) * np.cross(w, phantom.septal)
     n_in = int(round(fov / pixel))
     mid = phantom.centre - w * 0.5 * (phantom.base_height + phantom.epi[2])
     A = np.eye(4)

@@ -1,0 +1,74 @@
+"""Fits on phantoms that look like real scans where it matters: a tilted, notched base, realistic planes.
+
+One JSON line per case and input: ``meshrecon.lv.phantoms.realistic_case(seed)`` (the base
+tilted 15-30 degrees with an outflow-tract notch, walls 6-12 mm, 6-12 short-axis planes
+8-18 mm apart, 1.4-1.8 mm pixels, 2-5 long-axis planes), fitted from the short-axis stack
+alone and with the long-axis planes (default options: what a user gets).
+
+* ``dice_3d``: against the phantom's dense truth (2 mm voxels);
+* ``cavity_error_pct``: fitted cavity against the phantom's (numerically integrated under
+  the tilted base);
+* ``base_tilt_true_deg`` / ``base_tilt_fit_deg``: the base plane's angle to the true long
+  axis, of the phantom and of the plane through the fitted mesh's basal rim;
+  ``base_normal_error_deg``: the angle between the two base normals;
+* ``converged_all``: every stage ended by its tolerance; ``stages_at_budget`` the others.
+
+Run: ``python benchmarks/bench_realistic.py [--seeds 0 1 2 3 4 5]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from meshrecon.evaluation.metrics import mesh_dice
+from meshrecon.fitting import FitOptions, fit_labels
+from meshrecon.fitting.terms import cavity_volume
+from meshrecon.lv.phantoms import dense_stack, realistic_case
+from meshrecon.lv.template import REGION_BASE
+
+
+def _angle(u, v) -> float:
+    c = abs(float(np.dot(u, v)) / (np.linalg.norm(u) * np.linalg.norm(v)))
+    return float(np.degrees(np.arccos(min(1.0, c))))
+
+
+def rim_normal(V, template) -> np.ndarray:
+    """Unit normal of the least-squares plane through a fit's basal-rim vertices."""
+    P = V[template.vertex_regions == REGION_BASE]
+    return np.linalg.svd(P - P.mean(axis=0))[2][-1]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4, 5])
+    args = ap.parse_args(argv)
+    for seed in args.seeds:
+        case = realistic_case(seed)
+        ph = case["phantom"]
+        truth = dense_stack(ph, spacing=(2.0, 2.0, 2.0))
+        for name, vols in (("sax", [case["sax"]]), ("sax+lax", [case["sax"]] + case["lax"])):
+            t0 = time.perf_counter()
+            r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
+            sec = time.perf_counter() - t0
+            rep = r.report()
+            cav = cavity_volume(r.V, r.template)[0] / 1000.0
+            n_fit = rim_normal(r.V, r.template)
+            print(json.dumps({
+                "name": f"realistic/{seed}/{name}", **case["geometry"],
+                "seconds": round(sec, 2), "evaluations": rep["evaluations"],
+                "converged_all": not rep["stages_at_budget"], "stages_at_budget": rep["stages_at_budget"],
+                "dice_3d": round(mesh_dice(r.V, r.F, truth, 2), 4), "gar": rep["gar"],
+                "cavity_ml": round(cav, 2), "cavity_true_ml": round(ph.cavity_volume_ml, 2),
+                "cavity_error_pct": round(100.0 * (cav / ph.cavity_volume_ml - 1.0), 2),
+                "base_tilt_true_deg": round(_angle(ph.base_normal, ph.long_axis), 2),
+                "base_tilt_fit_deg": round(_angle(n_fit, ph.long_axis), 2),
+                "base_normal_error_deg": round(_angle(n_fit, ph.base_normal), 2),
+            }), flush=True)
+
+
+if __name__ == "__main__":
+    main()
