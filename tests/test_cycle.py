@@ -79,3 +79,23 @@ def test_refusals_write_nothing(cine_files, tmp_path, capsys):
         fit_cycle([[None]], FitOptions(myo=2), frames=[0])
     with pytest.raises(ValueError, match="every view must have the same number of frames; found 2, 1"):
         fit_cycle([[None, None], [None]], FitOptions(myo=2))
+
+
+def test_fit_cycle_and_warm_start_arguments_are_checked(ed):
+    from meshrecon.fitting.fit import fit_labels
+    from meshrecon.ghd.model import GHDParams
+    from meshrecon.lv.phantoms import sax_stack
+
+    views = [[object(), object(), object()]]
+    with pytest.raises(ValueError, match="ed: frame 2 is not among the fitted frames 0..1"):
+        fit_cycle(views, FitOptions(myo=2), frames=[0, 1], ed=2)
+    with pytest.raises(ValueError, match=r"frames: indices must be in 0..2"):
+        fit_cycle(views, FitOptions(myo=2), frames=[0, 3])
+    bad = GHDParams(np.zeros((4, 3)), np.array([1.0, 0, 0, 0]), 1.0, np.zeros(3))
+    with pytest.raises(ValueError, match=r"start: expected GHD coefficients of shape \(49, 3\)"):
+        fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3), start=bad)
+    for bad_value in (0.0, -5.0):
+        with pytest.raises(ValueError, match="myocardial_volume_ml"):
+            FitOptions(myo=2, myocardial_volume_ml=bad_value)
+    with pytest.raises(ValueError, match="incompressibility_weight"):
+        FitOptions(myo=2, incompressibility_weight=-1.0)

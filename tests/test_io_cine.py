@@ -76,3 +76,21 @@ def test_frame_selection():
         else:
             with pytest.raises(ValueError, match=msg):
                 select_frames(10, spec)
+
+
+def test_reader_and_writer_refusals(tmp_path, cycle):
+    frames = cine_stack(cycle, n_slices=4)
+    with pytest.raises(ValueError, match="cine inputs are NIfTI files"):
+        read_cine(tmp_path / "sax.npy")
+    with pytest.raises(FileNotFoundError, match="no such label file"):
+        read_cine(tmp_path / "missing.nii.gz")
+    nib.save(nib.Nifti1Image(np.zeros((4, 4, 2, 0), np.uint8), np.eye(4)), tmp_path / "empty.nii.gz")
+    with pytest.raises(ValueError, match=r"empty.nii.gz: expected a 4-D label file .* got shape \(0,\)"):  # nibabel's view of it
+        read_cine(tmp_path / "empty.nii.gz")
+    with pytest.raises(ValueError, match="expected a .nii or .nii.gz file name"):
+        write_cine(tmp_path / "sax.npy", frames)
+    with pytest.raises(ValueError, match="frames: expected at least one frame"):
+        write_cine(tmp_path / "none.nii.gz", [])
+    with pytest.raises(ValueError, match="INPUT: expected at least one label file"):
+        read_cine_inputs([])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.nii.gz"]

@@ -60,8 +60,6 @@ def read_cine(path, tolerance: float = 1e-3) -> CineInput:
         raise ValueError(f"{name}: expected a 4-D label file (x, y, z, t) with time as the fourth axis, got shape "
                          f"{tuple(data.shape)}" + ("; a 5-D file keeps its fifth axis for vector data, not time"
                                                    if data.ndim == 5 else ""))
-    if min(data.shape[:3]) < 1 or data.shape[3] < 1:
-        raise ValueError(f"{name}: the volume is empty (shape {tuple(data.shape)})")
     unit = hdr.get_xyzt_units()[1] or "unknown"
     dt = float(hdr["pixdim"][4])
     step = dt * _TIME_TO_MS[unit] if unit in _TIME_TO_MS and dt > 0 else None
