@@ -168,10 +168,9 @@ def _cmd_cycle(args) -> int:
               + ", ".join(os.path.basename(v.source) for v in views), file=sys.stderr)
 
     def progress(k, n, r):
-        if not args.quiet:
-            rep = r.report()
-            print(f"  frame {frames[k]} ({k + 1}/{n}): {rep['evaluations']} evaluations, {r.seconds:.1f} s, "
-                  f"Dice {rep['dice']['overall']:.3f}", file=sys.stderr)
+        if not args.quiet:  # the full report (Open3D's self-intersection test included) is made once, at the end
+            print(f"  frame {frames[k]} ({k + 1}/{n}): {sum(st['n_evals'] for st in r.stages)} evaluations, "
+                  f"{r.seconds:.1f} s, Dice {r.dice_on_samples()['overall']:.3f}", file=sys.stderr)
         for w in r.warnings:
             if not w.startswith("shifts: no long-axis reference"):
                 print(f"meshrecon: warning: frame {frames[k]}: {w}", file=sys.stderr)

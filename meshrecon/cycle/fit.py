@@ -131,9 +131,10 @@ class CycleResult:
 
     def _aha_rows(self) -> list:
         rows = []
+        def r(x):
+            return None if not np.isfinite(x) else round(float(x), 3)
+
         for seg in self.segments()["segments"]:
-            def r(x):
-                return None if not np.isfinite(x) else round(float(x), 3)
             rows.append({
                 "segment": seg["segment"], "name": seg["name"],
                 "thickness_ed_mm": r(seg["thickness_mm"][self.ed]), "thickness_es_mm": r(seg["thickness_mm"][self.es]),

@@ -87,7 +87,9 @@ def segmental_analysis(vertices, template, ed: int) -> dict:
     pre = thickness_precompute(template)
     q_seg = seg[pre.query]
     endo_F = template.F[template.face_regions == REGION_ENDO]
-    f_seg = np.array([np.bincount(seg[f]).argmax() for f in endo_F])  # a face's segment: most of its corners
+    c = seg[endo_F]  # a face's segment: that of most of its corners (the lowest when all three differ)
+    f_seg = np.where(c[:, 1] == c[:, 2], c[:, 1],
+                     np.where((c[:, 0] == c[:, 1]) | (c[:, 0] == c[:, 2]), c[:, 0], c.min(axis=1)))
     th = np.stack([wall_thickness(V, pre)[0] for V in Vs])  # (T, k)
     area = face_areas(Vs[ed], endo_F)
     strain = {}

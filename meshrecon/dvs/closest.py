@@ -43,11 +43,15 @@ class ClosestPoints:
 def closest_points(P, V, F) -> ClosestPoints:
     """Closest points of ``P`` on the mesh ``(V, F)`` (inputs already validated)."""
     sqrD, I, C = igl.point_mesh_squared_distance(P, V, F)
+    return _closest(V, F, np.sqrt(np.maximum(np.asarray(sqrD, dtype=np.float64).ravel(), 0.0)), I, C)
+
+
+def _closest(V, F, distance, I, C) -> ClosestPoints:
+    """ClosestPoints from libigl's face indices ``I`` and closest points ``C``."""
     tri = F[np.asarray(I, dtype=np.int64).ravel()]
     C = np.asarray(C, dtype=np.float64)
     B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
-    dist = np.sqrt(np.maximum(np.asarray(sqrD, dtype=np.float64).ravel(), 0.0))
-    return ClosestPoints(distance=dist, points=C, corners=tri, bary=B)
+    return ClosestPoints(distance=distance, points=C, corners=tri, bary=B)
 
 
 def signed_closest_points(P, V, F):
@@ -63,11 +67,8 @@ def signed_closest_points(P, V, F):
     inside : (N,) bool ndarray
     """
     S, I, C, _ = igl.signed_distance(P, V, F, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
-    tri = F[np.asarray(I, dtype=np.int64).ravel()]
-    C = np.asarray(C, dtype=np.float64)
-    B = np.asarray(igl.barycentric_coordinates(C, V[tri[:, 0]], V[tri[:, 1]], V[tri[:, 2]]))
     S = np.asarray(S, dtype=np.float64).ravel()
-    return ClosestPoints(distance=np.abs(S), points=C, corners=tri, bary=B), S < 0
+    return _closest(V, F, np.abs(S), I, C), S < 0
 
 
 def closest_on_triangles(P, A, B, C):

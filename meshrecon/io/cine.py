@@ -14,9 +14,9 @@ import os
 
 import numpy as np
 
-from .volumes import LabelVolume, _check_affine, _integral_labels, _nifti_image, read_labels
+from .volumes import LabelVolume, _check_affine, _integral_labels, _nifti_image
 
-__all__ = ["CineInput", "read_cine", "read_cine_inputs", "select_frames", "write_cine"]
+__all__ = ["CineInput", "read_cine", "read_cine_inputs", "check_same_geometry", "select_frames", "write_cine"]
 
 
 class CineInput(list):
@@ -53,9 +53,10 @@ def read_cine(path, tolerance: float = 1e-3) -> CineInput:
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path}: no such label file")
     data, A, src, notes, hdr = _nifti_image(path)
-    if data.ndim == 3:
-        frames = [read_labels(path, tolerance=tolerance)]
-        return CineInput(frames, path, None)
+    if data.ndim == 3:  # one frame
+        labels, n2 = _integral_labels(data, name, tolerance)
+        return CineInput([LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes + n2))],
+                         path, None)
     if data.ndim != 4:
         raise ValueError(f"{name}: expected a 4-D label file (x, y, z, t) with time as the fourth axis, got shape "
                          f"{tuple(data.shape)}" + ("; a 5-D file keeps its fifth axis for vector data, not time"
