@@ -25,7 +25,7 @@ setup(
         Extension(
             "meshrecon.dvs._dipole_kernels",
             sources=["meshrecon/dvs/_dipole_kernels.c"],
-            depends=["meshrecon/dvs/_dipole_simd.h"],
+            depends=["meshrecon/dvs/_dipole_simd.h", "meshrecon/dvs/_dipole_tree.h", "meshrecon/dvs/_dipole_far.h"],
             extra_compile_args=compile_args,
             extra_link_args=link_args,
             optional=True,

@@ -10,7 +10,7 @@ import sys
 from meshrecon.dvs import dipoles
 from meshrecon.dvs.dipoles import (
     DENSE_MAX_PAIRS,
-    FMM_MIN_SIDE,
+    TREE_MIN_PAIRS,
     chosen_method,
     compiled_available,
     compiled_info,
@@ -169,9 +169,9 @@ def test_pruning_is_exact_to_round_off(layer):
 
 
 def test_auto_crossover(monkeypatch):
-    assert chosen_method("auto", 8000, 10**6) == "compiled"
-    assert chosen_method("auto", FMM_MIN_SIDE + 1, FMM_MIN_SIDE) == "compiled"
-    assert chosen_method("auto", FMM_MIN_SIDE + 1, FMM_MIN_SIDE + 1) == "fmm"
+    assert chosen_method("auto", 1000, 10**4) == "compiled"
+    assert chosen_method("auto", 8000, 10**6) == "tree"  # above TREE_MIN_PAIRS
+    assert chosen_method("auto", 10**6, 10**6) == "tree"  # the tree also beats FMM3D at these sizes
     assert chosen_method("dense", 10**6, 10**6) == "dense"
     monkeypatch.setattr(dipoles, "_LIB", False)  # as if installed without a C compiler
     assert not compiled_available() and compiled_info() == {"available": False, "threads": 0, "simd_width": 0}

@@ -39,6 +39,8 @@ MODELS = [
     FaceQuadrature(method="dense"),
     FaceQuadrature(method="fmm", eps=1e-12),
     FaceQuadrature(method="compiled"),
+    VertexQuadrature(method="tree", theta=0.6),
+    FaceQuadrature(method="tree", theta=0.6),
     SignedDistance(tau=1.5),
     SignedDistance(tau=1.5, sign="pseudonormal"),
 ]

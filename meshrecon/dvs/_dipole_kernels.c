@@ -15,6 +15,7 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdlib.h>
+#include <string.h>
 #if defined(__unix__) || defined(__APPLE__)
 /* (Python.h defines _GNU_SOURCE on Linux, which sched_getaffinity needs.) */
 #include <pthread.h>
@@ -27,7 +28,7 @@
 #define MR_THREADS 0
 #endif
 #define MR_MAX_THREADS 64
-#define MR_ABI_VERSION 2
+#define MR_ABI_VERSION 3
 #if defined(_MSC_VER) && !defined(restrict)
 #define restrict __restrict
 #endif
@@ -380,6 +381,9 @@ void mr_dipole_adjoint(const double *xs, const double *ys, const double *zs, con
         gx[2 * ns + s] = (mz[s] * a[3] - a[6]) * MR_INV_4PI;
     }
 }
+
+/* The tree code (Barnes-Hut with second-order expansions) and its adjoint. */
+#include "_dipole_tree.h"
 
 /* Bumped whenever a signature changes; meshrecon.dvs.dipoles refuses a stale build. */
 int mr_abi_version(void) { return MR_ABI_VERSION; }

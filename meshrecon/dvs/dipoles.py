@@ -10,7 +10,8 @@ normals). This module evaluates it and its vector-Jacobian product
     dL/dm_s = 1/(4 pi) sum_q w_q K(x_s - q),          K(r) = r / |r|^3,
     dL/dx_s = 1/(4 pi) sum_q w_q J(x_s - q) m_s,      J(r) = I/|r|^3 - 3 r r^T / |r|^5,
 
-for a cotangent ``w`` (``dL/do``), by three strategies with the same numbers:
+for a cotangent ``w`` (``dL/do``), by three exact strategies with the same numbers, and one
+approximation:
 
 * ``"dense"``: direct summation in NumPy, chunked over queries so memory stays bounded
   (about ``chunk * n_sources * 8`` bytes a temporary); the reference.
@@ -27,9 +28,15 @@ for a cotangent ``w`` (``dL/do``), by three strategies with the same numbers:
   ``dL/dm = -grad Psi`` and ``dL/dx = -Hess(Psi) m`` with ``Psi = sum_q w_q / (4 pi r)``.
   ``eps`` is FMM3D's requested relative precision.
 
-``"auto"`` (:func:`chosen_method`) uses the compiled sums unless both the sources and the
-queries number more than ``FMM_MIN_SIDE``, then FMM; without the compiled kernel, dense
-NumPy up to ``DENSE_MAX_PAIRS`` pairs and FMM above. The crossovers are measured by
+* ``"tree"``: a Barnes-Hut tree code with second-order expansions and its exact adjoint, in
+  the same compiled kernel (:mod:`meshrecon.dvs.tree`); ``theta`` sets its accuracy (relative
+  error ~1e-4 of the value at the default). ``O((S + N) log S)``.
+
+``"auto"`` (:func:`chosen_method`) uses the compiled direct sums up to ``TREE_MIN_PAIRS``
+source-query pairs and the tree code above (the direct sums are exact; the tree wins once
+the pairs number tens of millions); without the compiled kernel, dense NumPy up to
+``DENSE_MAX_PAIRS`` pairs and FMM above. :func:`dipole_plan` builds what a strategy needs
+once for a forward and its pull-backs (the tree code's plan). The crossovers are measured by
 ``benchmarks/bench_dipoles.py``: on 2 cores with AVX-512 the compiled forward + adjoint
 costs 0.9-1.4 ns a pair, FMM3D (``eps=1e-6``) tens of microseconds a point, and the
 compiled sum still won at 32 000 sources x 400 000 points (17.5 s vs 22.0 s). A query that coincides with a
@@ -54,13 +61,15 @@ import numpy as np
 from .._validate import as_choice, as_finite_array, as_points, as_positive_float
 
 __all__ = [
-    "FMM_MIN_SIDE",
     "check_method",
     "chosen_method",
     "DENSE_MAX_PAIRS",
     "compiled_available",
     "compiled_info",
     "DEFAULT_EPS",
+    "DEFAULT_THETA",
+    "TREE_MIN_PAIRS",
+    "dipole_plan",
     "dipole_sum",
     "dipole_sum_vjp",
     "dipole_sum_points_vjp",
@@ -68,17 +77,23 @@ __all__ = [
 
 #: Source-query pairs up to which ``method="auto"`` sums directly.
 DENSE_MAX_PAIRS = 4_000_000
-#: ``method="auto"`` uses FMM instead of the compiled sums only when both the sources and
-#: the queries number more than this.
-FMM_MIN_SIDE = 50_000
 #: Default FMM precision.
 DEFAULT_EPS = 1e-6
+#: ``method="auto"`` uses the tree code instead of the compiled direct sums from this many
+#: source-query pairs (``benchmarks/bench_dipoles.py``).
+TREE_MIN_PAIRS = 20_000_000
+#: Default opening angle of the tree code (``meshrecon.dvs.tree.DEFAULT_THETA``).
+DEFAULT_THETA = 0.35
+#: :func:`dipole_plan` reuses the last tree built for the same sizes and angle while no
+#: source or query moved more than this fraction of the sources' extent since.
+PLAN_REUSE_TOL = 1e-3
+_PLANS: dict = {}  # (sources, queries, theta) -> (X at build, Q at build, DipoleTree)
 _FOUR_PI = 4.0 * np.pi
 _CHUNK_ELEMENTS = 2_000_000  # pairs per dense chunk (about 16 MB a temporary)
 
 
-METHODS = ("auto", "dense", "compiled", "fmm")
-_ABI_VERSION = 2  # must match MR_ABI_VERSION in _dipole_kernels.c
+METHODS = ("auto", "dense", "compiled", "fmm", "tree")
+_ABI_VERSION = 3  # must match MR_ABI_VERSION in _dipole_kernels.c
 _LIB = None
 
 
@@ -143,10 +158,10 @@ def chosen_method(method: str, n_sources: int, n_queries: int) -> str:
     pairs = n_sources * n_queries
     if method == "auto":
         if compiled_available():
-            return "fmm" if min(n_sources, n_queries) > FMM_MIN_SIDE else "compiled"
+            return "tree" if pairs >= TREE_MIN_PAIRS else "compiled"
         return "dense" if pairs <= DENSE_MAX_PAIRS else "fmm"
-    if method == "compiled" and not compiled_available():
-        raise RuntimeError("method='compiled': the compiled dipole kernels (meshrecon.dvs._dipole_kernels) were not "
+    if method in ("compiled", "tree") and not compiled_available():
+        raise RuntimeError(f"method={method!r}: the compiled dipole kernels (meshrecon.dvs._dipole_kernels) were not "
                            "built when meshrecon was installed (no C compiler?); reinstall with a C compiler "
                            "(pip install -e .) or use method='auto', 'dense' or 'fmm'")
     return method
@@ -275,14 +290,88 @@ _KERNELS = {
 }
 
 
-def _run(kind: str, method: str, eps: float, X, M, Q, *w):
-    """The ``kind`` kernel of the strategy ``method`` resolves to (FMM also takes ``eps``)."""
+class DipolePlan:
+    """What one strategy needs for fixed source and query sets, built once (:func:`dipole_plan`).
+
+    ``forward(X, M, Q)``, ``vjp(X, M, Q, w)`` and ``points_vjp(X, M, Q, w)`` are the three
+    kernels at sources, moments and queries of the sizes the plan was made for (the tree
+    code's plan holds its tree and interaction lists; the direct strategies hold nothing).
+    Inputs are trusted: the public functions validate them.
+    """
+
+    def __init__(self, method: str, n_sources: int, n_queries: int, eps: float, tree=None):
+        self.method, self.eps, self.tree = method, eps, tree
+        self.n_sources, self.n_queries = n_sources, n_queries
+
+    def _call(self, kind, X, M, Q, *w):
+        if self.tree is not None:
+            return getattr(self.tree, kind)(X, M, Q, *w)
+        fn = _KERNELS[kind][self.method]
+        return fn(X, M, Q, *w, self.eps) if self.method == "fmm" else fn(X, M, Q, *w)
+
+    def forward(self, X, M, Q):
+        return self._call("forward", X, M, Q)
+
+    def vjp(self, X, M, Q, w):
+        if Q.shape[0] == 0 or not np.any(w):
+            return np.zeros_like(X), np.zeros_like(X)
+        return self._call("vjp", X, M, Q, w)
+
+    def points_vjp(self, X, M, Q, w):
+        if Q.shape[0] == 0 or not np.any(w):
+            return np.zeros_like(Q)
+        return self._call("points_vjp", X, M, Q, w)
+
+
+def dipole_plan(X, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: float = DEFAULT_THETA) -> DipolePlan:
+    """The strategy ``method`` resolves to for sources ``X`` and queries ``Q``, set up once.
+
+    Parameters
+    ----------
+    X : (S, 3) float ndarray
+    Q : (N, 3) float ndarray
+    method : {"auto", "dense", "compiled", "fmm", "tree"}
+    eps : float
+        FMM precision.
+    theta : float
+        Opening angle of the tree code.
+
+    Returns
+    -------
+    DipolePlan
+    """
+    eps = as_positive_float(eps, "eps")
     chosen = chosen_method(method, X.shape[0], Q.shape[0])
-    fn = _KERNELS[kind][chosen]
-    return fn(X, M, Q, *w, eps) if chosen == "fmm" else fn(X, M, Q, *w)
+    tree = _tree_plan(X, Q, theta) if chosen == "tree" else None
+    return DipolePlan(chosen, X.shape[0], Q.shape[0], eps, tree)
 
 
-def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS) -> np.ndarray:
+def _tree_plan(X, Q, theta):
+    """A tree for ``X`` and ``Q``: the last one built for these sizes if nothing moved far since.
+
+    The tree's lists are piecewise constant in the positions, and a template has many exact
+    ties (rings of equal height) that a perturbation reorders; reusing the plan while the
+    positions stay within ``PLAN_REUSE_TOL`` of the extent keeps the sum a smooth function
+    over a gradient check's steps and a fit's small late steps (which also skip the build).
+    """
+    from .tree import DipoleTree, check_theta
+
+    theta = check_theta(theta)
+    key = (X.shape[0], Q.shape[0], theta)
+    hit = _PLANS.get(key)
+    if hit is not None:
+        X0, Q0, tree = hit
+        tol = PLAN_REUSE_TOL * max(float(np.ptp(X0, axis=0).max()), 1e-300)
+        if np.abs(X - X0).max() <= tol and np.abs(Q - Q0).max() <= tol:
+            return tree
+    tree = DipoleTree(X, Q, theta)
+    if len(_PLANS) >= 4:
+        _PLANS.clear()
+    _PLANS[key] = (X.copy(), Q.copy(), tree)
+    return tree
+
+
+def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: float = DEFAULT_THETA) -> np.ndarray:
     """``o(q) = 1/(4 pi) sum_s <m_s, x_s - q> / |x_s - q|^3`` at every query.
 
     Parameters
@@ -293,20 +382,22 @@ def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS) -> np.nd
         Dipole moments.
     Q : (N, 3) float ndarray
         Query points.
-    method : {"auto", "dense", "compiled", "fmm"}
+    method : {"auto", "dense", "compiled", "fmm", "tree"}
     eps : float
-        FMM precision (ignored by the direct sums).
+        FMM precision (ignored by the other strategies).
+    theta : float
+        Opening angle of the tree code (ignored by the others).
 
     Returns
     -------
     (N,) float ndarray
     """
     X, M, Q = _check(X, M, Q)
-    eps = as_positive_float(eps, "eps")
-    return _run("forward", method, eps, X, M, Q)
+    return dipole_plan(X, Q, method, eps, theta).forward(X, M, Q)
 
 
-def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, prune: float = 0.0):
+def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, prune: float = 0.0,
+                   theta: float = DEFAULT_THETA):
     """Gradients of ``<w, dipole_sum(X, M, Q)>`` with respect to ``X`` and ``M``.
 
     Parameters
@@ -331,10 +422,11 @@ def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, p
         Q, w = Q[keep], w[keep]
     if Q.shape[0] == 0 or not np.any(w):
         return np.zeros_like(X), np.zeros_like(X)
-    return _run("vjp", method, eps, X, M, Q, w)
+    return dipole_plan(X, Q, method, eps, theta).vjp(X, M, Q, w)
 
 
-def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS) -> np.ndarray:
+def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS,
+                          theta: float = DEFAULT_THETA) -> np.ndarray:
     """Gradient of ``<w, dipole_sum(X, M, Q)>`` with respect to the query points ``Q``.
 
     Notes
@@ -353,4 +445,4 @@ def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT
     eps = as_positive_float(eps, "eps")
     if Q.shape[0] == 0 or X.shape[0] == 0 or not np.any(w):
         return np.zeros_like(Q)
-    return _run("points_vjp", method, eps, X, M, Q, w)
+    return dipole_plan(X, Q, method, eps, theta).points_vjp(X, M, Q, w)

@@ -36,7 +36,7 @@ import numpy as np
 
 from .._validate import as_choice, as_finite_array, as_mesh, as_points, as_positive_float
 from .closest import closest_points, scatter_barycentric, signed_closest_points
-from .dipoles import DEFAULT_EPS, check_method, dipole_sum, dipole_sum_points_vjp, dipole_sum_vjp
+from .dipoles import DEFAULT_EPS, DEFAULT_THETA, check_method, dipole_plan
 from ..geometry import (
     face_area_vectors,
     face_area_vectors_vjp,
@@ -106,6 +106,15 @@ def _pullback(dV_of, dP_of, n_points):
     return vjp
 
 
+def _check_strategy(model) -> None:
+    """The dipole-sum settings of a quadrature model, checked at construction."""
+    from .tree import check_theta
+
+    check_method(model.method)
+    as_positive_float(model.eps, "eps")
+    check_theta(model.theta)
+
+
 @dataclass(frozen=True)
 class VertexQuadrature(_Model):
     """Paper eq. 3: dipoles ``A*_v n_v`` at the vertices.
@@ -115,21 +124,23 @@ class VertexQuadrature(_Model):
     areas : {"voronoi", "barycentric"}
         Dual areas ``A*_v``: mixed Voronoi (Meyer et al. 2003, the paper's choice) or a
         third of the incident face areas.
-    method : {"auto", "dense", "compiled", "fmm"}
+    method : {"auto", "dense", "compiled", "fmm", "tree"}
         Evaluation strategy of the dipole sum (see :mod:`meshrecon.dvs.dipoles`).
     eps : float
         FMM precision.
+    theta : float
+        Opening angle of the tree code (:mod:`meshrecon.dvs.tree`).
     """
 
     areas: str = "voronoi"
     method: str = "auto"
     eps: float = DEFAULT_EPS
+    theta: float = DEFAULT_THETA
     name = "vertex"
 
     def __post_init__(self):
         as_choice(self.areas, "areas", ("voronoi", "barycentric"))
-        check_method(self.method)
-        as_positive_float(self.eps, "eps")
+        _check_strategy(self)
 
     def _forward(self, V, F, P):
         area, area_vjp = (
@@ -140,14 +151,15 @@ class VertexQuadrature(_Model):
         n = vertex_normals(V, F)
         A = area(V, F)
         M = n * A[:, None]
-        o = dipole_sum(V, M, P, self.method, self.eps)
+        plan = dipole_plan(V, P, self.method, self.eps, self.theta)  # one tree for the forward and its pull-backs
+        o = plan.forward(V, M, P)
 
         def dV(g):
-            gX, gM = dipole_sum_vjp(V, M, P, g, self.method, self.eps)
+            gX, gM = plan.vjp(V, M, P, g)
             # M = n * A: dn = A gM, dA = <n, gM>
             return gX + vertex_normals_vjp(V, F, gM * A[:, None]) + area_vjp(V, F, np.sum(gM * n, axis=1))
 
-        return o, _pullback(dV, lambda g: dipole_sum_points_vjp(V, M, P, g, self.method, self.eps), P.shape[0])
+        return o, _pullback(dV, lambda g: plan.points_vjp(V, M, P, g), P.shape[0])
 
 
 @dataclass(frozen=True)
@@ -156,22 +168,23 @@ class FaceQuadrature(_Model):
 
     method: str = "auto"
     eps: float = DEFAULT_EPS
+    theta: float = DEFAULT_THETA
     name = "face"
 
     def __post_init__(self):
-        check_method(self.method)
-        as_positive_float(self.eps, "eps")
+        _check_strategy(self)
 
     def _forward(self, V, F, P):
         X = face_centroids(V, F)
         M = face_area_vectors(V, F)
-        o = dipole_sum(X, M, P, self.method, self.eps)
+        plan = dipole_plan(X, P, self.method, self.eps, self.theta)
+        o = plan.forward(X, M, P)
 
         def dV(g):
-            gX, gM = dipole_sum_vjp(X, M, P, g, self.method, self.eps)
+            gX, gM = plan.vjp(X, M, P, g)
             return face_centroids_vjp(V, F, gX) + face_area_vectors_vjp(V, F, gM)
 
-        return o, _pullback(dV, lambda g: dipole_sum_points_vjp(X, M, P, g, self.method, self.eps), P.shape[0])
+        return o, _pullback(dV, lambda g: plan.points_vjp(X, M, P, g), P.shape[0])
 
 
 @dataclass(frozen=True)
