@@ -3,7 +3,13 @@
 For each model and number of points N, one JSON line: seconds for the occupancy, a soft
 Dice loss on it and the VJP back to the vertices (best of ``--repeat``), and the ratio to
 ``igl.fast_winding_number`` (forward only) on the same points, timed in the same run.
-A last line per model gives the fitted exponent of time against N.
+The quadratures are timed with the exact direct sums (``vertex/compiled``, ``face/compiled``)
+and with the tree code (``vertex/tree``, ``face/tree``); a tree row also reports its error
+against the direct sum: ``relative_error_value`` (``max|o_tree - o| / max|o|`` of the
+unsharpened quadrature, a fresh plan) and ``relative_error_gradient`` (``|g_tree - g| / |g|`` of
+the loss gradient to the vertices). As in a fit, the mesh is validated once (closed,
+manifold) and the timed calls skip that check. A last line per model gives the fitted
+exponent of time against N.
 
 Run: ``python benchmarks/bench_occupancy.py [--faces 8000] [--points 8000 50000 200000]``.
 """
@@ -17,7 +23,8 @@ import igl
 import numpy as np
 from _timing import best_of
 
-from meshrecon.dvs.dipoles import chosen_method, compiled_info
+from meshrecon.dvs import dipoles
+from meshrecon.dvs.dipoles import DEFAULT_THETA, compiled_info
 from meshrecon.dvs.losses import soft_dice_loss
 from meshrecon.dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from meshrecon.lv.template import lv_template
@@ -26,9 +33,26 @@ from meshrecon.lv.template import lv_template
 
 
 def value_and_gradient(model, V, F, P, y):
-    o, vjp = model.forward(V, F, P)
+    o, vjp = model._forward(V, F, P)  # validated once in main(), as a fit's precompute does
     value, g = soft_dice_loss(o, y)
     return value, vjp(g)
+
+
+def tree_errors(V, F, P, y, beta):
+    """Errors of the tree rows against the exact direct sums (a fresh plan each)."""
+    out = {}
+    for name, cls in (("vertex", VertexQuadrature), ("face", FaceQuadrature)):
+        dipoles._PLANS.clear()
+        exact, tree = cls(method="compiled"), cls(method="tree")
+        o_e, o_t = exact._forward(V, F, P)[0], tree._forward(V, F, P)[0]
+        g_e = value_and_gradient(SoftOccupancy(exact, beta=beta), V, F, P, y)[1]
+        g_t = value_and_gradient(SoftOccupancy(tree, beta=beta), V, F, P, y)[1]
+        out[name] = {"relative_error_value": float(f"{np.abs(o_t - o_e).max() / np.abs(o_e).max():.3e}"),
+                     "relative_error_gradient": float(f"{np.linalg.norm(g_t - g_e) / np.linalg.norm(g_e):.3e}")}
+    return out
+
+
+MODELS = ["vertex/compiled", "vertex/tree", "face/compiled", "face/tree", "sdf"]
 
 
 def main():
@@ -37,15 +61,19 @@ def main():
     ap.add_argument("--points", type=int, nargs="+", default=[8000, 50000, 200000])
     ap.add_argument("--eps", type=float, default=None, help="FMM precision (default: the models' default)")
     ap.add_argument("--repeat", type=int, default=2)
-    ap.add_argument("--models", nargs="+", default=["vertex", "face", "sdf"])
+    ap.add_argument("--models", nargs="+", default=MODELS, choices=MODELS)
     args = ap.parse_args()
     t = lv_template(args.faces)
     V, F = t.V, t.F
+    SignedDistance().forward(V, F, V[:1])  # validates the mesh once
     kw = {} if args.eps is None else {"eps": args.eps}
+    beta = 10.0
     models = {
-        "vertex": SoftOccupancy(VertexQuadrature(**kw), beta=10.0),
-        "face": SoftOccupancy(FaceQuadrature(**kw), beta=10.0),
-        "sdf": SignedDistance(tau=1.0),
+        "vertex/compiled": SoftOccupancy(VertexQuadrature(method="compiled", **kw), beta=beta),
+        "vertex/tree": SoftOccupancy(VertexQuadrature(method="tree", **kw), beta=beta),
+        "face/compiled": SoftOccupancy(FaceQuadrature(method="compiled", **kw), beta=beta),
+        "face/tree": SoftOccupancy(FaceQuadrature(method="tree", **kw), beta=beta),
+        "sdf": SignedDistance(tau=1.0, sign="pseudonormal"),
     }
     rng = np.random.default_rng(0)
     lo, hi = V.min(axis=0) - 10.0, V.max(axis=0) + 10.0
@@ -54,19 +82,21 @@ def main():
         P = rng.uniform(lo, hi, (n, 3))
         y = (np.asarray(igl.fast_winding_number(V, F, P)) > 0.5).astype(float)
         t_fwn = best_of(lambda: igl.fast_winding_number(V, F, P), max(args.repeat, 3))[0]
+        errors = tree_errors(V, F, P, y, beta) if any(m.endswith("/tree") for m in args.models) else {}
+        info = {k: v for k, v in compiled_info().items() if k != "available"}
         for name in args.models:
             m = models[name]
-            sec = best_of(lambda: value_and_gradient(m, V, F, P, y), args.repeat)[0]
+            dipoles._PLANS.clear()  # each timed call builds its tree (no reuse between repeats)
+            sec = best_of(lambda: (dipoles._PLANS.clear(), value_and_gradient(m, V, F, P, y)), args.repeat)[0]
             times[name].append(sec)
-            inner = getattr(m, "model", m)
-            sources = {"vertex": V.shape[0], "face": F.shape[0]}.get(name)
-            method = chosen_method(inner.method, sources, n) if sources else "aabb"
-            extra = {"fmm": {"eps": getattr(inner, "eps", None)},
-                     "compiled": {k: v for k, v in compiled_info().items() if k != "available"}}.get(method, {})
+            kind, _, method = name.partition("/")
+            extra = dict(info) if method else {"method": "aabb"}
+            if method == "tree":
+                extra.update(theta=DEFAULT_THETA, **errors[kind])
             print(json.dumps({
                 "name": f"occupancy_value_and_gradient/{name}",
                 "faces": int(F.shape[0]), "vertices": int(V.shape[0]), "points": n,
-                "method": method, **extra,
+                **({"method": method} if method else {}), **extra,
                 "seconds": round(sec, 4), "seconds_fast_winding_number": round(t_fwn, 4),
                 "ratio_to_fast_winding_number": round(sec / t_fwn, 2),
             }), flush=True)

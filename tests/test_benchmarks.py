@@ -31,10 +31,16 @@ def test_bench_dipoles_compares_strategies():
 def test_bench_occupancy_rows_and_scaling():
     rows = _lines("bench_occupancy.py", "--faces", "800", "--points", "1000", "2000", "--repeat", "1")
     timed = [r for r in rows if r["name"].startswith("occupancy_value_and_gradient/")]
-    assert {r["name"].split("/")[1] for r in timed} == {"vertex", "face", "sdf"}
+    models = {"vertex/compiled", "vertex/tree", "face/compiled", "face/tree", "sdf"}
+    assert {r["name"].split("/", 1)[1] for r in timed} == models
     assert all(r["points"] in (1000, 2000) and r["seconds"] > 0 and r["ratio_to_fast_winding_number"] > 0 for r in timed)
+    for r in timed:  # the tree rows say how far they are from the exact sums
+        if r["name"].endswith("/tree"):
+            assert r["method"] == "tree" and 0 < r["relative_error_value"] < 1e-3 and r["relative_error_gradient"] < 1e-2
+        else:
+            assert "relative_error_value" not in r
     scaling = {r["name"]: r for r in rows if r["name"].startswith("occupancy_scaling/")}
-    assert set(scaling) == {"occupancy_scaling/vertex", "occupancy_scaling/face", "occupancy_scaling/sdf"}
+    assert set(scaling) == {f"occupancy_scaling/{m}" for m in models}
     assert all(r["points"] == [1000, 2000] and len(r["seconds"]) == 2 for r in scaling.values())
 
 

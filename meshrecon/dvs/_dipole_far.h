@@ -96,25 +96,21 @@ MR_TATTR static void MR_TNAME(far_field)(const mr_node_moments *restrict K, cons
     }
 }
 
-/* acc[0..26) += the weighted kernel sums of one node over a group's queries:
- * [W3, U3 (3), U5 (3), UU5 (6: 00 01 02 11 12 22), UUU7 (10: 000 001 002 011 012 022 111 112 122 222),
- *  E (3) = sum w dT/du]. */
+/* acc[0..23) += the weighted kernel sums of one node over a group's queries:
+ * [W3, U3 (3), U5 (3), UU5 (6: 00 01 02 11 12 22), UUU7 (10: 000 001 002 011 012 022 111 112 122 222)]. */
 MR_TATTR static void MR_TNAME(far_adjoint)(const mr_node_moments *restrict K, const double *restrict qx,
                                            const double *restrict qy, const double *restrict qz,
                                            const double *restrict w, ptrdiff_t n, double *restrict acc) {
-    MR_FAR_SETUP
+    const double cx = K->c[0], cy = K->c[1], cz = K->c[2];
     double W3 = 0, U30 = 0, U31 = 0, U32 = 0, U50 = 0, U51 = 0, U52 = 0;
     double X00 = 0, X01 = 0, X02 = 0, X11 = 0, X12 = 0, X22 = 0;
     double Y000 = 0, Y001 = 0, Y002 = 0, Y011 = 0, Y012 = 0, Y022 = 0, Y111 = 0, Y112 = 0, Y122 = 0, Y222 = 0;
-    double E0 = 0, E1 = 0, E2 = 0;
     _Pragma("omp simd reduction(+ : W3, U30, U31, U32, U50, U51, U52, X00, X01, X02, X11, X12, X22, Y000, Y001, \
-                                    Y002, Y011, Y012, Y022, Y111, Y112, Y122, Y222, E0, E1, E2)") for (ptrdiff_t k = 0;
-                                                                                                    k < n; ++k) {
+                                    Y002, Y011, Y012, Y022, Y111, Y112, Y122, Y222)") for (ptrdiff_t k = 0; k < n;
+                                                                                            ++k) {
         double u0 = cx - qx[k], u1 = cy - qy[k], u2 = cz - qz[k];
         double ir2 = 1.0 / (u0 * u0 + u1 * u1 + u2 * u2), ir = sqrt(ir2);
-        double ir3 = ir * ir2, ir5 = ir3 * ir2, ir7 = ir5 * ir2, ir9 = ir7 * ir2;
-        MR_FAR_GRADIENT
-        double wk = w[k], w3 = wk * ir3, w5 = wk * ir5, w7 = wk * ir7;
+        double w3 = w[k] * ir * ir2, w5 = w3 * ir2, w7 = w5 * ir2;
         W3 += w3;
         U30 += w3 * u0;
         U31 += w3 * u1;
@@ -141,13 +137,10 @@ MR_TATTR static void MR_TNAME(far_adjoint)(const mr_node_moments *restrict K, co
         Y112 += b11 * u2;
         Y122 += b12 * u2;
         Y222 += b22 * u2;
-        E0 += wk * g0;
-        E1 += wk * g1;
-        E2 += wk * g2;
     }
-    double s[26] = {W3,   U30,  U31,  U32,  U50,  U51,  U52,  X00,  X01,  X02,  X11,  X12, X22,
-                    Y000, Y001, Y002, Y011, Y012, Y022, Y111, Y112, Y122, Y222, E0,   E1,  E2};
-    for (int i = 0; i < 26; ++i) acc[i] += s[i];
+    double s[23] = {W3,   U30,  U31,  U32,  U50,  U51,  U52,  X00,  X01,  X02,  X11,  X12,
+                    X22,  Y000, Y001, Y002, Y011, Y012, Y022, Y111, Y112, Y122, Y222};
+    for (int i = 0; i < 23; ++i) acc[i] += s[i];
 }
 
 /* Near field, vectorised over the queries of a group: out[k] += sum_s <m_s, r> / r^3 (no 1/(4 pi)),

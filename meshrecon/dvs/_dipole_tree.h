@@ -9,9 +9,10 @@
  * `source_leaf` sources), the same over the queries, whose leaves are the query groups, and
  * for every group the source nodes it sees through their expansion (far: the group lies
  * farther than radius / theta from the node's centre) and the source leaves it sums directly
- * (near). Every evaluation recomputes the node centres (the mean of their sources) and moments
- * from the sources it is given, so the approximation with a fixed plan is a smooth function of
- * the sources, moments and queries, and the adjoint is its exact derivative.
+ * (near). Every evaluation recomputes the node moments about the plan's node centres (the mean
+ * of each node's sources when the plan was built) from the sources it is given, so the
+ * approximation with a fixed plan is a smooth function of the sources, moments and queries
+ * (polynomial in the offsets from fixed centres), and the adjoint is its exact derivative.
  *
  * Included by _dipole_kernels.c after the direct kernels, whose vector loops (near field) and
  * thread helpers it reuses.
@@ -134,19 +135,25 @@ static int bintree_push(mr_bintree *t, ptrdiff_t lo, ptrdiff_t hi) {
     return 0;
 }
 
-/* Reorder perm[lo..hi) so that perm[k] holds the k-th smallest key (quickselect). */
-static void select_kth(ptrdiff_t *perm, const double *key, ptrdiff_t lo, ptrdiff_t hi, ptrdiff_t k) {
+typedef struct {
+    double p[3];
+    ptrdiff_t index;
+} mr_point;
+
+/* Reorder pts[lo..hi) so that pts[k] holds the k-th smallest coordinate `axis` (quickselect on
+ * the points themselves: sequential access, which is what makes building fast). */
+static void select_kth(mr_point *pts, int axis, ptrdiff_t lo, ptrdiff_t hi, ptrdiff_t k) {
     hi -= 1;
     while (hi > lo) {
-        double pivot = key[perm[lo + (hi - lo) / 2]];
+        double pivot = pts[lo + (hi - lo) / 2].p[axis];
         ptrdiff_t i = lo, j = hi;
         while (i <= j) {
-            while (key[perm[i]] < pivot) ++i;
-            while (key[perm[j]] > pivot) --j;
+            while (pts[i].p[axis] < pivot) ++i;
+            while (pts[j].p[axis] > pivot) --j;
             if (i <= j) {
-                ptrdiff_t tmp = perm[i];
-                perm[i] = perm[j];
-                perm[j] = tmp;
+                mr_point tmp = pts[i];
+                pts[i] = pts[j];
+                pts[j] = tmp;
                 ++i;
                 --j;
             }
@@ -163,18 +170,25 @@ static void select_kth(ptrdiff_t *perm, const double *key, ptrdiff_t lo, ptrdiff
 /* A binary tree over n points (x, y, z); perm receives the permutation. 0, or -1 if out of memory. */
 static int bintree_build(mr_bintree *t, const double *x, const double *y, const double *z, ptrdiff_t n,
                          ptrdiff_t leaf, ptrdiff_t *perm) {
-    const double *xyz[3] = {x, y, z};
-    for (ptrdiff_t i = 0; i < n; ++i) perm[i] = i;
     t->n = t->cap = 0;
     t->lo = t->hi = t->child = NULL;
     t->centre = t->radius = NULL;
-    if (bintree_push(t, 0, n)) return -1;
-    for (ptrdiff_t node = 0; node < t->n; ++node) { /* breadth first: children follow their parents */
+    mr_point *pts = malloc((n > 0 ? n : 1) * sizeof *pts);
+    if (!pts || bintree_push(t, 0, n)) {
+        free(pts);
+        return -1;
+    }
+    for (ptrdiff_t i = 0; i < n; ++i) {
+        pts[i].p[0] = x[i], pts[i].p[1] = y[i], pts[i].p[2] = z[i];
+        pts[i].index = i;
+    }
+    int ok = 1;
+    for (ptrdiff_t node = 0; node < t->n && ok; ++node) { /* breadth first: children follow their parents */
         ptrdiff_t lo = t->lo[node], hi = t->hi[node];
         double mn[3] = {INFINITY, INFINITY, INFINITY}, mx[3] = {-INFINITY, -INFINITY, -INFINITY}, c[3] = {0, 0, 0};
         for (ptrdiff_t i = lo; i < hi; ++i)
             for (int a = 0; a < 3; ++a) {
-                double v = xyz[a][perm[i]];
+                double v = pts[i].p[a];
                 c[a] += v;
                 mn[a] = v < mn[a] ? v : mn[a];
                 mx[a] = v > mx[a] ? v : mx[a];
@@ -182,7 +196,7 @@ static int bintree_build(mr_bintree *t, const double *x, const double *y, const 
         double r2 = 0.0;
         for (int a = 0; a < 3; ++a) c[a] /= (double)(hi - lo > 0 ? hi - lo : 1);
         for (ptrdiff_t i = lo; i < hi; ++i) {
-            double d0 = x[perm[i]] - c[0], d1 = y[perm[i]] - c[1], d2 = z[perm[i]] - c[2];
+            double d0 = pts[i].p[0] - c[0], d1 = pts[i].p[1] - c[1], d2 = pts[i].p[2] - c[2];
             double d = d0 * d0 + d1 * d1 + d2 * d2;
             r2 = d > r2 ? d : r2;
         }
@@ -193,13 +207,14 @@ static int bintree_build(mr_bintree *t, const double *x, const double *y, const 
         for (int a = 1; a < 3; ++a)
             if (mx[a] - mn[a] > mx[axis] - mn[axis]) axis = a;
         ptrdiff_t mid = lo + (hi - lo) / 2;
-        select_kth(perm, xyz[axis], lo, hi, mid);
+        select_kth(pts, axis, lo, hi, mid);
         t->child[2 * node] = t->n;
-        if (bintree_push(t, lo, mid)) return -1;
-        t->child[2 * node + 1] = t->n;
-        if (bintree_push(t, mid, hi)) return -1;
+        t->child[2 * node + 1] = t->n + 1;
+        if (bintree_push(t, lo, mid) || bintree_push(t, mid, hi)) ok = 0;
     }
-    return 0;
+    for (ptrdiff_t i = 0; i < n; ++i) perm[i] = pts[i].index;
+    free(pts);
+    return ok ? 0 : -1;
 }
 
 typedef struct {
@@ -254,6 +269,51 @@ void mr_tree_free(mr_tree *T) {
     free(T);
 }
 
+typedef struct {
+    mr_tree *T;
+    ptrdiff_t lo, hi; /* groups */
+    mr_vec far, near;
+    ptrdiff_t near_pairs;
+    int failed;
+} mr_list_job;
+
+/* The far nodes and near leaves of the groups [lo, hi): a walk down the source tree from the
+ * root; far_ptr/near_ptr[g + 1] receive the running counts within this job. */
+static void *tree_lists_range(void *arg) {
+    mr_list_job *j = arg;
+    mr_tree *T = j->T;
+    ptrdiff_t *stack = malloc((T->src.n + 1) * sizeof *stack);
+    if (!stack) {
+        j->failed = 1;
+        return NULL;
+    }
+    for (ptrdiff_t g = j->lo; g < j->hi && !j->failed; ++g) {
+        ptrdiff_t gi = T->group[g], top = 0;
+        const double *cg = T->qry.centre + 3 * gi;
+        double rg = T->qry.radius[gi];
+        stack[top++] = 0;
+        while (top > 0) {
+            ptrdiff_t node = stack[--top];
+            const double *cn = T->src.centre + 3 * node;
+            double d0 = cn[0] - cg[0], d1 = cn[1] - cg[1], d2 = cn[2] - cg[2];
+            double gap = sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rg;
+            if (gap > 0.0 && gap * T->theta > T->src.radius[node]) {
+                if (vec_push(&j->far, node)) j->failed = 1;
+            } else if (T->src.child[2 * node] < 0) {
+                if (vec_push(&j->near, node)) j->failed = 1;
+                j->near_pairs += (T->src.hi[node] - T->src.lo[node]) * (T->qry.hi[gi] - T->qry.lo[gi]);
+            } else {
+                stack[top++] = T->src.child[2 * node + 1];
+                stack[top++] = T->src.child[2 * node];
+            }
+        }
+        T->far_ptr[g + 1] = j->far.n;
+        T->near_ptr[g + 1] = j->near.n;
+    }
+    free(stack);
+    return NULL;
+}
+
 /* A plan for ns sources and nq queries; NULL if out of memory. A group sees a source node
  * through its expansion when |c_node - c_group| - r_group > r_node / theta. */
 mr_tree *mr_tree_build(const double *xs, const double *ys, const double *zs, ptrdiff_t ns, const double *qx,
@@ -275,45 +335,57 @@ mr_tree *mr_tree_build(const double *xs, const double *ys, const double *zs, ptr
         if (T->qry.child[2 * i] < 0) T->group[T->ngroups++] = i;
     T->far_ptr = malloc((T->ngroups + 1) * sizeof *T->far_ptr);
     T->near_ptr = malloc((T->ngroups + 1) * sizeof *T->near_ptr);
-    ptrdiff_t *stack = malloc((T->src.n + 1) * sizeof *stack);
-    mr_vec far = {0, 0, NULL}, near = {0, 0, NULL};
-    if (!T->far_ptr || !T->near_ptr || !stack) goto fail_lists;
-    T->far_ptr[0] = T->near_ptr[0] = 0;
-    for (ptrdiff_t g = 0; g < T->ngroups; ++g) {
-        ptrdiff_t gi = T->group[g], top = 0;
-        const double *cg = T->qry.centre + 3 * gi;
-        double rg = T->qry.radius[gi];
-        stack[top++] = 0;
-        while (top > 0) {
-            ptrdiff_t node = stack[--top];
-            const double *cn = T->src.centre + 3 * node;
-            double d0 = cn[0] - cg[0], d1 = cn[1] - cg[1], d2 = cn[2] - cg[2];
-            double gap = sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rg;
-            if (gap > 0.0 && gap * theta > T->src.radius[node]) {
-                if (vec_push(&far, node)) goto fail_lists;
-            } else if (T->src.child[2 * node] < 0) {
-                if (vec_push(&near, node)) goto fail_lists;
-                T->near_pairs += (T->src.hi[node] - T->src.lo[node]) * (T->qry.hi[gi] - T->qry.lo[gi]);
-            } else {
-                stack[top++] = T->src.child[2 * node + 1];
-                stack[top++] = T->src.child[2 * node];
-            }
-        }
-        T->far_ptr[g + 1] = far.n;
-        T->near_ptr[g + 1] = near.n;
+    if (!T->far_ptr || !T->near_ptr) goto fail;
+    /* the interaction lists, a share of the groups per thread, then joined */
+    int nt = nq * ns < 4000000 ? 1 : mr_num_threads();
+    if (nt > T->ngroups) nt = T->ngroups < 1 ? 1 : (int)T->ngroups;
+    mr_list_job jobs[MR_MAX_THREADS];
+    for (int t = 0; t < nt; ++t) {
+        mr_list_job jt = {T, T->ngroups * t / nt, T->ngroups * (t + 1) / nt, {0, 0, NULL}, {0, 0, NULL}, 0, 0};
+        jobs[t] = jt;
     }
-    free(stack);
-    T->far_idx = far.v ? far.v : malloc(sizeof(ptrdiff_t));
-    T->near_idx = near.v ? near.v : malloc(sizeof(ptrdiff_t));
-    if (!T->far_idx || !T->near_idx ||
-        csr_transpose(T->far_ptr, T->far_idx, T->ngroups, T->src.n, &T->farT_ptr, &T->farT_idx) ||
+#if MR_THREADS
+    pthread_t tid[MR_MAX_THREADS];
+    int started[MR_MAX_THREADS];
+    for (int t = 1; t < nt; ++t) started[t] = pthread_create(&tid[t], NULL, tree_lists_range, &jobs[t]) == 0;
+    tree_lists_range(&jobs[0]);
+    for (int t = 1; t < nt; ++t) {
+        if (started[t])
+            pthread_join(tid[t], NULL);
+        else
+            tree_lists_range(&jobs[t]);
+    }
+#else
+    for (int t = 0; t < nt; ++t) tree_lists_range(&jobs[t]);
+#endif
+    int failed = 0;
+    ptrdiff_t nfar = 0, nnear = 0;
+    for (int t = 0; t < nt; ++t) {
+        failed |= jobs[t].failed;
+        nfar += jobs[t].far.n;
+        nnear += jobs[t].near.n;
+        T->near_pairs += jobs[t].near_pairs;
+    }
+    T->far_idx = malloc((nfar > 0 ? nfar : 1) * sizeof *T->far_idx);
+    T->near_idx = malloc((nnear > 0 ? nnear : 1) * sizeof *T->near_idx);
+    if (!failed && T->far_idx && T->near_idx) {
+        ptrdiff_t of = 0, on = 0;
+        T->far_ptr[0] = T->near_ptr[0] = 0;
+        for (int t = 0; t < nt; ++t) {
+            memcpy(T->far_idx + of, jobs[t].far.v, jobs[t].far.n * sizeof(ptrdiff_t));
+            memcpy(T->near_idx + on, jobs[t].near.v, jobs[t].near.n * sizeof(ptrdiff_t));
+            /* the jobs stored their groups' running counts in far_ptr/near_ptr[g + 1]; offset them */
+            for (ptrdiff_t g = jobs[t].lo; g < jobs[t].hi; ++g) T->far_ptr[g + 1] += of, T->near_ptr[g + 1] += on;
+            of += jobs[t].far.n;
+            on += jobs[t].near.n;
+        }
+    }
+    for (int t = 0; t < nt; ++t) free(jobs[t].far.v), free(jobs[t].near.v);
+    if (failed || !T->far_idx || !T->near_idx) goto fail;
+    if (csr_transpose(T->far_ptr, T->far_idx, T->ngroups, T->src.n, &T->farT_ptr, &T->farT_idx) ||
         csr_transpose(T->near_ptr, T->near_idx, T->ngroups, T->src.n, &T->nearT_ptr, &T->nearT_idx))
         goto fail;
     return T;
-fail_lists:
-    free(stack);
-    free(far.v);
-    free(near.v);
 fail:
     mr_tree_free(T);
     return NULL;
@@ -368,14 +440,13 @@ static int tree_state_init(const mr_tree *T, mr_tree_state *S, const double *xs,
         S->qx[i] = qx[q], S->qy[i] = qy[q], S->qz[i] = qz[q];
         S->w[i] = w ? w[q] : 0.0;
     }
-    /* moments about each node's mean, from the sources given now */
+    /* moments of the sources given now about the plan's fixed node centres */
     for (ptrdiff_t node = 0; node < T->src.n; ++node) {
         mr_node_moments *K = S->K + node;
         memset(K, 0, sizeof *K);
         ptrdiff_t lo = T->src.lo[node], hi = T->src.hi[node];
         if (T->farT_ptr[node + 1] == T->farT_ptr[node]) continue; /* no group sees it far */
-        for (ptrdiff_t i = lo; i < hi; ++i) K->c[0] += S->x[i], K->c[1] += S->y[i], K->c[2] += S->z[i];
-        for (int a = 0; a < 3; ++a) K->c[a] /= (double)(hi - lo);
+        for (int a = 0; a < 3; ++a) K->c[a] = T->src.centre[3 * node + a];
         for (ptrdiff_t i = lo; i < hi; ++i) {
             double m[3] = {S->mx[i], S->my[i], S->mz[i]};
             double d[3] = {S->x[i] - K->c[0], S->y[i] - K->c[1], S->z[i] - K->c[2]};
@@ -401,7 +472,7 @@ typedef struct {
     const mr_tree_state *S;
     mr_tree_kernels k;
     ptrdiff_t lo, hi;
-    double *out;  /* forward: nq (permuted); field: 3 x nq (permuted); adjoint far: 26 per node; near: 7 per source */
+    double *out;  /* forward: nq (permuted); field: 3 x nq (permuted); adjoint far: 23 per node; near: 7 per source */
     double *out2;
 } mr_tree_job;
 
@@ -447,15 +518,15 @@ static void *tree_field_range(void *arg) {
     return NULL;
 }
 
-/* Per source node in [lo, hi): the far kernel sums over the groups that see it (26 a node),
+/* Per source node in [lo, hi): the far kernel sums over the groups that see it (23 a node),
  * and for leaves the direct adjoint sums of their sources over the near groups (7 a source). */
 static void *tree_adjoint_range(void *arg) {
     const mr_tree_job *j = arg;
     const mr_tree *T = j->T;
     const mr_tree_state *S = j->S;
     for (ptrdiff_t node = j->lo; node < j->hi; ++node) {
-        double *acc = j->out + 26 * node;
-        for (int i = 0; i < 26; ++i) acc[i] = 0.0;
+        double *acc = j->out + 23 * node;
+        for (int i = 0; i < 23; ++i) acc[i] = 0.0;
         for (ptrdiff_t f = T->farT_ptr[node]; f < T->farT_ptr[node + 1]; ++f) {
             ptrdiff_t gi = T->group[T->farT_idx[f]], q0 = T->qry.lo[gi], n = T->qry.hi[gi] - q0;
             j->k.far_adjoint(S->K + node, S->qx + q0, S->qy + q0, S->qz + q0, S->w + q0, n, acc);
@@ -551,7 +622,7 @@ int mr_tree_adjoint(const mr_tree *T, const double *xs, const double *ys, const 
                     const double *w, double *gx, double *gm) {
     mr_tree_state S;
     ptrdiff_t ns = T->ns, nn = T->src.n;
-    double *far = malloc(26 * nn * sizeof *far), *near = malloc(7 * (ns > 0 ? ns : 1) * sizeof *near);
+    double *far = malloc(23 * nn * sizeof *far), *near = malloc(7 * (ns > 0 ? ns : 1) * sizeof *near);
     double *g = malloc(6 * (ns > 0 ? ns : 1) * sizeof *g); /* permuted gx (3 ns), gm (3 ns) */
     if (!far || !near || !g || tree_state_init(T, &S, xs, ys, zs, mx, my, mz, qx, qy, qz, w)) {
         free(far), free(near), free(g);
@@ -572,10 +643,10 @@ int mr_tree_adjoint(const mr_tree *T, const double *xs, const double *ys, const 
     /* far field: pull each node's kernel sums back to its sources (see tree.py) */
     for (ptrdiff_t node = 0; node < nn; ++node) {
         if (T->farT_ptr[node + 1] == T->farT_ptr[node]) continue;
-        const double *A = far + 26 * node;
+        const double *A = far + 23 * node;
         const mr_node_moments *K = S.K + node;
         double W3 = A[0];
-        const double *U3 = A + 1, *U5 = A + 4, *X = A + 7, *Y = A + 13, *E = A + 23;
+        const double *U3 = A + 1, *U5 = A + 4, *X = A + 7, *Y = A + 13;
         static const int s2[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
         static const int s3[3][3][3] = {{{0, 1, 2}, {1, 3, 4}, {2, 4, 5}},
                                         {{1, 3, 4}, {3, 6, 7}, {4, 7, 8}},
@@ -591,7 +662,6 @@ int mr_tree_adjoint(const mr_tree *T, const double *xs, const double *ys, const 
             }
         }
         ptrdiff_t lo = T->src.lo[node], hi = T->src.hi[node];
-        double sum_gd[3] = {0.0, 0.0, 0.0};
         for (ptrdiff_t i = lo; i < hi; ++i) {
             double m[3] = {S.mx[i], S.my[i], S.mz[i]};
             double d[3] = {S.x[i] - K->c[0], S.y[i] - K->c[1], S.z[i] - K->c[2]};
@@ -607,12 +677,8 @@ int mr_tree_adjoint(const mr_tree *T, const double *xs, const double *ys, const 
                 }
                 g[(3 + a) * ns + i] -= gma;
                 g[a * ns + i] -= gda;
-                sum_gd[a] -= gda;
             }
         }
-        double inv = 1.0 / (double)(hi - lo);
-        for (ptrdiff_t i = lo; i < hi; ++i)
-            for (int a = 0; a < 3; ++a) g[a * ns + i] += inv * (E[a] - sum_gd[a]);
     }
     for (ptrdiff_t i = 0; i < ns; ++i) {
         ptrdiff_t s = T->sperm[i];

@@ -83,7 +83,7 @@ DEFAULT_EPS = 1e-6
 #: source-query pairs (``benchmarks/bench_dipoles.py``).
 TREE_MIN_PAIRS = 20_000_000
 #: Default opening angle of the tree code (``meshrecon.dvs.tree.DEFAULT_THETA``).
-DEFAULT_THETA = 0.35
+DEFAULT_THETA = 0.3
 #: :func:`dipole_plan` reuses the last tree built for the same sizes and angle while no
 #: source or query moved more than this fraction of the sources' extent since.
 PLAN_REUSE_TOL = 1e-3

@@ -16,27 +16,27 @@ Notes
 **What is approximated, exactly.** A :class:`DipoleTree` is built from the source and query
 positions: a binary tree over the sources (median splits, leaves of ``source_leaf``), one over
 the queries whose leaves are the query *groups* (``query_leaf``), and, per group, the nodes it
-sees far (the group lies farther than ``radius / theta`` from the node's centre, the radius
-and centres taken at build time) and the leaves it sums directly. Evaluating the plan at
-sources, moments and queries ``(X, M, Q)`` recomputes the centres and moments from ``X`` and
-``M``; for a fixed plan the result is a smooth function of ``(X, M, Q)``, and :meth:`vjp` and
-:meth:`points_vjp` are its exact derivatives (gradient checks pass to rounding on the
-approximation). Rebuilding the plan at every evaluation (what :func:`dipole_sum` does) changes
-the lists only where a decision flips, a set of measure zero.
+sees far (the group lies farther than ``radius / theta`` from the node's centre) and the
+leaves it sums directly. The node centres (the mean of each node's sources) and radii are
+fixed when the plan is built. Evaluating the plan at sources, moments and queries
+``(X, M, Q)`` recomputes the moments about those centres from ``X`` and ``M``; for a fixed
+plan the result is a smooth function of ``(X, M, Q)``, and :meth:`vjp` and :meth:`points_vjp`
+are its exact derivatives (gradient checks pass to rounding on the approximation).
+:func:`meshrecon.dvs.dipoles.dipole_plan` reuses a plan while nothing moved more than
+``PLAN_REUSE_TOL`` of the extent, and builds a new one otherwise: between plans the sum jumps
+by the size of the approximation error.
 
 **Adjoint.** With cotangents ``w_q`` and, per node, the kernel sums over the queries that
 see it far, ``S1 = sum w h1``, ``S2 = sum w h2``, ``S3 = sum w h3`` and ``E = sum w dT/dR``
 (accumulated from ``sum w/r^3``, ``sum w u/r^3``, ``sum w u/r^5``, ``sum w u u/r^5``,
-``sum w u u u/r^7``: 26 numbers a node),
+``sum w u u u/r^7``: 23 numbers a node),
 
     dL/dm_s = -[S1 + S2 d_s + 1/2 S3(d_s, d_s)],
-    dL/dd_s = -[S2 m_s + S3(m_s, ., d_s)],
-    dL/dx_s = dL/dd_s + (E - sum_t dL/dd_t) / n_node,
+    dL/dx_s = dL/dd_s = -[S2 m_s + S3(m_s, ., d_s)],
 
-the last term because ``R = c - q`` and ``d_t = x_t - c`` both move with the centre, the mean
-of the node's ``n_node`` sources. The pull-back to the queries is ``-w_q dT/dR`` (``dR/dq = -I``),
-which needs the fourth derivative of ``1/|R|`` contracted with ``M2``; the closed forms are in
-``_dipole_far.h``.
+since the centres are fixed by the plan (``dd_s/dx_s = I``). The pull-back to the queries is
+``-w_q dT/dR`` (``dR/dq = -I``), which needs the fourth derivative of ``1/|R|`` contracted
+with ``M2``; the closed forms are in ``_dipole_far.h``.
 
 **Cost and accuracy.** Building is ``O(S log S + N log N)`` plus the lists; an evaluation is
 ``O(N log S)`` far terms plus the near pairs. The truncation error of a far node is of relative
@@ -55,10 +55,10 @@ from .dipoles import DEFAULT_THETA, _library, _soa
 
 __all__ = ["DipoleTree", "DEFAULT_THETA", "tree_error", "check_theta"]
 
-# DEFAULT_THETA (0.35): a node is expanded when its radius is below theta times its distance
+# DEFAULT_THETA (0.3): a node is expanded when its radius is below theta times its distance
 # to the query group; ``bench_occupancy.py`` reports the error it gives.
 #: Sources a leaf holds at most, and queries a group.
-SOURCE_LEAF = 16
+SOURCE_LEAF = 8
 QUERY_LEAF = 32
 _THETA_RANGE = (1e-3, 0.9)
 
