@@ -1,10 +1,11 @@
-"""Dipole sums (forward + adjoint): compiled direct summation vs FMM3D vs dense NumPy.
+"""Dipole sums (forward + adjoint): compiled direct summation vs the tree code vs FMM3D vs dense NumPy.
 
 For sources on a closed surface (the LV template's vertices, or a finer sphere) and query
 points filling its bounding box, one JSON line per (method, sources, points): seconds for
 ``dipole_sum`` + ``dipole_sum_vjp`` (best of ``--repeat``), the number of source-query
-pairs, and the largest relative difference to the compiled result. The crossover where
-FMM3D becomes faster than the compiled direct sum sets ``FMM_MIN_SIDE``.
+pairs, and the largest relative difference to the first method's result (the exact compiled
+sum by default). Where the tree code becomes faster than the compiled direct sum sets
+``TREE_MIN_PAIRS`` and ``TREE_MIN_SOURCES``.
 
 Run: ``python benchmarks/bench_dipoles.py [--sources 4000 32000] [--points 50000 200000]``.
 """
@@ -37,7 +38,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--sources", type=int, nargs="+", default=[4000, 32000])
     ap.add_argument("--points", type=int, nargs="+", default=[50000, 200000])
-    ap.add_argument("--methods", nargs="+", default=["compiled", "fmm"])
+    ap.add_argument("--methods", nargs="+", default=["compiled", "tree", "fmm"])
     ap.add_argument("--eps", type=float, default=dipoles.DEFAULT_EPS)
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args()
@@ -61,8 +62,8 @@ def main():
                     "name": f"dipole_sum+vjp/{method}", "sources": ns, "points": n, "pairs": ns * n,
                     "seconds": round(sec, 4), "max_relative_difference_to_first": float(f"{diff:.2e}"),
                     "eps": args.eps if method == "fmm" else None,
-                    "threads": info["threads"] if method == "compiled" else 1,
-                    "simd_width": info["simd_width"] if method == "compiled" else None,
+                    "threads": info["threads"] if method in ("compiled", "tree") else 1,
+                    "simd_width": info["simd_width"] if method in ("compiled", "tree") else None,
                 }), flush=True)
 
 

@@ -170,7 +170,7 @@ def test_pruning_is_exact_to_round_off(layer):
 
 def test_auto_crossover(monkeypatch):
     assert chosen_method("auto", 1000, 10**4) == "compiled"
-    assert chosen_method("auto", 8000, 10**6) == "tree"  # above TREE_MIN_PAIRS
+    assert chosen_method("auto", 8000, 10**6) == "tree"  # above TREE_MIN_PAIRS and TREE_MIN_SOURCES
     assert chosen_method("auto", 10**6, 10**6) == "tree"  # the tree also beats FMM3D at these sizes
     assert chosen_method("dense", 10**6, 10**6) == "dense"
     monkeypatch.setattr(dipoles, "_LIB", False)  # as if installed without a C compiler

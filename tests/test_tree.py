@@ -89,8 +89,10 @@ def test_a_wrong_far_field_adjoint_fails_the_check(layer):
 
 def test_plan_is_shared_and_auto_picks_the_tree(layer, monkeypatch):
     X, M, Q = layer
-    assert chosen_method("auto", 1000, TREE_MIN_PAIRS // 1000) == "tree"
-    assert chosen_method("auto", 1000, TREE_MIN_PAIRS // 1000 - 1) == "compiled"
+    n = dipoles.TREE_MIN_SOURCES
+    assert chosen_method("auto", n, -(-TREE_MIN_PAIRS // n)) == "tree"
+    assert chosen_method("auto", n, TREE_MIN_PAIRS // n - 1) == "compiled"
+    assert chosen_method("auto", n - 1, 10**8) == "compiled"  # few sources: the direct sum stays faster
     plan = dipole_plan(X, Q, "tree")
     assert plan.tree is not None and plan.tree.theta == DEFAULT_THETA
     w = np.random.default_rng(1).normal(size=Q.shape[0])

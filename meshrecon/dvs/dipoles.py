@@ -32,9 +32,9 @@ approximation:
   the same compiled kernel (:mod:`meshrecon.dvs.tree`); ``theta`` sets its accuracy (relative
   error ~1e-4 of the value at the default). ``O((S + N) log S)``.
 
-``"auto"`` (:func:`chosen_method`) uses the compiled direct sums up to ``TREE_MIN_PAIRS``
-source-query pairs and the tree code above (the direct sums are exact; the tree wins once
-the pairs number tens of millions); without the compiled kernel, dense NumPy up to
+``"auto"`` (:func:`chosen_method`) uses the compiled direct sums below ``TREE_MIN_PAIRS``
+source-query pairs or ``TREE_MIN_SOURCES`` sources and the tree code above (the direct sums
+are exact; the tree wins once both are large, and beats FMM3D at every size measured); without the compiled kernel, dense NumPy up to
 ``DENSE_MAX_PAIRS`` pairs and FMM above. :func:`dipole_plan` builds what a strategy needs
 once for a forward and its pull-backs (the tree code's plan). The crossovers are measured by
 ``benchmarks/bench_dipoles.py``: on 2 cores with AVX-512 the compiled forward + adjoint
@@ -69,6 +69,7 @@ __all__ = [
     "DEFAULT_EPS",
     "DEFAULT_THETA",
     "TREE_MIN_PAIRS",
+    "TREE_MIN_SOURCES",
     "dipole_plan",
     "dipole_sum",
     "dipole_sum_vjp",
@@ -80,8 +81,10 @@ DENSE_MAX_PAIRS = 4_000_000
 #: Default FMM precision.
 DEFAULT_EPS = 1e-6
 #: ``method="auto"`` uses the tree code instead of the compiled direct sums from this many
-#: source-query pairs (``benchmarks/bench_dipoles.py``).
-TREE_MIN_PAIRS = 20_000_000
+#: source-query pairs and sources (``benchmarks/bench_dipoles.py``: on 2 cores the tree won
+#: from 6e6 pairs at 2 000 sources and 3e7 at 1 000, never below 1 000 sources).
+TREE_MIN_PAIRS = 10_000_000
+TREE_MIN_SOURCES = 1_500
 #: Default opening angle of the tree code (``meshrecon.dvs.tree.DEFAULT_THETA``).
 DEFAULT_THETA = 0.3
 #: :func:`dipole_plan` reuses the last tree built for the same sizes and angle while no
@@ -158,7 +161,7 @@ def chosen_method(method: str, n_sources: int, n_queries: int) -> str:
     pairs = n_sources * n_queries
     if method == "auto":
         if compiled_available():
-            return "tree" if pairs >= TREE_MIN_PAIRS else "compiled"
+            return "tree" if pairs >= TREE_MIN_PAIRS and n_sources >= TREE_MIN_SOURCES else "compiled"
         return "dense" if pairs <= DENSE_MAX_PAIRS else "fmm"
     if method in ("compiled", "tree") and not compiled_available():
         raise RuntimeError(f"method={method!r}: the compiled dipole kernels (meshrecon.dvs._dipole_kernels) were not "
