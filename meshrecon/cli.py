@@ -361,10 +361,11 @@ def _cmd_benchmark(args) -> int:
 
     def show(r):
         if not args.quiet:
-            print(f"  {r['case']:14s} {r['method']:13s} Dice {r['dice_3d']:.3f}  GAR {r['gar']:.3f}  {r['seconds']:.1f} s",
-                  flush=True)
+            conv = {"yes": "", "no": "  (a stage stopped at its budget)"}.get(r["converged"], "")
+            print(f"  {r['case']:14s} {r['method']:17s} Dice {r['dice_3d']:.3f}  GAR {r['gar']:.3f}  {r['seconds']:.1f} s"
+                  + conv, flush=True)
 
-    rows = comparison_rows(cases=args.cases, progress=show)
+    rows = comparison_rows(cases=args.cases, methods=args.methods, progress=show)
     paths = write_table(rows, args.out)
     print(rows_to_markdown(rows))
     print("wrote " + ", ".join(os.path.relpath(p) for p in paths.values()))
@@ -405,7 +406,7 @@ def _cmd_batch_run(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     from .batch.scan import LAYOUTS
-    from .evaluation.comparison import CASES
+    from .evaluation.comparison import CASES, METHODS as BENCH_METHODS
     from .fitting.optimize import METHODS as OPTIMIZERS
     from .fitting.options import MODELS, OCCUPANCIES, PRESETS, SHIFT_MODES
     from .fitting.plausibility import SPACING_RANGE_MM
@@ -554,6 +555,9 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("benchmark", help="the comparison table on the phantoms (Markdown and CSV)")
     m.add_argument("--out", default="benchmark", help="folder for comparison.md and comparison.csv (default ./benchmark)")
     m.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
+    m.add_argument("--methods", nargs="+", default=list(BENCH_METHODS), choices=BENCH_METHODS,
+                   help="rows to run (default: all; the paper's quadratures are 'GHD+DVS (vertex)' and "
+                        "'GHD+DVS (face)')")
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(func=_cmd_benchmark)
     return p

@@ -1,8 +1,10 @@
 """The comparison table (paper Table 2) on the project's phantoms.
 
-Rows: Interp+MC, Interp+MC+SM, Coord+DVS, GHD+DVS. Columns: 3-D Dice against the dense
-truth, mean short- and long-axis slice Dice, Chamfer (mm and squared), HD, HD95, GAR,
-face count, seconds. Cases: sparse (5 short-axis slices), sparse + 2 long-axis slices,
+Rows: Interp+MC, Interp+MC+SM, Coord+DVS, GHD+DVS (the signed-distance occupancy, the
+default), and GHD+DVS with the paper's quadratures, "GHD+DVS (vertex)" (eq. 3) and
+"GHD+DVS (face)" (eq. 4). Columns: 3-D Dice against the dense truth, mean short- and
+long-axis slice Dice, Chamfer (mm and squared), HD, HD95, GAR, face count, seconds, and
+whether every stage of a fit ended by its tolerance (``converged``; marching cubes: empty). Cases: sparse (5 short-axis slices), sparse + 2 long-axis slices,
 dense. Slice Dice is measured on a fixed set of short- and long-axis planes of the truth
 phantom, whatever the method saw.
 """
@@ -24,10 +26,12 @@ from ..lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
 
 __all__ = ["METHODS", "CASES", "comparison_rows", "rows_to_markdown", "rows_to_csv"]
 
-METHODS = ("Interp+MC", "Interp+MC+SM", "Coord+DVS", "GHD+DVS")
+METHODS = ("Interp+MC", "Interp+MC+SM", "Coord+DVS", "GHD+DVS", "GHD+DVS (vertex)", "GHD+DVS (face)")
+#: The occupancy each DVS row fits with.
+_OCCUPANCY = {"Coord+DVS": "sdf", "GHD+DVS": "sdf", "GHD+DVS (vertex)": "vertex", "GHD+DVS (face)": "face"}
 CASES = ("sparse-5", "sparse-5+2lax", "dense")
 COLUMNS = ("case", "method", "dice_3d", "sax_dice", "lax_dice", "chamfer_mm", "chamfer_sq_mm2", "hd_mm", "hd95_mm",
-           "gar", "faces", "seconds")
+           "gar", "faces", "seconds", "converged")
 
 
 def _inputs(case, ed):
@@ -42,19 +46,23 @@ def _inputs(case, ed):
 
 def _run(method, vols, myo=2):
     t0 = time.perf_counter()
+    converged = ""
     if method.startswith("Interp+MC"):
         V, F = marching_cubes_mesh(vols[0], myo)  # marching cubes sees the stack only
         if method.endswith("+SM"):
             V, F = taubin_smooth(V, F)
     else:
         model = "coord" if method.startswith("Coord") else "ghd"
-        r = fit_labels(vols, FitOptions(myo=myo, cavity=1, rv=3, model=model))
+        r = fit_labels(vols, FitOptions(myo=myo, cavity=1, rv=3, model=model, occupancy=_OCCUPANCY[method]))
         V, F = r.V, r.F
-    return V, F, time.perf_counter() - t0
+        converged = "yes" if all(s.get("converged", True) for s in r.stages) else "no"
+    return V, F, time.perf_counter() - t0, converged
 
 
 def comparison_rows(cases=CASES, methods=METHODS, n_points: int = 20000, seed: int = 0, progress=None) -> list[dict]:
     """Run every method on every case; one dict per (case, method)."""
+    for m in methods:
+        as_choice(m, "method", METHODS)
     ed = end_diastole()
     truth = dense_stack(ed, spacing=(1.5, 1.5, 1.5))
     RV, RF = label_surface(truth, 2)
@@ -64,7 +72,7 @@ def comparison_rows(cases=CASES, methods=METHODS, n_points: int = 20000, seed: i
     for case in cases:
         vols = _inputs(case, ed)
         for method in methods:
-            V, F, sec = _run(method, vols)
+            V, F, sec, converged = _run(method, vols)
             d = surface_distances(V, F, RV, RF, n_points=n_points, seed=seed)
             q = mesh_quality(V, F)
             sax = [s["dice"] for s in slice_dices(V, F, eval_sax, 2)]
@@ -73,7 +81,7 @@ def comparison_rows(cases=CASES, methods=METHODS, n_points: int = 20000, seed: i
                 "case": case, "method": method, "dice_3d": mesh_dice(V, F, truth, 2),
                 "sax_dice": float(np.mean(sax)), "lax_dice": float(np.mean(lax)),
                 "chamfer_mm": d["chamfer_mm"], "chamfer_sq_mm2": d["chamfer_sq_mm2"], "hd_mm": d["hausdorff_mm"],
-                "hd95_mm": d["hd95_mm"], "gar": q["gar"], "faces": q["faces"], "seconds": sec,
+                "hd95_mm": d["hd95_mm"], "gar": q["gar"], "faces": q["faces"], "seconds": sec, "converged": converged,
                 "watertight": q["watertight"], "genus": q["genus"],
             })
             if progress:
@@ -95,7 +103,7 @@ def _fmt(v, key):
 
 def rows_to_markdown(rows) -> str:
     head = ["case", "method", "3-D Dice", "SAX Dice", "LAX Dice", "Chamfer (mm)", "Chamfer² (mm²)", "HD (mm)",
-            "HD95 (mm)", "GAR", "faces", "seconds"]
+            "HD95 (mm)", "GAR", "faces", "seconds", "converged"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r[k], k) for k in COLUMNS) + " |")
