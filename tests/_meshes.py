@@ -76,3 +76,13 @@ def band_points(V, F, n: int, width: float, seed: int = 0, margin: float = 5.0):
     d = np.sqrt(igl.point_mesh_squared_distance(P, V, F)[0])
     P = P[(d < width) & (d > 1e-3)]
     return P[:n]
+
+
+def dipole_layer(template, n_points: int, seed: int = 8):
+    """The template's vertex dipoles (area-weighted normals) and points filling its box."""
+    from meshrecon import geometry as G
+
+    V, F = template.V, template.F
+    M = G.vertex_normals(V, F) * G.mixed_voronoi_areas(V, F)[:, None]
+    Q = np.random.default_rng(seed).uniform(V.min(0) - 10, V.max(0) + 10, (n_points, 3))
+    return V, M, Q

@@ -10,7 +10,6 @@ import sys
 from meshrecon.dvs import dipoles
 from meshrecon.dvs.dipoles import (
     DENSE_MAX_PAIRS,
-    TREE_MIN_PAIRS,
     chosen_method,
     compiled_available,
     compiled_info,
@@ -23,11 +22,7 @@ from meshrecon.testing import check_gradient, check_vjp
 
 @pytest.fixture(scope="module")
 def layer(template_2000):
-    V, F = template_2000.V, template_2000.F
-    M = G.vertex_normals(V, F) * G.mixed_voronoi_areas(V, F)[:, None]
-    rng = np.random.default_rng(8)
-    Q = rng.uniform(V.min(0) - 10, V.max(0) + 10, (3000, 3))
-    return V, M, Q
+    return _meshes.dipole_layer(template_2000, 3000)
 
 
 def test_fmm_agrees_with_dense_at_eps_1e9(layer):

@@ -5,7 +5,8 @@ import sys
 import numpy as np
 import pytest
 
-from meshrecon import geometry as G
+import _meshes
+
 from meshrecon.dvs import dipoles
 from meshrecon.dvs.dipoles import DEFAULT_THETA, TREE_MIN_PAIRS, chosen_method, dipole_plan, dipole_sum
 from meshrecon.dvs.tree import DipoleTree, check_theta, tree_error
@@ -14,12 +15,7 @@ from meshrecon.testing import check_vjp
 
 @pytest.fixture(scope="module")
 def layer(template_2000):
-    """The 2 000-face template's vertex dipoles and points filling its box (some on the surface)."""
-    V, F = template_2000.V, template_2000.F
-    M = G.vertex_normals(V, F) * G.mixed_voronoi_areas(V, F)[:, None]
-    rng = np.random.default_rng(8)
-    Q = rng.uniform(V.min(0) - 10, V.max(0) + 10, (6000, 3))
-    return V, M, Q
+    return _meshes.dipole_layer(template_2000, 6000)
 
 
 def test_tree_approximates_the_exact_sum(layer):

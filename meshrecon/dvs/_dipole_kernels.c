@@ -321,6 +321,26 @@ static void *adjoint_range(void *arg) {
     return NULL;
 }
 
+/* Run fn on each of the nt jobs (an array of records of `size` bytes): jobs 1.. on new threads,
+ * job 0 on this one; a job whose thread could not start runs here too. */
+static void run_jobs(void *jobs, size_t size, int nt, void *(*fn)(void *)) {
+    char *base = (char *)jobs;
+#if MR_THREADS
+    pthread_t tid[MR_MAX_THREADS];
+    int started[MR_MAX_THREADS];
+    for (int t = 1; t < nt; ++t) started[t] = pthread_create(&tid[t], NULL, fn, base + t * size) == 0;
+    fn(base);
+    for (int t = 1; t < nt; ++t) {
+        if (started[t])
+            pthread_join(tid[t], NULL);
+        else
+            fn(base + t * size);
+    }
+#else
+    for (int t = 0; t < nt; ++t) fn(base + t * size);
+#endif
+}
+
 /* Split [0, n) over the threads (one if the work is small) and run fn on each share. */
 static void run_split(mr_job base, ptrdiff_t n, ptrdiff_t pairs, void *(*fn)(void *)) {
     int nt = pairs < 4000000 ? 1 : mr_num_threads();
@@ -331,20 +351,7 @@ static void run_split(mr_job base, ptrdiff_t n, ptrdiff_t pairs, void *(*fn)(voi
         jobs[t].lo = n * t / nt;
         jobs[t].hi = n * (t + 1) / nt;
     }
-#if MR_THREADS
-    pthread_t tid[MR_MAX_THREADS];
-    int started[MR_MAX_THREADS];
-    for (int t = 1; t < nt; ++t) started[t] = pthread_create(&tid[t], NULL, fn, &jobs[t]) == 0;
-    fn(&jobs[0]);
-    for (int t = 1; t < nt; ++t) {
-        if (started[t])
-            pthread_join(tid[t], NULL);
-        else
-            fn(&jobs[t]); /* could not start a thread: do its share here */
-    }
-#else
-    for (int t = 0; t < nt; ++t) fn(&jobs[t]);
-#endif
+    run_jobs(jobs, sizeof jobs[0], nt, fn);
 }
 
 /* o[q] for q < nq. */

@@ -344,20 +344,7 @@ mr_tree *mr_tree_build(const double *xs, const double *ys, const double *zs, ptr
         mr_list_job jt = {T, T->ngroups * t / nt, T->ngroups * (t + 1) / nt, {0, 0, NULL}, {0, 0, NULL}, 0, 0};
         jobs[t] = jt;
     }
-#if MR_THREADS
-    pthread_t tid[MR_MAX_THREADS];
-    int started[MR_MAX_THREADS];
-    for (int t = 1; t < nt; ++t) started[t] = pthread_create(&tid[t], NULL, tree_lists_range, &jobs[t]) == 0;
-    tree_lists_range(&jobs[0]);
-    for (int t = 1; t < nt; ++t) {
-        if (started[t])
-            pthread_join(tid[t], NULL);
-        else
-            tree_lists_range(&jobs[t]);
-    }
-#else
-    for (int t = 0; t < nt; ++t) tree_lists_range(&jobs[t]);
-#endif
+    run_jobs(jobs, sizeof jobs[0], nt, tree_lists_range);
     int failed = 0;
     ptrdiff_t nfar = 0, nnear = 0;
     for (int t = 0; t < nt; ++t) {
@@ -554,20 +541,7 @@ static void tree_run(mr_tree_job base, ptrdiff_t n, int nt, void *(*fn)(void *))
         jobs[t].lo = n * t / nt;
         jobs[t].hi = n * (t + 1) / nt;
     }
-#if MR_THREADS
-    pthread_t tid[MR_MAX_THREADS];
-    int started[MR_MAX_THREADS];
-    for (int t = 1; t < nt; ++t) started[t] = pthread_create(&tid[t], NULL, fn, &jobs[t]) == 0;
-    fn(&jobs[0]);
-    for (int t = 1; t < nt; ++t) {
-        if (started[t])
-            pthread_join(tid[t], NULL);
-        else
-            fn(&jobs[t]);
-    }
-#else
-    for (int t = 0; t < nt; ++t) fn(&jobs[t]);
-#endif
+    run_jobs(jobs, sizeof jobs[0], nt, fn);
 }
 
 static int tree_threads(const mr_tree *T) {
