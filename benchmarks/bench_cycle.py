@@ -6,16 +6,21 @@ shortening and radial contraction with analytic global strains; sliced as a 10 m
 short-axis cine stack (10 planes) and two long-axis cine slices (4- and 2-chamber) on
 fixed planes.
 
-One JSON line per setting: with and without the incompressibility term; then one line
-for a cold single-frame fit of the ED frame (the cost reference), and the ratio of the
-cycle's time to it.
+One JSON line per setting: ``joint`` (frame-by-frame warm starts, then the joint refinement
+of all frames with periodic temporal smoothness and the myocardial volume held to the
+cycle's mean), ``frame_by_frame`` (the warm-started fits alone, each holding the wall volume
+to frame 0's), ``free`` (as ``joint`` without incompressibility); with ``--shift-mm`` the
+short-axis slices carry breath-hold shifts (the same in every frame), which ``joint``
+estimates once for all frames and ``frame_by_frame`` per frame (``shift_error_mm``: RMS over
+slices and frames of estimated minus true); then one line for a cold
+single-frame fit of the ED frame (the cost reference), and the ratio of the cycle's time to it.
 
 * ``cavity_error_pct_max``: largest relative error of the fitted cavity volume over the frames;
 * ``myocardium_range_pct``: (max - min) / mean of the fitted myocardial volume;
 * ``ef_error``, ``gls_error``, ``gcs_error``: absolute errors in percentage points
   (peak strains, endocardial; the mid-wall ones are printed too).
 
-Run: ``python benchmarks/bench_cycle.py [--frames 25] [--settings incompressible free]``.
+Run: ``python benchmarks/bench_cycle.py [--frames 25] [--settings joint frame_by_frame free]``.
 """
 
 from __future__ import annotations
@@ -23,21 +28,35 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from meshrecon.cycle import fit_cycle
+from meshrecon.cycle import fit as cycle_fit
+from meshrecon.cycle.fit import JOINT_SMOOTHNESS
 from meshrecon.fitting import FitOptions, fit_labels
-from meshrecon.lv.phantoms import cardiac_cycle, cine_lax, cine_stack, cycle_strains, end_diastole
+from meshrecon.lv.phantoms import breath_hold_shifts, cardiac_cycle, cine_lax, cine_stack, cycle_strains, end_diastole
+
+
+SETTINGS = ("joint", "frame_by_frame", "free")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=25)
-    ap.add_argument("--settings", nargs="+", choices=("incompressible", "free"), default=["incompressible", "free"])
+    ap.add_argument("--settings", nargs="+", choices=SETTINGS, default=list(SETTINGS))
+    ap.add_argument("--smoothness", type=float, default=JOINT_SMOOTHNESS, help="temporal smoothness weight (joint)")
+    ap.add_argument("--joint-maxeval", type=int, default=None, help="evaluation budget of the joint refinement")
+    ap.add_argument("--shift-mm", type=float, default=0.0,
+                    help="breath-hold shifts (RMS mm) of the short-axis slices, the same in every frame")
     args = ap.parse_args(argv)
+    if args.joint_maxeval is not None:
+        cycle_fit.JOINT_STAGE = replace(cycle_fit.JOINT_STAGE, maxeval=args.joint_maxeval)
     ph = cardiac_cycle(end_diastole(), args.frames)
-    views = [cine_stack(ph, n_slices=10, slice_spacing=10.0), cine_lax(ph, "4ch"), cine_lax(ph, "2ch")]
+    views = [cine_stack(ph, n_slices=10, slice_spacing=10.0, shift_mm=args.shift_mm, seed=3), cine_lax(ph, "4ch"),
+             cine_lax(ph, "2ch")]
+    true_shifts = breath_hold_shifts(ph[0], 10, args.shift_mm, seed=3)
     options = FitOptions(myo=2, cavity=1, rv=3)
     cav = np.array([p.cavity_volume_ml for p in ph])
     ef = 100.0 * (cav.max() - cav.min()) / cav.max()
@@ -47,12 +66,19 @@ def main(argv=None):
     cold_s = time.perf_counter() - t0
     for setting in args.settings:
         t0 = time.perf_counter()
-        res = fit_cycle(views, options, incompressibility=setting == "incompressible")
+        res = fit_cycle(views, options, incompressibility=setting != "free", joint=setting != "frame_by_frame",
+                        periodic=True, smoothness_weight=args.smoothness)  # the phantom's frames: one whole cycle
         sec = time.perf_counter() - t0
         rep = res.report()
         fitted = np.array([f["cavity_ml"] for f in rep["frames"]])
+        shift_err = None
+        if args.shift_mm > 0:  # RMS over slices and frames of estimated minus true (absolute: the LAX fix the gauge)
+            est = np.array([[row["shift_world_mm"] for row in r.shifts["slices"][:10]] for r in res.results])
+            shift_err = round(float(np.sqrt(np.mean(np.sum((est - true_shifts[None]) ** 2, axis=2)))), 3)
         print(json.dumps({
             "name": f"cycle/{setting}", "frames": args.frames, "views": "sax10@10mm+lax2",
+            **({"smoothness": args.smoothness, "joint_maxeval": cycle_fit.JOINT_STAGE.maxeval}
+               if setting != "frame_by_frame" else {}),
             "seconds": round(sec, 2), "seconds_per_frame": round(sec / args.frames, 2),
             "ratio_to_cold_fit": round(sec / cold_s, 2), "evaluations": rep["evaluations"],
             "evaluations_first_frame": rep["frames"][0]["evaluations"],
@@ -68,6 +94,7 @@ def main(argv=None):
             "gls_mid_error": round(abs(rep["gls_mid_pct"] - float(exact["gls_mid"].min())), 3),
             "gcs_mid_error": round(abs(rep["gcs_mid_pct"] - float(exact["gcs_mid"].min())), 3),
             "stages_at_budget": sum(len(f["stages_at_budget"]) for f in rep["frames"]),
+            **({"shift_mm": args.shift_mm, "shift_error_mm": shift_err} if args.shift_mm > 0 else {}),
         }), flush=True)
     print(json.dumps({"name": "cycle/cold_single_frame", "seconds": round(cold_s, 2),
                       "evaluations": cold.report()["evaluations"]}), flush=True)

@@ -175,7 +175,12 @@ def _cmd_cycle(args) -> int:
             if not w.startswith("shifts: no long-axis reference"):
                 print(f"meshrecon: warning: frame {frames[k]}: {w}", file=sys.stderr)
 
-    result = fit_cycle(views, options, frames=frames, ed=args.ed, es=args.es, time_step_ms=step, progress=progress)
+    result = fit_cycle(views, options, frames=frames, ed=args.ed, es=args.es, time_step_ms=step, progress=progress,
+                       joint=not args.no_joint, periodic=args.periodic, smoothness_weight=args.smoothness)
+    if not args.quiet:
+        for note in result.notes:
+            if note.startswith("joint refinement"):
+                print(f"  {note}", file=sys.stderr)
     rep = write_cycle_outputs(result, out, force=args.force, animation=not args.no_animation)
     print(f"wrote {out}/ (frames/mesh_*.ply, cycle.npz, curves.csv, curves.png, report.json"
           + (", animation.gif" if not args.no_animation else "") + ")")
@@ -406,6 +411,7 @@ def _cmd_batch_run(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     from .batch.scan import LAYOUTS
+    from .cycle.fit import JOINT_SMOOTHNESS
     from .evaluation.comparison import CASES, METHODS as BENCH_METHODS
     from .fitting.optimize import METHODS as OPTIMIZERS
     from .fitting.options import MODELS, OCCUPANCIES, PRESETS, SHIFT_MODES
@@ -477,6 +483,12 @@ def build_parser() -> argparse.ArgumentParser:
     cy.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
     cy.add_argument("--shifts", choices=SHIFT_MODES, default="auto", help="per-slice shift correction, every frame")
     cy.add_argument("--skip-checks", action="store_true", help="skip the plausibility checks")
+    cy.add_argument("--no-joint", action="store_true",
+                    help="fit frame by frame only (no joint refinement of all frames with temporal smoothness)")
+    cy.add_argument("--periodic", action="store_true",
+                    help="the frames cover one whole cycle: the temporal smoothness wraps from the last to the first")
+    cy.add_argument("--smoothness", type=float, default=JOINT_SMOOTHNESS,
+                    help=f"weight of the temporal smoothness in the joint refinement (default {JOINT_SMOOTHNESS:g}; 0: none)")
     cy.add_argument("--no-animation", action="store_true", help="do not write animation.gif")
     cy.add_argument("--quiet", action="store_true", help="no per-frame progress")
     cy.add_argument("--force", action="store_true", help="replace an existing output folder")

@@ -60,9 +60,9 @@ def test_bench_fit_reports_a_fit():
 
 @pytest.mark.slow
 def test_bench_cycle_scores_a_short_cycle():
-    rows = _lines("bench_cycle.py", "--frames", "3", "--settings", "incompressible")
+    rows = _lines("bench_cycle.py", "--frames", "3", "--settings", "joint")
     r, cold = rows
-    assert r["name"] == "cycle/incompressible" and r["frames"] == 3 and cold["name"] == "cycle/cold_single_frame"
+    assert r["name"] == "cycle/joint" and r["frames"] == 3 and cold["name"] == "cycle/cold_single_frame"
     assert r["cavity_error_pct_max"] < 5 and r["myocardium_range_pct"] < 2 and r["ratio_to_cold_fit"] > 1
 
 

@@ -46,3 +46,13 @@ def test_lengths_follow_the_pose():
     a, b = wall_lengths(t.V, t, np.array([1.0, 0, 0, 0])), wall_lengths(V, t, q)
     for k in a:
         assert b[k] == pytest.approx(a[k], rel=1e-9)
+
+
+def test_lengths_on_a_coarse_template_without_base_vertices():
+    # the 800-face template's base faces join the two rims directly (no vertex of the base
+    # region): the base level comes from those faces' vertices
+    t = lv_template(800)
+    assert not np.any(t.vertex_regions == 2)
+    out = wall_lengths(t.V, t, np.array([1.0, 0.0, 0.0, 0.0]))
+    assert all(np.isfinite(v) and v > 0 for v in out.values())
+    assert out["longitudinal_epi_mm"] > out["longitudinal_endo_mm"]

@@ -11,6 +11,11 @@ frame.
 With ``incompressibility`` (default) every later frame's fit also holds the myocardial
 volume to the first frame's (the paper's weak incompressibility term for 4-D motion).
 
+With ``joint`` (default) a last L-BFGS run refines every frame's GHD coefficients together
+(:mod:`meshrecon.cycle.joint`): the frames' own objectives at the finest band, plus temporal
+smoothness of the vertex trajectories (second differences; wrapped around with
+``periodic``) and the myocardial volume of every frame held to the cycle's mean.
+
 From the meshes: cavity and myocardial volume per frame; end-diastole (frame 0 when its
 cavity is within :data:`ED_FIRST_FRAME_TOLERANCE` of the largest, as in R-wave-triggered
 cine, else the largest) and end-systole (the smallest cavity), unless given; EDV, ESV,
@@ -24,14 +29,18 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..fitting.fit import fit_labels
-from ..fitting.options import FitOptions, Stage
+from .._validate import as_positive_float
+from ..fitting.fit import fit_result, fit_setup, initial_state, run_stages, stage_problem, stage_record
+from ..fitting.optimize import minimize
+from ..fitting.options import FTOL_REL, FitOptions, Stage
 from ..fitting.terms import cavity_volume
 from ..geometry import enclosed_volume
+from .joint import CycleIncompressibilityTerm, CycleObjective, TemporalSmoothnessTerm
 from .segments import segmental_analysis
 from .strain import global_strains, wall_lengths
 
-__all__ = ["WARM_STAGES", "ED_FIRST_FRAME_TOLERANCE", "CycleResult", "fit_cycle"]
+__all__ = ["WARM_STAGES", "JOINT_STAGE", "JOINT_SMOOTHNESS", "ED_FIRST_FRAME_TOLERANCE",
+           "CycleResult", "fit_cycle"]
 
 #: ECG-gated cine starts at the R wave, so frame 0 is end-diastole unless another frame's fitted
 #: cavity is larger by more than this fraction (the fits' volume noise is about 1-2 %; in a
@@ -45,6 +54,10 @@ WARM_STAGES = (
     Stage("ghd-all", -1, 0.75, 10000, 60),
     Stage("ghd-fine", -1, 0.4, 14000, 80),
 )
+#: The joint refinement: all modes of every frame at the finest band, from the frame-by-frame fits.
+JOINT_STAGE = Stage("joint", -1, 0.4, 10000, 40)
+#: Default weight of the temporal smoothness in the joint refinement.
+JOINT_SMOOTHNESS = 3e-3
 
 
 @dataclass
@@ -153,8 +166,47 @@ def _peak(x) -> float:
     return float(x[np.nanargmax(np.abs(x))])
 
 
+def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weight) -> str:
+    """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
+    problems = []
+    for setup, state, stages, _ in fits:
+        # the frame's own objective at the finest band, without the hold to frame 0's volume
+        # (the cycle's incompressibility term below replaces it)
+        own = replace(setup, options=replace(setup.options, myocardial_volume_ml=None))
+        problems.append(stage_problem(own, len(stages), JOINT_STAGE, state))
+    couplings = []
+    if smoothness_weight > 0:
+        couplings.append(TemporalSmoothnessTerm(smoothness_weight, periodic))
+    if incompressibility and options.incompressibility_weight > 0:
+        couplings.append(CycleIncompressibilityTerm(fits[0][0].template.F, options.incompressibility_weight))
+    # a breath-hold shifts all frames of a slice alike: one set of shifts for the whole cycle
+    joint = CycleObjective([p.objective for p in problems], couplings, shared=("shifts",))
+    t0 = time.perf_counter()
+    res = minimize(joint, joint.x0(), method="lbfgs", maxeval=JOINT_STAGE.maxeval,
+                   ftol_rel=FTOL_REL, progress="joint" if options.progress else False)
+    joint.update(res.x)
+    seconds = time.perf_counter() - t0
+    coupled = joint.coupling_values(res.x)
+    for fit, prob in zip(fits, problems):
+        setup = fit[0]
+        if prob.shifts is not None:
+            setup.shift_model.keep(prob.shifts)
+        rec = stage_record(setup, JOINT_STAGE, prob, res)
+        rec.update(joint=True, frames=len(fits), coupling=coupled, seconds=round(seconds, 3))
+        fit[2].append(rec)
+        fit[3] += seconds / len(fits)
+    return (f"joint refinement: {len(fits)} frames together at the {JOINT_STAGE.softness:g} mm band, "
+            f"{res.nfev} evaluations, {'converged' if res.success else 'stopped at its budget'}; temporal "
+            f"smoothness weight {smoothness_weight:g}{' (periodic)' if periodic else ''}"
+            + (f", myocardial volume held to the cycle's mean (weight {options.incompressibility_weight:g})"
+               if incompressibility else "")
+            + ("; slice shifts shared by all frames" if "shifts" in joint.shared else
+               "; slice shifts per frame" if any(p.shifts is not None and p.shifts.block.free for p in problems) else ""))
+
+
 def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es: int | None = None,
-              time_step_ms: float | None = None, incompressibility: bool = True, progress=None) -> CycleResult:
+              time_step_ms: float | None = None, incompressibility: bool = True, joint: bool = True,
+              periodic: bool = False, smoothness_weight: float = JOINT_SMOOTHNESS, progress=None) -> CycleResult:
     """Fit every selected frame of a cine study.
 
     Parameters
@@ -173,9 +225,19 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     incompressibility : bool
         Hold every later frame's myocardial (wall) volume to the first frame's fitted one
         (:class:`~meshrecon.fitting.objective.IncompressibilityTerm`, weight
-        ``options.incompressibility_weight``): the myocardium is nearly incompressible.
+        ``options.incompressibility_weight``) in the frame-by-frame fits, and, in the joint
+        refinement, every frame's to the cycle's mean: the myocardium is nearly
+        incompressible.
+    joint : bool
+        After the frame-by-frame fits, refine all frames together at the finest band with
+        temporal smoothness (:mod:`meshrecon.cycle.joint`, :data:`JOINT_STAGE`).
+    periodic : bool
+        The frames cover a whole cycle: the smoothness wraps from the last frame to the first.
+    smoothness_weight : float
+        Weight of the temporal smoothness (per mm^2 of mean squared second difference).
     progress : callable, optional
-        Called as ``progress(k, n, result)`` after every frame.
+        Called as ``progress(k, n, result)`` after every frame (``result`` is the frame's
+        frame-by-frame fit, before the joint refinement).
     """
     views = [list(v) for v in views]
     if not views or not views[0]:
@@ -192,20 +254,28 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     for name, v in (("ed", ed), ("es", es)):
         if v is not None and v not in frames:
             raise ValueError(f"{name}: frame {v} is not among the fitted frames {frames[0]}..{frames[-1]}")
+    smoothness_weight = as_positive_float(smoothness_weight, "smoothness_weight", allow_zero=True)
     t0 = time.perf_counter()
     warm = replace(options, stages=WARM_STAGES)
-    results, start = [], None
+    fits, start = [], None  # per frame: (setup, state, stage records, seconds)
     for k, f in enumerate(frames):
-        r = fit_labels([v[f] for v in views], options if start is None else warm, start=start)
-        results.append(r)
+        t_frame = time.perf_counter()
+        setup = fit_setup([v[f] for v in views], options if start is None else warm)
+        state = initial_state(setup, start)
+        stages = run_stages(setup, state, setup.options.stages)
+        fits.append([setup, state, stages, time.perf_counter() - t_frame])
+        r = fit_result(setup, state, stages, fits[-1][3])
         start = r.params
         if k == 0 and incompressibility:
             warm = replace(warm, myocardial_volume_ml=enclosed_volume(r.V, r.F) / 1000.0)
         if progress is not None:
             progress(k, len(frames), r)
+    notes = []
+    if joint:
+        notes.append(_refine_jointly(fits, options, incompressibility, periodic, smoothness_weight))
+    results = [fit_result(*fit) for fit in fits]
     t = results[0].template
     cav = np.array([cavity_volume(r.V, t)[0] for r in results])
-    notes = []
     if incompressibility:
         notes.append(f"incompressibility: every frame's myocardial volume held to frame {frames[0]}'s "
                      f"({warm.myocardial_volume_ml:.2f} ml; weight {options.incompressibility_weight:g})")

@@ -65,7 +65,11 @@ def wall_lengths(V, template, q) -> dict:
     endo_f, epi_f = template.F[fr == REGION_ENDO], template.F[fr == REGION_EPI]
     wall = vr != REGION_BASE
     centre = V[wall].mean(axis=0)
-    base = float((V[vr == REGION_BASE] @ axis).mean())
+    rim = vr == REGION_BASE
+    if not rim.any():  # coarse templates: the base faces join the two rims, no vertex of their own
+        rim = np.zeros(len(V), bool)
+        rim[np.unique(template.F[fr == REGION_BASE])] = True
+    base = float((V[rim] @ axis).mean())
     apex = float((V[vr == REGION_ENDO] @ axis).min())
     mid = centre + axis * (0.5 * (base + apex) - centre @ axis)
     out = {}

@@ -1,7 +1,8 @@
 """Differentiable Voxelization and Slicing: from a mesh and labelled points to a loss and its gradient.
 
 ``sampling`` (labelled points from label volumes), ``dipoles`` (the Gauss-integral dipole
-sums and their adjoints: dense, compiled C, FMM), ``closest`` (closest points on a mesh),
+sums and their adjoints: dense, compiled C, FMM, tree code), ``tree`` (the Barnes-Hut tree
+code with second-order expansions and the exact adjoint of that approximation), ``closest`` (closest points on a mesh),
 ``occupancy`` (the occupancy models and their VJPs), ``losses`` (soft Dice, BCE, per-slice
 Dice), ``slicing`` (mesh cross-sections on image planes), ``rasterize`` (exact inside tests).
 """

@@ -48,7 +48,7 @@ from .result import FitResult
 from .shifts import ShiftModel
 
 __all__ = ["fit_labels", "occupancy_model", "stage_objective", "FitSetup", "FitState", "StageProblem", "fit_setup",
-           "initial_state", "stage_problem"]
+           "initial_state", "stage_problem", "run_stages", "stage_record", "fit_result"]
 
 
 #: nlopt's code for a run stopped by its evaluation budget.
@@ -232,33 +232,51 @@ def fit_labels(volumes, options: FitOptions, start: GHDParams | None = None) -> 
     t_start = time.perf_counter()
     setup = fit_setup(volumes, options)
     state = initial_state(setup, start)
-    n_modes = setup.pre.basis.n_modes
+    stages = run_stages(setup, state, options.stages)
+    return fit_result(setup, state, stages, time.perf_counter() - t_start)
+
+
+def stage_record(setup: FitSetup, st: Stage, prob: StageProblem, res) -> dict:
+    """What a stage did, for the report; a stage stopped by its budget also adds a warning."""
+    options, n_modes = setup.options, setup.pre.basis.n_modes
+    if res.status == _MAXEVAL_REACHED:
+        setup.warnings.append(
+            f"stage {st.name}: stopped at its budget of {st.maxeval} evaluations before converging (relative "
+            f"change still above {FTOL_REL:g}); the fit may be improvable (report.json 'stages_at_budget')")
+    return {
+        "name": st.name, "modes": (n_modes if st.modes < 0 else st.modes) if options.model == "ghd" else "vertex",
+        "points": prob.samples.n_points, "softness_mm": st.softness, "n_evals": res.nfev, "code": res.status,
+        "message": res.message, "converged": res.success, "seconds": round(res.seconds, 3),
+        "loss_start": round(float(res.history[0]), 6) if res.history else None, "loss_end": round(float(res.fun), 6),
+        "history": [round(float(h), 7) for h in res.history],
+        **({"shifted_slices": int(prob.shifts.block.index.size)} if prob.shifts is not None
+           and prob.shifts.block.free else {}),
+        **({"constraints": res.constraint_values} if res.constraint_values else {}),
+    }
+
+
+def run_stages(setup: FitSetup, state: FitState, stage_list) -> list:
+    """Run the continuation ``stage_list`` from ``state`` (updated in place); one record per stage."""
+    options = setup.options
     stages = []
-    for k, st in enumerate(options.stages):
+    for k, st in enumerate(stage_list):
         prob = stage_problem(setup, k, st, state)
         res = minimize(prob.objective, prob.objective.x0(), method=prob.method, maxeval=st.maxeval, ftol_rel=FTOL_REL,
                        constraints=prob.constraints, progress=st.name if options.progress else False)
         prob.objective.update(res.x)
-        if res.status == _MAXEVAL_REACHED:
-            setup.warnings.append(
-                f"stage {st.name}: stopped at its budget of {st.maxeval} evaluations before converging (relative "
-                f"change still above {FTOL_REL:g}); the fit may be improvable (report.json 'stages_at_budget')")
         if prob.shifts is not None:
             setup.shift_model.keep(prob.shifts)
-        stages.append({
-            "name": st.name, "modes": (n_modes if st.modes < 0 else st.modes) if options.model == "ghd" else "vertex",
-            "points": prob.samples.n_points, "softness_mm": st.softness, "n_evals": res.nfev, "code": res.status,
-            "message": res.message, "converged": res.success, "seconds": round(res.seconds, 3),
-            "loss_start": round(float(res.history[0]), 6) if res.history else None, "loss_end": round(float(res.fun), 6),
-            "history": [round(float(h), 7) for h in res.history],
-            **({"shifted_slices": int(prob.shifts.block.index.size)} if prob.shifts is not None
-               and prob.shifts.block.free else {}),
-            **({"constraints": res.constraint_values} if res.constraint_values else {}),
-        })
+        stages.append(stage_record(setup, st, prob, res))
+    return stages
+
+
+def fit_result(setup: FitSetup, state: FitState, stages: list, seconds: float) -> FitResult:
+    """The :class:`FitResult` of ``state`` (the mesh in world mm, the stage records, the shifts)."""
+    options = setup.options
     params = GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)
     V = ghd_vertices(setup.pre.basis, params) if state.vertices is None else state.vertices.V
     shifts = setup.shift_model.report(setup.samples, V, setup.template.F) if setup.shift_model is not None else None
     return FitResult(V=V, F=setup.template.F, template=setup.template, basis=setup.pre.basis, params=params,
                      frame=setup.frame, samples=setup.samples, stages=stages, options=options,
-                     seconds=time.perf_counter() - t_start, inputs=[v.path or v.name for v in setup.volumes],
+                     seconds=seconds, inputs=[v.path or v.name for v in setup.volumes],
                      warnings=setup.warnings, shifts=shifts)

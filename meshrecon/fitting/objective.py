@@ -279,9 +279,15 @@ class Objective:
                 g[self.slices[b.name]] += cot[b.name]
         return g
 
-    def __call__(self, x):
+    def evaluate(self, x):
+        """``(value, state, cotangents)`` at ``x``: the forward half of :meth:`__call__`, for callers that
+        add cotangents of their own (terms coupling several objectives) before :meth:`gradient`."""
         s = self.state(x)
         value, cot = self._sum(self.terms, s)
+        return value, s, cot
+
+    def __call__(self, x):
+        value, s, cot = self.evaluate(x)
         return value, self.gradient(x, s, cot)
 
     def constraint(self, term):

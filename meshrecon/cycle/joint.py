@@ -1,0 +1,211 @@
+"""The joint refinement of a cycle: every frame's GHD coefficients at once, coupled in time.
+
+After the frame-by-frame fits (each warm-started from its neighbour), one L-BFGS run refines
+all frames together on
+
+    f(x) = sum_t f_t(x_t) + S(V_1..V_T) + I(V_1..V_T),
+
+with ``f_t`` frame ``t``'s own objective at the finest band (data term, thickness, shape
+prior; its blocks: the modes, and the slice shifts when they are estimated), ``x`` the frames'
+parameter vectors one after the other, and two coupling terms on the frames' vertices:
+
+* :class:`TemporalSmoothnessTerm` ``S = w (T / 25)^3 / n sum_t sum_i |V_{t+1,i} - 2 V_{t,i} + V_{t-1,i}|^2``
+  (mm^2; second differences of every vertex's trajectory, wrapped around when the frames
+  cover a whole cycle, ``periodic``). With ``T`` frames a cycle the second differences of a
+  given motion scale as ``1 / T^2``, so the factor ``T^3`` makes ``S`` a discretised
+  ``integral |acceleration|^2 dt``: the same motion costs the same whatever the frame count
+  (``w`` is the weight per frame pair at 25 frames);
+* :class:`CycleIncompressibilityTerm` ``I = w sum_t (vol_t / mean(vol) - 1)^2`` of the
+  myocardial (wall) volumes: every frame's held to the mean over the cycle (the paper's
+  weak incompressibility, eq. 9, without a privileged reference frame).
+
+Each term returns its value and one vertex cotangent per frame; :class:`CycleObjective` adds
+them to the frames' own cotangents and pulls each back through its frame's blocks (the chain
+rule of :class:`meshrecon.fitting.objective.Objective`, once per frame).
+
+Notes
+-----
+``S`` is a sum of squares of a fixed linear map ``D`` of the stacked vertices (the second
+difference along the frames): ``dS/dV = 2 w / n D^T D V``. For ``I`` with
+``r_k = vol_k / m - 1`` and ``m = mean(vol)``:
+``dI/dvol_t = 2 w (r_t / m - sum_k r_k vol_k / (T m^2))``, then ``dvol_t/dV_t`` is the
+enclosed-volume gradient.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import enclosed_volume, enclosed_volume_vjp
+
+__all__ = ["TemporalSmoothnessTerm", "CycleIncompressibilityTerm", "CycleObjective", "second_difference",
+           "REFERENCE_FRAMES"]
+
+#: Frame count at which the smoothness weight is the plain weight per frame pair.
+REFERENCE_FRAMES = 25
+
+
+def second_difference(Vs: np.ndarray, periodic: bool) -> np.ndarray:
+    """``V_{t+1} - 2 V_t + V_{t-1}`` for every frame ``t`` that has both neighbours (all, when ``periodic``).
+
+    Parameters
+    ----------
+    Vs : (T, n, 3) float ndarray
+
+    Returns
+    -------
+    (T, n, 3) if periodic else (T - 2, n, 3)
+    """
+    if periodic:
+        return np.roll(Vs, -1, axis=0) - 2.0 * Vs + np.roll(Vs, 1, axis=0)
+    return Vs[2:] - 2.0 * Vs[1:-1] + Vs[:-2]
+
+
+def _second_difference_vjp(G: np.ndarray, T: int, periodic: bool) -> np.ndarray:
+    """The adjoint of :func:`second_difference`: ``(T, n, 3)`` from a cotangent of its output."""
+    if periodic:
+        return np.roll(G, 1, axis=0) - 2.0 * G + np.roll(G, -1, axis=0)
+    out = np.zeros((T,) + G.shape[1:])
+    out[2:] += G
+    out[1:-1] -= 2.0 * G
+    out[:-2] += G
+    return out
+
+
+@dataclass(frozen=True)
+class TemporalSmoothnessTerm:
+    """``weight (T / 25)^3 / n * sum |second differences of the vertex trajectories|^2`` (see the module notes)."""
+
+    weight: float
+    periodic: bool = False
+
+    def __call__(self, Vs):
+        Vs = np.asarray(Vs, float)
+        T, n = Vs.shape[0], Vs.shape[1]
+        if T < 3:
+            return 0.0, np.zeros_like(Vs)
+        D = second_difference(Vs, self.periodic)
+        c = self.weight * (T / REFERENCE_FRAMES) ** 3 / n
+        return float(c * np.sum(D * D)), _second_difference_vjp(2.0 * c * D, T, self.periodic)
+
+
+@dataclass(frozen=True)
+class CycleIncompressibilityTerm:
+    """``weight * sum_t (vol_t / mean(vol) - 1)^2`` of the frames' enclosed (wall) volumes."""
+
+    F: np.ndarray
+    weight: float
+
+    def __call__(self, Vs):
+        vols = np.array([enclosed_volume(V, self.F) for V in Vs])
+        T, m = vols.size, float(np.mean(vols))
+        r = vols / m - 1.0
+        dvol = 2.0 * self.weight * (r / m - float(np.sum(r * vols)) / (T * m * m))
+        return float(self.weight * np.sum(r * r)), np.stack([enclosed_volume_vjp(V, self.F, d)
+                                                              for V, d in zip(Vs, dvol)])
+
+
+class CycleObjective:
+    """``f(x), df/dx`` of the frames' objectives plus coupling terms on their vertices.
+
+    Parameters
+    ----------
+    objectives : list of Objective
+        One per frame, in time order (:class:`meshrecon.fitting.objective.Objective`).
+    couplings : list
+        Terms called as ``term(Vs) -> (value, (T, n, 3) cotangents)``.
+    shared : sequence of str
+        Blocks (by name, e.g. ``"shifts"``) that every frame shares: one copy in ``x``, seen
+        by every frame, its gradient the sum of the frames'. A block is shared only when every
+        frame has it free with the same layout (:attr:`shared` lists those that are).
+
+    Notes
+    -----
+    ``x`` is every frame's own parameters in time order, then each shared block once. With
+    ``x_t = (own_t, shared)``, ``df/d own_t = (df_t/dx_t)[own]`` and
+    ``df/d shared = sum_t (df_t/dx_t)[shared]``.
+    """
+
+    def __init__(self, objectives, couplings, shared=()):
+        self.objectives = list(objectives)
+        self.couplings = list(couplings)
+        self.shared = [name for name in shared if _same_layout(self.objectives, name)]
+        self._own, self._frame, k = [], [], 0
+        for obj in self.objectives:
+            own = np.ones(obj.size, bool)
+            for name in self.shared:
+                own[obj.slices[name]] = False
+            self._own.append(np.flatnonzero(own))
+            self._frame.append(slice(k, k + self._own[-1].size))
+            k += self._own[-1].size
+        self._shared = {}
+        for name in self.shared:
+            size = self.objectives[0].slices[name].stop - self.objectives[0].slices[name].start
+            self._shared[name] = slice(k, k + size)
+            k += size
+        self.size = k
+
+    def x0(self) -> np.ndarray:
+        x = np.empty(self.size)
+        for obj, own, sl in zip(self.objectives, self._own, self._frame):
+            x[sl] = obj.x0()[own]
+        for name, sl in self._shared.items():  # the frames' mean as the common start
+            x[sl] = np.mean([obj.x0()[obj.slices[name]] for obj in self.objectives], axis=0)
+        return x
+
+    def parts(self, x):
+        """Every frame's full parameter vector ``x_t`` at ``x``."""
+        out = []
+        for obj, own, sl in zip(self.objectives, self._own, self._frame):
+            xt = np.empty(obj.size)
+            xt[own] = x[sl]
+            for name, gsl in self._shared.items():
+                xt[obj.slices[name]] = x[gsl]
+            out.append(xt)
+        return out
+
+    def coupling_values(self, x) -> dict:
+        """Each coupling term's value at ``x`` (for the report)."""
+        Vs = np.stack([obj.state(p)["V"] for obj, p in zip(self.objectives, self.parts(x))])
+        return {type(c).__name__: float(c(Vs)[0]) for c in self.couplings}
+
+    def __call__(self, x):
+        parts = self.parts(x)
+        evals = [obj.evaluate(p) for obj, p in zip(self.objectives, parts)]
+        value = float(sum(e[0] for e in evals))
+        Vs = np.stack([e[1]["V"] for e in evals])
+        extra = np.zeros_like(Vs)
+        for term in self.couplings:
+            v, dVs = term(Vs)
+            value += v
+            extra += dVs
+        g = np.zeros(self.size)
+        for k, (obj, p, (_, s, cot)) in enumerate(zip(self.objectives, parts, evals)):
+            cot = dict(cot)
+            cot["V"] = cot["V"] + extra[k] if "V" in cot else extra[k]
+            gt = obj.gradient(p, s, cot)
+            g[self._frame[k]] = gt[self._own[k]]
+            for name, gsl in self._shared.items():
+                g[gsl] += gt[obj.slices[name]]
+        return value, g
+
+    def update(self, x) -> None:
+        """Store every frame's blocks at ``x``."""
+        for obj, p in zip(self.objectives, self.parts(x)):
+            obj.update(p)
+
+
+def _same_layout(objectives, name) -> bool:
+    """Whether every objective has block ``name`` free with one layout (shifts: the same slices and gauge)."""
+    blocks = [next((b for b in obj.blocks if b.name == name), None) for obj in objectives]
+    if any(b is None or not b.free or name not in obj.slices for b, obj in zip(blocks, objectives)):
+        return False
+    b0 = blocks[0]
+    for b in blocks[1:]:
+        if b.size != b0.size:
+            return False
+        if hasattr(b0, "index") and not (np.array_equal(b.index, b0.index) and np.allclose(b.C, b0.C)):
+            return False
+    return True
