@@ -12,7 +12,7 @@ cycle's mean), ``frame_by_frame`` (the warm-started fits alone, each holding the
 to frame 0's), ``free`` (as ``joint`` without incompressibility); with ``--shift-mm`` the
 short-axis slices carry breath-hold shifts (the same in every frame), which ``joint``
 estimates once for all frames and ``frame_by_frame`` per frame (``shift_error_mm``: RMS over
-slices and frames of estimated minus true); then one line for a cold
+the shifted slices and the frames of estimated minus true); then one line for a cold
 single-frame fit of the ED frame (the cost reference), and the ratio of the cycle's time to it.
 
 * ``cavity_error_pct_max``: largest relative error of the fitted cavity volume over the frames;
@@ -72,9 +72,11 @@ def main(argv=None):
         rep = res.report()
         fitted = np.array([f["cavity_ml"] for f in rep["frames"]])
         shift_err = None
-        if args.shift_mm > 0:  # RMS over slices and frames of estimated minus true (absolute: the LAX fix the gauge)
-            est = np.array([[row["shift_world_mm"] for row in r.shifts["slices"][:10]] for r in res.results])
-            shift_err = round(float(np.sqrt(np.mean(np.sum((est - true_shifts[None]) ** 2, axis=2)))), 3)
+        if args.shift_mm > 0:  # RMS over the shifted slices and the frames of estimated minus true (absolute:
+            # the long-axis slices fix the gauge); slices without myocardium are not shifted and not counted
+            err = [np.subtract(row["shift_world_mm"], true_shifts[row["slice"]])
+                   for r in res.results for row in r.shifts["slices"] if row["shifted"]]
+            shift_err = round(float(np.sqrt(np.mean(np.sum(np.square(err), axis=1)))), 3)
         print(json.dumps({
             "name": f"cycle/{setting}", "frames": args.frames, "views": "sax10@10mm+lax2",
             **({"smoothness": args.smoothness, "joint_maxeval": cycle_fit.JOINT_STAGE.maxeval}
