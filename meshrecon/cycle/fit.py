@@ -54,8 +54,10 @@ WARM_STAGES = (
     Stage("ghd-all", -1, 0.75, 10000, 60),
     Stage("ghd-fine", -1, 0.4, 14000, 80),
 )
-#: The joint refinement: all modes of every frame at the finest band, from the frame-by-frame fits.
-JOINT_STAGE = Stage("joint", -1, 0.4, 10000, 40)
+#: The joint refinement: all modes of every frame, from the frame-by-frame fits. Its band and
+#: sample points are each frame's last stage's (the same subsample: the joint objective is the
+#: frames' own last objectives plus the couplings); ``maxeval`` is the budget of the one joint run.
+JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 40)
 #: Default weight of the temporal smoothness in the joint refinement.
 JOINT_SMOOTHNESS = 3e-3
 
@@ -170,10 +172,12 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
     """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
     problems = []
     for setup, state, stages, _ in fits:
-        # the frame's own objective at the finest band, without the hold to frame 0's volume
-        # (the cycle's incompressibility term below replaces it)
+        # the frame's own last objective (same band, same subsample: the same seed index), without
+        # the hold to frame 0's volume (the cycle's incompressibility term below replaces it)
+        last = setup.options.stages[-1]
         own = replace(setup, options=replace(setup.options, myocardial_volume_ml=None))
-        problems.append(stage_problem(own, len(stages), JOINT_STAGE, state))
+        stage = replace(JOINT_STAGE, softness=last.softness, max_points=last.max_points)
+        problems.append(stage_problem(own, len(stages) - 1, stage, state))
     couplings = []
     if smoothness_weight > 0:
         couplings.append(TemporalSmoothnessTerm(smoothness_weight, periodic))
@@ -191,11 +195,11 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
         setup = fit[0]
         if prob.shifts is not None:
             setup.shift_model.keep(prob.shifts)
-        rec = stage_record(setup, JOINT_STAGE, prob, res)
+        rec = stage_record(setup, replace(JOINT_STAGE, softness=setup.options.stages[-1].softness), prob, res)
         rec.update(joint=True, frames=len(fits), coupling=coupled, seconds=round(seconds, 3))
         fit[2].append(rec)
         fit[3] += seconds / len(fits)
-    return (f"joint refinement: {len(fits)} frames together at the {JOINT_STAGE.softness:g} mm band, "
+    return (f"joint refinement: {len(fits)} frames together at the {fits[0][0].options.stages[-1].softness:g} mm band, "
             f"{res.nfev} evaluations, {'converged' if res.success else 'stopped at its budget'}; temporal "
             f"smoothness weight {smoothness_weight:g}{' (periodic)' if periodic else ''}"
             + (f", myocardial volume held to the cycle's mean (weight {options.incompressibility_weight:g})"
