@@ -96,7 +96,8 @@ def main(argv=None):
             "gls_mid_error": round(abs(rep["gls_mid_pct"] - float(exact["gls_mid"].min())), 3),
             "gcs_mid_error": round(abs(rep["gcs_mid_pct"] - float(exact["gcs_mid"].min())), 3),
             "stages_at_budget": sum(len(f["stages_at_budget"]) for f in rep["frames"]),
-            **({"shift_mm": args.shift_mm, "shift_error_mm": shift_err} if args.shift_mm > 0 else {}),
+            **({"shift_mm": args.shift_mm, "shift_error_mm": shift_err,
+                "shifts_shared": any("shifts shared by all frames" in n for n in res.notes)} if args.shift_mm > 0 else {}),
         }), flush=True)
     print(json.dumps({"name": "cycle/cold_single_frame", "seconds": round(cold_s, 2),
                       "evaluations": cold.report()["evaluations"]}), flush=True)

@@ -176,7 +176,8 @@ def _cmd_cycle(args) -> int:
                 print(f"meshrecon: warning: frame {frames[k]}: {w}", file=sys.stderr)
 
     result = fit_cycle(views, options, frames=frames, ed=args.ed, es=args.es, time_step_ms=step, progress=progress,
-                       joint=not args.no_joint, periodic=args.periodic, smoothness_weight=args.smoothness)
+                       joint=not args.no_joint, periodic=args.periodic, smoothness_weight=args.smoothness,
+                       volume_band_pct=args.volume_band)
     if not args.quiet:
         for note in result.notes:
             if note.startswith("joint refinement"):
@@ -489,6 +490,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the frames cover one whole cycle: the temporal smoothness wraps from the last to the first")
     cy.add_argument("--smoothness", type=float, default=JOINT_SMOOTHNESS,
                     help=f"weight of the temporal smoothness in the joint refinement (default {JOINT_SMOOTHNESS:g}; 0: none)")
+    cy.add_argument("--volume-band", type=float, metavar="PCT",
+                    help="hold every frame's myocardial volume within PCT %% of the cycle's mean by MMA constraints in "
+                         "the joint refinement (default: a penalty)")
     cy.add_argument("--no-animation", action="store_true", help="do not write animation.gif")
     cy.add_argument("--quiet", action="store_true", help="no per-frame progress")
     cy.add_argument("--force", action="store_true", help="replace an existing output folder")

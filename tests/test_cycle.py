@@ -99,3 +99,10 @@ def test_fit_cycle_and_warm_start_arguments_are_checked(ed):
             FitOptions(myo=2, myocardial_volume_ml=bad_value)
     with pytest.raises(ValueError, match="incompressibility_weight"):
         FitOptions(myo=2, incompressibility_weight=-1.0)
+    for band in (0.0, -1.0):
+        with pytest.raises(ValueError, match="volume_band_pct"):
+            fit_cycle(views, FitOptions(myo=2), frames=[0, 1], volume_band_pct=band)
+    with pytest.raises(ValueError, match="volume_band_pct: expected a band below 50 %"):
+        fit_cycle(views, FitOptions(myo=2), frames=[0, 1], volume_band_pct=60.0)
+    with pytest.raises(ValueError, match="smoothness_weight"):
+        fit_cycle(views, FitOptions(myo=2), frames=[0, 1], smoothness_weight=-1.0)

@@ -123,17 +123,21 @@ def test_joint_refinement_runs_and_reports(cycle_views):
     assert rep["es_frame"] == int(np.argmin(cav))
 
 
+def _shift_objectives(views, frames):
+    options = FitOptions(myo=2, cavity=1, rv=3, faces=800, modes=9, max_points=2000)
+    objs = []
+    for f in frames:
+        setup = fit_setup([v[f] for v in views], options)
+        assert setup.shift_model is not None
+        objs.append(stage_problem(setup, 5, replace(JOINT_STAGE, max_points=1500), initial_state(setup)).objective)
+    return objs
+
+
 def test_shifts_are_shared_by_the_frames_of_a_slice(ed):
     """One set of breath-hold shifts for all frames: in ``x`` once, its gradient summed over frames."""
     ph = cardiac_cycle(ed, 4)
     views = [cine_stack(ph, n_slices=6, shift_mm=2.0, seed=1), cine_lax(ph, "4ch")]
-    options = FitOptions(myo=2, cavity=1, rv=3, faces=800, modes=9, max_points=2000)
-    objs = []
-    for f in range(3):
-        setup = fit_setup([v[f] for v in views], options)
-        assert setup.shift_model is not None
-        state = initial_state(setup)
-        objs.append(stage_problem(setup, 5, replace(JOINT_STAGE, max_points=1500), state).objective)
+    objs = _shift_objectives(views, range(3))
     joint = CycleObjective(objs, [TemporalSmoothnessTerm(0.05)], shared=("shifts",))
     assert joint.shared == ["shifts"]
     n_shift = objs[0].slices["shifts"].stop - objs[0].slices["shifts"].start
@@ -143,6 +147,69 @@ def test_shifts_are_shared_by_the_frames_of_a_slice(ed):
     for p, o in zip(parts[1:], objs[1:]):  # every frame sees the same shifts
         np.testing.assert_array_equal(p[o.slices["shifts"]], parts[0][objs[0].slices["shifts"]])
     check_gradient(joint, x, n_directions=4, full=False, rel_step=1e-6, taylor_rel_step=1e-3).raise_if_failed()
-    # frames whose shifted slices differ cannot share: each keeps its own
-    objs[1].shifts.index = objs[1].shifts.index[:-1]
-    assert CycleObjective(objs, [], shared=("shifts",)).shared == []
+
+
+def test_shifts_are_shared_slice_by_slice_when_a_slice_empties(ed):
+    # at end-systole the base descends out of a basal slice: that frame has one shifted slice fewer;
+    # with long-axis references (no gauge projection) the frames still share every slice's shift
+    ph = cardiac_cycle(ed, 25)
+    sax = cine_stack(ph, n_slices=10, slice_spacing=10.0, shift_mm=2.0, seed=3)
+    objs = _shift_objectives([sax, cine_lax(ph, "4ch")], [0, 9])
+    sizes = [o.shifts.index.size for o in objs]
+    assert sizes[0] == sizes[1] + 1
+    joint = CycleObjective(objs, [], shared=("shifts",))
+    assert joint.shared == ["shifts"] and joint._shared["shifts"].stop - joint._shared["shifts"].start == 2 * sizes[0]
+    x = joint.x0() + 0.05 * np.random.default_rng(1).normal(size=joint.size)
+    p0, p9 = joint.parts(x)
+    s0 = p0[objs[0].slices["shifts"]].reshape(-1, 2)
+    s9 = p9[objs[1].slices["shifts"]].reshape(-1, 2)
+    common = np.isin(objs[0].shifts.index, objs[1].shifts.index)
+    np.testing.assert_array_equal(s0[common], s9)  # the same shift for a slice in both frames
+    check_gradient(joint, x, n_directions=3, full=False, rel_step=1e-6, taylor_rel_step=1e-3).raise_if_failed()
+    # without long-axis slices each frame's gauge projects over its own slices: not shareable
+    alone = _shift_objectives([sax], [0, 9])
+    assert CycleObjective(alone, [], shared=("shifts",)).shared == []
+
+
+def _small_joint(cycle_views, n_frames=3, couplings=()):
+    _, views = cycle_views
+    options = FitOptions(myo=2, cavity=1, rv=3, faces=800, modes=16, max_points=2000)
+    objs, rng = [], np.random.default_rng(3)
+    for f in range(n_frames):
+        setup = fit_setup([v[f] for v in views], options)
+        state = initial_state(setup)
+        state.modes.phi = 0.5 * rng.normal(size=state.modes.phi.shape)
+        objs.append(stage_problem(setup, 5, replace(JOINT_STAGE, max_points=1500), state).objective)
+    return CycleObjective(objs, list(couplings)), objs[0].terms[0].F
+
+
+def test_volume_band_constraints_and_their_gradients(cycle_views):
+    from meshrecon.cycle.joint import CycleVolumeBand
+
+    joint, F = _small_joint(cycle_views)
+    band = CycleVolumeBand(joint, F, 0.01)
+    cons = band.constraints()
+    assert len(cons) == 6 and cons[0].name == "volume_frame0_high"
+    x = joint.x0()
+    vols = np.array([enclosed_volume(o.state(p)["V"], F) for o, p in zip(joint.objectives, joint.parts(x))])
+    r, _ = band.ratio(x, 1)
+    assert r == pytest.approx(vols[1] / vols.mean(), rel=1e-12)
+    assert cons[2].fun(x)[0] == pytest.approx(r - 1 - 0.01) and cons[3].fun(x)[0] == pytest.approx(1 - r - 0.01)
+    for t in range(3):
+        check_gradient(lambda z, t=t: band.ratio(z, t), x, n_directions=3, full=False, rel_step=1e-6,
+                       taylor_rel_step=1e-3).raise_if_failed()
+
+
+def test_mma_keeps_every_frame_in_the_volume_band(cycle_views):
+    from meshrecon.cycle.joint import CycleVolumeBand
+    from meshrecon.fitting.optimize import minimize
+
+    joint, F = _small_joint(cycle_views, couplings=[TemporalSmoothnessTerm(0.05)])
+    x0 = joint.x0()
+    probe = CycleVolumeBand(joint, F, 0.0)
+    spread = max(abs(probe.ratio(x0, t)[0] - 1) for t in range(3))
+    band = CycleVolumeBand(joint, F, spread + 0.002)  # a band just around the start's volumes
+    assert all(c.fun(x0)[0] <= 0 for c in band.constraints())
+    res = minimize(joint, x0, method="mma", maxeval=12, constraints=band.constraints())
+    assert res.fun < joint(x0)[0]
+    assert all(v <= 1e-6 for v in res.constraint_values.values()), res.constraint_values

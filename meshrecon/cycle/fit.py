@@ -35,7 +35,7 @@ from ..fitting.optimize import minimize
 from ..fitting.options import FTOL_REL, FitOptions, Stage
 from ..fitting.terms import cavity_volume
 from ..geometry import enclosed_volume
-from .joint import CycleIncompressibilityTerm, CycleObjective, TemporalSmoothnessTerm
+from .joint import CycleIncompressibilityTerm, CycleObjective, CycleVolumeBand, TemporalSmoothnessTerm
 from .segments import segmental_analysis
 from .strain import global_strains, wall_lengths
 
@@ -168,7 +168,7 @@ def _peak(x) -> float:
     return float(x[np.nanargmax(np.abs(x))])
 
 
-def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weight) -> str:
+def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, band_pct=None) -> str:
     """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
     problems = []
     for setup, state, stages, _ in fits:
@@ -178,16 +178,24 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
         own = replace(setup, options=replace(setup.options, myocardial_volume_ml=None))
         stage = replace(JOINT_STAGE, softness=last.softness, max_points=last.max_points)
         problems.append(stage_problem(own, len(stages) - 1, stage, state))
-    couplings = []
-    if smoothness_weight > 0:
-        couplings.append(TemporalSmoothnessTerm(smoothness_weight, periodic))
-    if incompressibility and options.incompressibility_weight > 0:
-        couplings.append(CycleIncompressibilityTerm(fits[0][0].template.F, options.incompressibility_weight))
+    F = fits[0][0].template.F
+    couplings = [TemporalSmoothnessTerm(smoothness_weight, periodic)] if smoothness_weight > 0 else []
     # a breath-hold shifts all frames of a slice alike: one set of shifts for the whole cycle
     joint = CycleObjective([p.objective for p in problems], couplings, shared=("shifts",))
+    constraints, volume = [], ""
+    if incompressibility and band_pct is not None:
+        band = CycleVolumeBand(joint, F, band_pct / 100.0)
+        x0 = joint.x0()
+        if all(c.fun(x0)[0] <= 0 for c in band.constraints()):
+            constraints, volume = band.constraints(), f", myocardial volume within +-{band_pct:g} % of the cycle's mean (MMA)"
+        else:
+            volume = f"; the start is outside the +-{band_pct:g} % volume band, so the penalty holds it instead"
+    if incompressibility and not constraints and options.incompressibility_weight > 0:
+        joint.couplings.append(CycleIncompressibilityTerm(F, options.incompressibility_weight))
+        volume += f", myocardial volume held to the cycle's mean (weight {options.incompressibility_weight:g})"
     t0 = time.perf_counter()
-    res = minimize(joint, joint.x0(), method="lbfgs", maxeval=JOINT_STAGE.maxeval,
-                   ftol_rel=FTOL_REL, progress="joint" if options.progress else False)
+    res = minimize(joint, joint.x0(), method="mma" if constraints else "lbfgs", maxeval=JOINT_STAGE.maxeval,
+                   ftol_rel=FTOL_REL, constraints=constraints, progress="joint" if options.progress else False)
     joint.update(res.x)
     seconds = time.perf_counter() - t0
     coupled = joint.coupling_values(res.x)
@@ -201,16 +209,15 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
         fit[3] += seconds / len(fits)
     return (f"joint refinement: {len(fits)} frames together at the {fits[0][0].options.stages[-1].softness:g} mm band, "
             f"{res.nfev} evaluations, {'converged' if res.success else 'stopped at its budget'}; temporal "
-            f"smoothness weight {smoothness_weight:g}{' (periodic)' if periodic else ''}"
-            + (f", myocardial volume held to the cycle's mean (weight {options.incompressibility_weight:g})"
-               if incompressibility else "")
+            f"smoothness weight {smoothness_weight:g}{' (periodic)' if periodic else ''}" + volume
             + ("; slice shifts shared by all frames" if "shifts" in joint.shared else
                "; slice shifts per frame" if any(p.shifts is not None and p.shifts.block.free for p in problems) else ""))
 
 
 def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es: int | None = None,
               time_step_ms: float | None = None, incompressibility: bool = True, joint: bool = True,
-              periodic: bool = False, smoothness_weight: float = JOINT_SMOOTHNESS, progress=None) -> CycleResult:
+              periodic: bool = False, smoothness_weight: float = JOINT_SMOOTHNESS, volume_band_pct: float | None = None,
+              progress=None) -> CycleResult:
     """Fit every selected frame of a cine study.
 
     Parameters
@@ -239,6 +246,11 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
         The frames cover a whole cycle: the smoothness wraps from the last frame to the first.
     smoothness_weight : float
         Weight of the temporal smoothness (per mm^2 of mean squared second difference).
+    volume_band_pct : float, optional
+        With ``incompressibility``: hold every frame's myocardial volume within this many
+        percent of the cycle's mean by MMA constraints in the joint refinement
+        (:class:`~meshrecon.cycle.joint.CycleVolumeBand`) instead of the penalty. A start
+        outside the band falls back to the penalty (noted in the report).
     progress : callable, optional
         Called as ``progress(k, n, result)`` after every frame (``result`` is the frame's
         frame-by-frame fit, before the joint refinement).
@@ -259,6 +271,10 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
         if v is not None and v not in frames:
             raise ValueError(f"{name}: frame {v} is not among the fitted frames {frames[0]}..{frames[-1]}")
     smoothness_weight = as_positive_float(smoothness_weight, "smoothness_weight", allow_zero=True)
+    if volume_band_pct is not None:
+        volume_band_pct = as_positive_float(volume_band_pct, "volume_band_pct")
+        if volume_band_pct >= 50:
+            raise ValueError(f"volume_band_pct: expected a band below 50 %, got {volume_band_pct}")
     t0 = time.perf_counter()
     warm = replace(options, stages=WARM_STAGES)
     fits, start = [], None  # per frame: (setup, state, stage records, seconds)
@@ -276,7 +292,7 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
             progress(k, len(frames), r)
     notes = []
     if joint:
-        notes.append(_refine_jointly(fits, options, incompressibility, periodic, smoothness_weight))
+        notes.append(_refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, volume_band_pct))
     results = [fit_result(*fit) for fit in fits]
     t = results[0].template
     cav = np.array([cavity_volume(r.V, t)[0] for r in results])

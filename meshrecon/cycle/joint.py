@@ -17,7 +17,8 @@ parameter vectors one after the other, and two coupling terms on the frames' ver
   (``w`` is the weight per frame pair at 25 frames);
 * :class:`CycleIncompressibilityTerm` ``I = w sum_t (vol_t / mean(vol) - 1)^2`` of the
   myocardial (wall) volumes: every frame's held to the mean over the cycle (the paper's
-  weak incompressibility, eq. 9, without a privileged reference frame).
+  weak incompressibility, eq. 9, without a privileged reference frame); or, as real
+  constraints for MMA, :class:`CycleVolumeBand`: every frame's within ``+-band`` of the mean.
 
 Each term returns its value and one vertex cotangent per frame; :class:`CycleObjective` adds
 them to the frames' own cotangents and pulls each back through its frame's blocks (the chain
@@ -40,8 +41,8 @@ import numpy as np
 
 from ..geometry import enclosed_volume, enclosed_volume_vjp
 
-__all__ = ["TemporalSmoothnessTerm", "CycleIncompressibilityTerm", "CycleObjective", "second_difference",
-           "REFERENCE_FRAMES"]
+__all__ = ["TemporalSmoothnessTerm", "CycleIncompressibilityTerm", "CycleVolumeBand", "CycleObjective",
+           "second_difference", "REFERENCE_FRAMES"]
 
 #: Frame count at which the smoothness weight is the plain weight per frame pair.
 REFERENCE_FRAMES = 25
@@ -117,42 +118,61 @@ class CycleObjective:
     couplings : list
         Terms called as ``term(Vs) -> (value, (T, n, 3) cotangents)``.
     shared : sequence of str
-        Blocks (by name, e.g. ``"shifts"``) that every frame shares: one copy in ``x``, seen
-        by every frame, its gradient the sum of the frames'. A block is shared only when every
-        frame has it free with the same layout (:attr:`shared` lists those that are).
+        Blocks (by name, e.g. ``"shifts"``) that the frames share: one copy in ``x``, seen by
+        every frame, its gradient the sum of the frames'. Slice shifts are shared slice by
+        slice: ``x`` holds the shifts of every slice that any frame shifts, and each frame reads
+        those of its own shifted slices (a slice without myocardium at end-systole is a
+        reference in that frame only). Shared only where the layouts agree: the same shifted
+        slices in every frame, or no gauge projection (long-axis references present); other
+        blocks need one size. :attr:`shared` lists those that are.
 
     Notes
     -----
     ``x`` is every frame's own parameters in time order, then each shared block once. With
-    ``x_t = (own_t, shared)``, ``df/d own_t = (df_t/dx_t)[own]`` and
-    ``df/d shared = sum_t (df_t/dx_t)[shared]``.
+    ``x_t = (own_t, S_t shared)`` (``S_t`` selects frame ``t``'s entries),
+    ``df/d own_t = (df_t/dx_t)[own]`` and ``df/d shared = sum_t S_t^T (df_t/dx_t)[shared]``.
     """
 
     def __init__(self, objectives, couplings, shared=()):
         self.objectives = list(objectives)
         self.couplings = list(couplings)
-        self.shared = [name for name in shared if _same_layout(self.objectives, name)]
+        maps = {name: _share_map(self.objectives, name) for name in shared}
+        self.shared = [name for name in shared if maps[name] is not None]
         self._own, self._frame, k = [], [], 0
         for obj in self.objectives:
             own = np.ones(obj.size, bool)
             for name in self.shared:
-                own[obj.slices[name]] = False
+                if name in obj.slices:
+                    own[obj.slices[name]] = False
             self._own.append(np.flatnonzero(own))
             self._frame.append(slice(k, k + self._own[-1].size))
             k += self._own[-1].size
-        self._shared = {}
+        self._shared, self._maps = {}, {}
         for name in self.shared:
-            size = self.objectives[0].slices[name].stop - self.objectives[0].slices[name].start
+            size, self._maps[name] = maps[name]
             self._shared[name] = slice(k, k + size)
             k += size
         self.size = k
+
+    def scatter(self, k, gt, g) -> None:
+        """Add frame ``k``'s gradient ``gt`` (over its ``x_k``) into ``g`` (over ``x``)."""
+        obj = self.objectives[k]
+        g[self._frame[k]] += gt[self._own[k]]
+        for name, gsl in self._shared.items():
+            if name in obj.slices:
+                np.add.at(g[gsl], self._maps[name][k], gt[obj.slices[name]])
 
     def x0(self) -> np.ndarray:
         x = np.empty(self.size)
         for obj, own, sl in zip(self.objectives, self._own, self._frame):
             x[sl] = obj.x0()[own]
         for name, sl in self._shared.items():  # the frames' mean as the common start
-            x[sl] = np.mean([obj.x0()[obj.slices[name]] for obj in self.objectives], axis=0)
+            total, count = np.zeros(sl.stop - sl.start), np.zeros(sl.stop - sl.start)
+            for obj, pos in zip(self.objectives, self._maps[name]):
+                if name in obj.slices:
+                    np.add.at(total, pos, obj.x0()[obj.slices[name]])
+                    np.add.at(count, pos, 1.0)
+            x[sl] = total / np.maximum(count, 1.0)
         return x
 
     def parts(self, x):
@@ -162,7 +182,8 @@ class CycleObjective:
             xt = np.empty(obj.size)
             xt[own] = x[sl]
             for name, gsl in self._shared.items():
-                xt[obj.slices[name]] = x[gsl]
+                if name in obj.slices:
+                    xt[obj.slices[name]] = x[gsl][self._maps[name][len(out)]]
             out.append(xt)
         return out
 
@@ -185,10 +206,7 @@ class CycleObjective:
         for k, (obj, p, (_, s, cot)) in enumerate(zip(self.objectives, parts, evals)):
             cot = dict(cot)
             cot["V"] = cot["V"] + extra[k] if "V" in cot else extra[k]
-            gt = obj.gradient(p, s, cot)
-            g[self._frame[k]] = gt[self._own[k]]
-            for name, gsl in self._shared.items():
-                g[gsl] += gt[obj.slices[name]]
+            self.scatter(k, obj.gradient(p, s, cot), g)
         return value, g
 
     def update(self, x) -> None:
@@ -197,15 +215,80 @@ class CycleObjective:
             obj.update(p)
 
 
-def _same_layout(objectives, name) -> bool:
-    """Whether every objective has block ``name`` free with one layout (shifts: the same slices and gauge)."""
-    blocks = [next((b for b in obj.blocks if b.name == name), None) for obj in objectives]
-    if any(b is None or not b.free or name not in obj.slices for b, obj in zip(blocks, objectives)):
-        return False
-    b0 = blocks[0]
-    for b in blocks[1:]:
-        if b.size != b0.size:
-            return False
-        if hasattr(b0, "index") and not (np.array_equal(b.index, b0.index) and np.allclose(b.C, b0.C)):
-            return False
-    return True
+def _share_map(objectives, name):
+    """``(size, positions)`` of a block shared by the frames: ``positions[k]`` maps frame ``k``'s
+    entries of block ``name`` into the shared vector; None when the layouts cannot be shared."""
+    blocks = [next((b for b in obj.blocks if b.name == name and b.free and name in obj.slices), None)
+              for obj in objectives]
+    present = [b for b in blocks if b is not None]
+    if len(present) < 2:
+        return None
+    if not all(hasattr(b, "index") for b in present):  # a block without slices: one layout, one size
+        if len(present) < len(blocks) or any(b.size != present[0].size for b in present):
+            return None
+        return present[0].size, [np.arange(b.size) for b in blocks]
+    same = all(np.array_equal(b.index, present[0].index) and np.allclose(b.C, present[0].C) for b in present)
+    if not same and not all(np.allclose(b.C, np.eye(b.C.shape[0])) for b in present):
+        return None  # gauge projections over different slice sets: the same x would mean different shifts
+    union = np.unique(np.concatenate([b.index for b in present]))
+    positions = []
+    for b in blocks:
+        if b is None:
+            positions.append(np.zeros(0, np.int64))
+            continue
+        p = np.searchsorted(union, b.index)
+        positions.append(np.stack([2 * p, 2 * p + 1], axis=1).ravel())
+    return 2 * union.size, positions
+
+
+class CycleVolumeBand:
+    """MMA constraints ``|vol_t / mean(vol) - 1| <= band`` for every frame ``t`` of a :class:`CycleObjective`.
+
+    The hard form of :class:`CycleIncompressibilityTerm`: ``2 T`` inequalities ``c(x) <= 0``,
+    ``c_t^+ = vol_t / m - 1 - band`` and ``c_t^- = 1 - vol_t / m - band`` with ``m`` the mean.
+    ``d(vol_t / m)/d vol_k = delta_tk / m - vol_t / (T m^2)``; each frame's ``d vol_k / dx_k`` is
+    computed once per ``x`` (by its frame's pull-back) and every constraint combines them.
+    """
+
+    def __init__(self, joint: CycleObjective, F: np.ndarray, band: float):
+        self.joint, self.F, self.band = joint, np.asarray(F), float(band)
+        self._key, self._cache = None, None
+
+    def _at(self, x):
+        key = x.tobytes()
+        if key != self._key:
+            vols, grads = [], []
+            for k, (obj, p) in enumerate(zip(self.joint.objectives, self.joint.parts(x))):
+                s = obj.state(p)
+                vols.append(enclosed_volume(s["V"], self.F))
+                g = np.zeros(self.joint.size)
+                self.joint.scatter(k, obj.gradient(p, s, {"V": enclosed_volume_vjp(s["V"], self.F)}), g)
+                grads.append(g)
+            self._key, self._cache = key, (np.array(vols), np.stack(grads))
+        return self._cache
+
+    def ratio(self, x, t):
+        """``vol_t / mean(vol)`` and its gradient."""
+        vols, grads = self._at(x)
+        T, m = vols.size, float(vols.mean())
+        coef = -vols[t] / (T * m * m) * np.ones(T)
+        coef[t] += 1.0 / m
+        return float(vols[t] / m), coef @ grads
+
+    def constraints(self) -> list:
+        """The ``2 T`` constraints, for :func:`meshrecon.fitting.optimize.minimize` with ``method="mma"``."""
+        from ..fitting.optimize import Constraint
+
+        out = []
+        for t in range(len(self.joint.objectives)):
+            def upper(x, t=t):
+                r, g = self.ratio(np.asarray(x, float), t)
+                return r - 1.0 - self.band, g
+
+            def lower(x, t=t):
+                r, g = self.ratio(np.asarray(x, float), t)
+                return 1.0 - r - self.band, -g
+
+            out += [Constraint(upper, f"volume_frame{t}_high", tol=1e-6),
+                    Constraint(lower, f"volume_frame{t}_low", tol=1e-6)]
+        return out
