@@ -68,3 +68,10 @@ def test_benchmark_writes_markdown_and_csv(tmp_path, capsys):
     sm = next(r for r in rows if r["method"] == "Interp+MC+SM")
     assert float(ghd["dice_3d"]) >= float(sm["dice_3d"]) + 0.05 and float(ghd["gar"]) >= 0.9
     assert "| sparse-5 | GHD+DVS |" in md
+
+
+def test_benchmark_rows_refuse_an_unknown_method():
+    from meshrecon.evaluation.comparison import comparison_rows
+
+    with pytest.raises(ValueError, match="method"):
+        comparison_rows(methods=["GHD+DVS (paper)"])
