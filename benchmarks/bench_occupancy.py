@@ -86,7 +86,7 @@ def main():
         info = {k: v for k, v in compiled_info().items() if k != "available"}
         for name in args.models:
             m = models[name]
-            dipoles._PLANS.clear()  # each timed call builds its tree (no reuse between repeats)
+            # each timed call builds its tree (no reuse between repeats)
             sec = best_of(lambda: (dipoles._PLANS.clear(), value_and_gradient(m, V, F, P, y)), args.repeat)[0]
             times[name].append(sec)
             kind, _, method = name.partition("/")

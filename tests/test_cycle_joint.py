@@ -213,3 +213,24 @@ def test_mma_keeps_every_frame_in_the_volume_band(cycle_views):
     res = minimize(joint, x0, method="mma", maxeval=12, constraints=band.constraints())
     assert res.fun < joint(x0)[0]
     assert all(v <= 1e-6 for v in res.constraint_values.values()), res.constraint_values
+
+
+def test_joint_refinement_picks_the_band_or_falls_back_to_the_penalty(cycle_views, monkeypatch):
+    from meshrecon.cycle import fit as cycle_fit
+
+    monkeypatch.setattr(cycle_fit, "JOINT_STAGE", replace(JOINT_STAGE, maxeval=6))
+    _, views = cycle_views
+    options = FitOptions(myo=2, cavity=1, rv=3, faces=800, modes=9, max_points=1500, shifts="none")
+
+    def fits():
+        out = []
+        for f in range(3):
+            setup = fit_setup([v[f] for v in views], options)
+            out.append([setup, initial_state(setup), [], 0.0])
+        return out
+
+    wide = cycle_fit._refine_jointly(fits(), options, True, False, 1e-3, band_pct=40.0)
+    assert "within +-40 % of the cycle's mean (MMA)" in wide
+    narrow = cycle_fit._refine_jointly(fits(), options, True, False, 1e-3, band_pct=1e-6)
+    assert "outside the +-1e-06 % volume band, so the penalty holds it instead" in narrow
+    assert "held to the cycle's mean (weight 20)" in narrow

@@ -170,24 +170,24 @@ def _peak(x) -> float:
 
 def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, band_pct=None) -> str:
     """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
-    problems = []
+    problems, joint_stages = [], []
     for setup, state, stages, _ in fits:
         # the frame's own last objective (same band, same subsample: the same seed index), without
         # the hold to frame 0's volume (the cycle's incompressibility term below replaces it)
         last = setup.options.stages[-1]
         own = replace(setup, options=replace(setup.options, myocardial_volume_ml=None))
-        stage = replace(JOINT_STAGE, softness=last.softness, max_points=last.max_points)
-        problems.append(stage_problem(own, len(stages) - 1, stage, state))
+        joint_stages.append(replace(JOINT_STAGE, softness=last.softness, max_points=last.max_points))
+        problems.append(stage_problem(own, len(stages) - 1, joint_stages[-1], state))
     F = fits[0][0].template.F
     couplings = [TemporalSmoothnessTerm(smoothness_weight, periodic)] if smoothness_weight > 0 else []
     # a breath-hold shifts all frames of a slice alike: one set of shifts for the whole cycle
     joint = CycleObjective([p.objective for p in problems], couplings, shared=("shifts",))
     constraints, volume = [], ""
     if incompressibility and band_pct is not None:
-        band = CycleVolumeBand(joint, F, band_pct / 100.0)
+        band = CycleVolumeBand(joint, F, band_pct / 100.0).constraints()
         x0 = joint.x0()
-        if all(c.fun(x0)[0] <= 0 for c in band.constraints()):
-            constraints, volume = band.constraints(), f", myocardial volume within +-{band_pct:g} % of the cycle's mean (MMA)"
+        if all(c.fun(x0)[0] <= 0 for c in band):
+            constraints, volume = band, f", myocardial volume within +-{band_pct:g} % of the cycle's mean (MMA)"
         else:
             volume = f"; the start is outside the +-{band_pct:g} % volume band, so the penalty holds it instead"
     if incompressibility and not constraints and options.incompressibility_weight > 0:
@@ -199,15 +199,15 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
     joint.update(res.x)
     seconds = time.perf_counter() - t0
     coupled = joint.coupling_values(res.x)
-    for fit, prob in zip(fits, problems):
+    for fit, prob, stage in zip(fits, problems, joint_stages):
         setup = fit[0]
         if prob.shifts is not None:
             setup.shift_model.keep(prob.shifts)
-        rec = stage_record(setup, replace(JOINT_STAGE, softness=setup.options.stages[-1].softness), prob, res)
+        rec = stage_record(setup, stage, prob, res)
         rec.update(joint=True, frames=len(fits), coupling=coupled, seconds=round(seconds, 3))
         fit[2].append(rec)
         fit[3] += seconds / len(fits)
-    return (f"joint refinement: {len(fits)} frames together at the {fits[0][0].options.stages[-1].softness:g} mm band, "
+    return (f"joint refinement: {len(fits)} frames together at the {joint_stages[0].softness:g} mm band, "
             f"{res.nfev} evaluations, {'converged' if res.success else 'stopped at its budget'}; temporal "
             f"smoothness weight {smoothness_weight:g}{' (periodic)' if periodic else ''}" + volume
             + ("; slice shifts shared by all frames" if "shifts" in joint.shared else

@@ -302,9 +302,8 @@ class DipolePlan:
     Inputs are trusted: the public functions validate them.
     """
 
-    def __init__(self, method: str, n_sources: int, n_queries: int, eps: float, tree=None):
+    def __init__(self, method: str, eps: float, tree=None):
         self.method, self.eps, self.tree = method, eps, tree
-        self.n_sources, self.n_queries = n_sources, n_queries
 
     def _call(self, kind, X, M, Q, *w):
         if self.tree is not None:
@@ -346,7 +345,7 @@ def dipole_plan(X, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: flo
     eps = as_positive_float(eps, "eps")
     chosen = chosen_method(method, X.shape[0], Q.shape[0])
     tree = _tree_plan(X, Q, theta) if chosen == "tree" else None
-    return DipolePlan(chosen, X.shape[0], Q.shape[0], eps, tree)
+    return DipolePlan(chosen, eps, tree)
 
 
 def _tree_plan(X, Q, theta):
