@@ -11,9 +11,11 @@ alone and with the long-axis planes (default options: what a user gets).
 * ``base_tilt_true_deg`` / ``base_tilt_fit_deg``: the base plane's angle to the true long
   axis, of the phantom and of the plane through the fitted mesh's basal rim;
   ``base_normal_error_deg``: the angle between the two base normals;
+* ``base_estimate_error_deg``: the base plane estimated from the labels (the rim's start)
+  against the phantom's; ``base_free``: whether the rim's tilt was fitted (long-axis planes);
 * ``converged_all``: every stage ended by its tolerance; ``stages_at_budget`` the others.
 
-Run: ``python benchmarks/bench_realistic.py [--seeds 0 1 2 3 4 5]``.
+Run: ``python benchmarks/bench_realistic.py [--seeds 0 1 2 3 4 5] [--base fit|none]``.
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ import numpy as np
 
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, fit_labels
+from meshrecon.fitting.base_plane import rim_normal
 from meshrecon.fitting.terms import cavity_volume
 from meshrecon.lv.phantoms import dense_stack, realistic_case
-from meshrecon.lv.template import REGION_BASE
 
 
 def _angle(u, v) -> float:
@@ -36,15 +38,11 @@ def _angle(u, v) -> float:
     return float(np.degrees(np.arccos(min(1.0, c))))
 
 
-def rim_normal(V, template) -> np.ndarray:
-    """Unit normal of the least-squares plane through a fit's basal-rim vertices."""
-    P = V[template.vertex_regions == REGION_BASE]
-    return np.linalg.svd(P - P.mean(axis=0))[2][-1]
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4, 5])
+    ap.add_argument("--base", choices=("fit", "none"), default="fit",
+                    help="the basal rim's block (none: the rim perpendicular to the axis, the previous behaviour)")
     args = ap.parse_args(argv)
     for seed in args.seeds:
         case = realistic_case(seed)
@@ -52,7 +50,7 @@ def main(argv=None):
         truth = dense_stack(ph, spacing=(2.0, 2.0, 2.0))
         for name, vols in (("sax", [case["sax"]]), ("sax+lax", [case["sax"]] + case["lax"])):
             t0 = time.perf_counter()
-            r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
+            r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, base=args.base))
             sec = time.perf_counter() - t0
             rep = r.report()
             cav = cavity_volume(r.V, r.template)[0] / 1000.0
@@ -67,6 +65,9 @@ def main(argv=None):
                 "base_tilt_true_deg": round(_angle(ph.base_normal, ph.long_axis), 2),
                 "base_tilt_fit_deg": round(_angle(n_fit, ph.long_axis), 2),
                 "base_normal_error_deg": round(_angle(n_fit, ph.base_normal), 2),
+                "base_estimate_error_deg": (round(_angle(r.base_plane.normal, ph.base_normal), 2)
+                                            if r.base_plane is not None else None),
+                "base_free": bool(r.base_plane is not None and r.base_plane.pixel_samples > 0),
             }), flush=True)
 
 

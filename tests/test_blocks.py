@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from meshrecon.fitting.blocks import ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
+from meshrecon.fitting.base_plane import base_field
+from meshrecon.fitting.blocks import BaseBlock, ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
 from meshrecon.ghd import harmonic_basis
 from meshrecon.ghd.rotation import quaternion_from_axis_angle
 from meshrecon.testing import check_gradient
@@ -16,12 +17,12 @@ def basis(template_small):
     return harmonic_basis(template_small.V, template_small.F, n_modes=16)
 
 
-def _check(block, upstream, x, rng, name):
+def _check(block, upstream, x, rng, name, fd=FD):
     """<G, block.forward(x)> against block.pullback, with respect to x and to the upstream input."""
     out = block.forward(x, upstream)
     G = rng.standard_normal(out.shape)
     check_gradient(lambda z: (float(np.sum(G * block.forward(z, upstream))), block.pullback(z, upstream, G)[0]), x,
-                   name=name, **FD).raise_if_failed()
+                   name=name, **fd).raise_if_failed()
     if upstream is not None:
         check_gradient(lambda Y: (float(np.sum(G * block.forward(x, Y))), block.pullback(x, Y, G)[1]), upstream,
                        name=name + "/upstream", rel_step=1e-6, full=False).raise_if_failed()
@@ -59,6 +60,19 @@ def test_modes_block(basis, rng):
     assert np.sqrt(np.mean(np.sum(d**2, axis=1))) == pytest.approx(1.0, rel=1e-9)
     held = ModesBlock(basis, phi, 9, free=False)
     assert held.size == 0 and held.pullback(np.zeros(0), None, np.ones((basis.n_vertices, 3)))[0].size == 0
+
+
+def test_base_block(template_small, rng):
+    B = base_field(template_small)
+    block = BaseBlock(B, [1.0, -2.0, 3.0])
+    # linear in x: a large step has no truncation error and keeps the rounding of <G, Y> (~1e3) small
+    _check(block, template_small.V + 0.1, block.x0(), rng, "base", dict(rel_step=1e-2, full=True))
+    x = block.x0()
+    x[1] += 1.0  # one unit of tilt: the rim's septal edge rises 1 mm (the rim's mean radius)
+    d = block.forward(x, template_small.V) - block.forward(block.x0(), template_small.V)
+    assert np.abs(d).max() == pytest.approx(1.0, rel=0.15)
+    held = BaseBlock(B, [1.0, 0, 0], free=False)
+    assert held.size == 0 and held.pullback(np.zeros(0), template_small.V, np.ones_like(template_small.V))[0].size == 0
 
 
 def test_vertices_block(template_small, rng):

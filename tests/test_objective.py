@@ -9,6 +9,7 @@ from meshrecon.fitting import FitOptions
 from meshrecon.fitting.fit import fit_setup, initial_state, stage_problem
 from meshrecon.fitting.mesh_fit import mesh_fit_objective
 from meshrecon.fitting.objective import (
+    BasePriorTerm,
     CavityBoundConstraint,
     CavityVolumeTerm,
     DataTerm,
@@ -96,6 +97,9 @@ def test_priors_and_smoothness(pre, template_small, rng):
     assert v == 0.0 and not cot["modes"].any()  # the constant mode carries no prior
     _check_term(ShiftPriorTerm(3.0, 0.01), {"shifts": rng.standard_normal(10)}, "shift_prior", key="shifts")
     assert ShiftPriorTerm(3.0, 1.0)({"shifts": np.array([3.0, 0.0])})[0] == pytest.approx(1.0)  # one sigma: weight
+    _check_term(BasePriorTerm(np.array([1.0, -2.0, 0.5]), 10.0, 0.01), {"base": rng.standard_normal(3)}, "base_prior",
+                key="base")
+    assert BasePriorTerm(np.zeros(3), 10.0, 0.01)({"base": np.array([0.0, 10.0, 0.0])})[0] == pytest.approx(0.01)
     V0 = template_small.V
     term = SmoothnessTerm(pre, V0, 0.5)
     _check_term(term, {"V": _meshes.deformed_template(template_small)[0]}, "smoothness")
@@ -150,5 +154,7 @@ def test_every_stage_objective_handed_to_the_optimiser(case):
             assert prob.objective.slices.get("shifts") is not None  # the shifts are unknowns of this stage
         if case == "ghd+incompressible":  # the wall-volume term is in every stage with modes
             assert any(type(t).__name__ == "IncompressibilityTerm" for t in prob.objective.terms) == (st.modes != 0)
+        if case == "ghd+lax+mma":  # the long-axis plane shows the base: the rim's lift is free in every stage
+            assert prob.objective.slices.get("base") is not None
         if case == "ghd+lax+mma" and st.modes != 0:
             assert {con.name for con in prob.constraints} >= {"min_thickness>=4mm"}

@@ -13,6 +13,7 @@ cotangents back to what it reads), but owns no slice of ``x``.
 The blocks of a fit, and what they produce:
 
 * :class:`ModesBlock` -> ``Y``, the template-frame shape ``V0 + U Phi`` (GHD, paper eq. 1);
+* :class:`BaseBlock` -> ``Y``, the shape with its basal rim tilted and lifted (reads ``Y``);
 * :class:`PoseBlock` -> ``V``, the similarity ``s R(q) Y + t`` of the shape;
 * :class:`VerticesBlock` -> ``V``, the vertex positions themselves (the Coord baseline);
 * :class:`ShiftsBlock` -> ``P``, the sample points moved back by per-slice in-plane shifts.
@@ -27,7 +28,7 @@ import numpy as np
 from ..ghd.harmonics import HarmonicBasis
 from ..ghd.model import similarity, similarity_vjp
 
-__all__ = ["ModesBlock", "PoseBlock", "VerticesBlock", "ShiftsBlock"]
+__all__ = ["ModesBlock", "BaseBlock", "PoseBlock", "VerticesBlock", "ShiftsBlock"]
 
 
 class PoseBlock:
@@ -110,6 +111,41 @@ class ModesBlock:
 
     def update(self, x) -> None:
         self.phi = self.values(x)
+
+
+class BaseBlock:
+    """``Y' = Y + sum_k x_k B_k``: the basal rim lifted and tilted (3 unknowns, mm at the rim).
+
+    ``B`` (3, n, 3) are the fields of :func:`meshrecon.fitting.base_plane.base_field`: a lift
+    ``x_0 + x_1 x/R + x_2 y/R`` along the template's long axis, tapering to zero towards the
+    apex. Linear and independent of ``Y``: the cotangent of ``Y'`` passes through to ``Y``.
+    """
+
+    name = "base"
+    reads = "Y"
+    writes = "Y"
+
+    def __init__(self, field, lift, free: bool = True):
+        self.B = np.asarray(field, float)
+        self.lift = np.asarray(lift, float).copy()
+        self.free = free
+        self.size = 3 if free else 0
+
+    def x0(self) -> np.ndarray:
+        return self.lift.copy()
+
+    def values(self, x) -> np.ndarray:
+        return np.asarray(x, float) if self.free else self.lift
+
+    def forward(self, x, Y):
+        return Y + np.tensordot(self.values(x), self.B, axes=1)
+
+    def pullback(self, x, Y, G):
+        g = np.tensordot(self.B, G, axes=([1, 2], [0, 1])) if self.free else np.zeros(0)
+        return g, G
+
+    def update(self, x) -> None:
+        self.lift = self.values(x).copy()
 
 
 class VerticesBlock:

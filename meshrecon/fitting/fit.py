@@ -24,12 +24,15 @@ import numpy as np
 
 from ..dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from ..dvs.sampling import sample_labels
-from ..ghd.model import GHDParams, ghd_vertices
+from ..ghd.model import GHDParams, similarity
 from ..lv.template import Template, load_template, lv_template
 from .align import anatomical_frame, initial_pose
-from .blocks import ModesBlock, PoseBlock, VerticesBlock
+from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, BasePlane, base_field, base_plane,
+                         base_samples, initial_lift, on_base_plane, pixel_count)
+from .blocks import BaseBlock, ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
 from .objective import (
+    BasePriorTerm,
     CavityBoundConstraint,
     CavityVolumeTerm,
     IncompressibilityTerm,
@@ -48,7 +51,7 @@ from .result import FitResult
 from .shifts import ShiftModel
 
 __all__ = ["fit_labels", "occupancy_model", "stage_objective", "FitSetup", "FitState", "StageProblem", "fit_setup",
-           "initial_state", "stage_problem", "run_stages", "stage_record", "fit_result"]
+           "initial_state", "stage_problem", "run_stages", "stage_record", "state_vertices", "fit_result"]
 
 
 #: nlopt's code for a run stopped by its evaluation budget.
@@ -69,7 +72,8 @@ def _template(options: FitOptions) -> Template:
     return load_template(options.template)
 
 
-def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseBlock, shape, shifts=None):
+def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseBlock, shape, shifts=None, base=None,
+                    base_prior=None):
     """The objective (and MMA constraints) of one stage, from its blocks and the options.
 
     Returns
@@ -89,7 +93,7 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
     thick_penalty = thick and not mma
     bounds_penalty = bounds is not None and not mma
     if mma and has_modes:
-        trial = Objective(shape, pose, [])
+        trial = Objective(shape, pose, [], base=base)
         x0 = trial.x0()
         if thick:
             c = MinThicknessConstraint(pre, options.thickness_mm)
@@ -115,8 +119,10 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
         terms.append(SmoothnessTerm(pre, shape.V.copy(), options.smooth_weight))
     if shifts is not None:
         terms += shifts.terms()
+    if base is not None and base.free and base_prior is not None:
+        terms.append(base_prior)
     objective = Objective(shape, pose if isinstance(shape, ModesBlock) else None, terms,
-                          shifts.block if shifts is not None else None)
+                          shifts.block if shifts is not None else None, base=base)
     constraints = [Constraint(objective.constraint(c), c.name, tol=1e-4 if isinstance(c, MinThicknessConstraint)
                               else 1e-6) for c in cons]
     method = options.optimizer if (mma and has_modes) or not mma else "lbfgs"
@@ -125,7 +131,12 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
 
 @dataclass
 class FitSetup:
-    """What a fit builds once from its inputs: validated volumes, samples, frame, template precompute."""
+    """What a fit builds once from its inputs: validated volumes, samples, frame, template precompute.
+
+    ``base_plane`` is the labels' base plane (None if they do not determine one), ``base_field``
+    the rim block's fields, ``base_prior`` its prior about the plane, ``base_shown`` whether any
+    input images the base to a pixel (then the rim's lift is an unknown of every GHD stage).
+    """
 
     options: FitOptions
     volumes: list
@@ -135,6 +146,10 @@ class FitSetup:
     pre: object
     warnings: list
     shift_model: ShiftModel | None
+    base_plane: BasePlane | None = None
+    base_field: np.ndarray | None = None
+    base_prior: object = None
+    base_shown: bool = False
 
 
 @dataclass
@@ -144,6 +159,7 @@ class FitState:
     pose: PoseBlock
     modes: ModesBlock
     vertices: VerticesBlock | None = None
+    base: BaseBlock | None = None
 
 
 @dataclass
@@ -165,6 +181,16 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
                             seed=options.seed)
     frame = anatomical_frame(volumes, options.myo, options.cavity, options.rv)
     warnings = reader_warnings(volumes)
+    plane = field = prior = None
+    shown = False
+    if options.base == "fit" and options.model == "ghd" and template.anatomy is not None:
+        field = base_field(template)
+        tops = base_samples(volumes, frame, options.myo)
+        plane = base_plane(volumes, frame, options.myo, tops)
+        shown = pixel_count(tops, volumes) > 0
+        if plane is not None:
+            frame = on_base_plane(frame, plane)
+        prior = BasePriorTerm(initial_lift(template, plane), BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT)
     pre = template_precompute(template, options.modes)
     if pre.basis.n_modes < options.modes:
         warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
@@ -172,22 +198,28 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
     shift_model = ShiftModel.build(volumes, samples, options)
     if shift_model is not None:
         warnings += shift_model.notes
-    return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model)
+    return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model, plane, field, prior, shown)
 
 
-def initial_state(setup: FitSetup, start: GHDParams | None = None) -> FitState:
+def initial_state(setup: FitSetup, start: GHDParams | None = None, start_lift=None) -> FitState:
     """The template on the labels' anatomical frame (:func:`meshrecon.fitting.align.initial_pose`), no
-    deformation; or, given ``start`` (e.g. the neighbouring frame's solution), that pose and deformation."""
+    deformation, the basal rim tilted to the labels' base plane; or, given ``start`` (e.g. the
+    neighbouring frame's solution), that pose and deformation (and ``start_lift``, its rim's lift)."""
     basis = setup.pre.basis
+    base = None
+    if setup.base_field is not None:
+        lift = initial_lift(setup.template, setup.base_plane) if start is None or start_lift is None else start_lift
+        base = BaseBlock(setup.base_field, lift, free=False)
     if start is not None:
         phi = np.asarray(start.phi, float)
         if phi.shape != (basis.n_modes, 3):
             raise ValueError(f"start: expected GHD coefficients of shape {(basis.n_modes, 3)} for this template and "
                              f"mode count, got {phi.shape}")
         return FitState(PoseBlock(np.asarray(start.q, float), float(start.s), np.asarray(start.t, float),
-                                  setup.frame.radius), ModesBlock(basis, phi.copy(), 0, free=False))
+                                  setup.frame.radius), ModesBlock(basis, phi.copy(), 0, free=False), base=base)
     q, s, t = initial_pose(setup.template, setup.frame)
-    return FitState(PoseBlock(q, s, t, setup.frame.radius), ModesBlock(basis, np.zeros((basis.n_modes, 3)), 0, free=False))
+    return FitState(PoseBlock(q, s, t, setup.frame.radius), ModesBlock(basis, np.zeros((basis.n_modes, 3)), 0, free=False),
+                    base=base)
 
 
 def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> StageProblem:
@@ -205,10 +237,15 @@ def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> Sta
                                                                                                    basis.n_modes))
         shape = state.modes
     else:
-        start = (state.vertices.V if state.vertices is not None
-                 else ghd_vertices(basis, GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)))
+        start = state.vertices.V if state.vertices is not None else state_vertices(setup, state)
         shape = state.vertices = VerticesBlock(start)
-    objective, constraints, method = stage_objective(setup.pre, sub, options, stage, state.pose, shape, shifts)
+    base = None
+    if state.base is not None and isinstance(shape, ModesBlock):
+        # free where the labels image the base to a pixel (long-axis planes, dense volumes); a sparse
+        # short-axis stack alone does not show the rim's tilt: the rim then keeps its start
+        base = state.base = BaseBlock(state.base.B, state.base.lift, free=setup.base_shown)
+    objective, constraints, method = stage_objective(setup.pre, sub, options, stage, state.pose, shape, shifts, base,
+                                                     setup.base_prior)
     return StageProblem(objective, constraints, method, sub, shifts)
 
 
@@ -270,13 +307,25 @@ def run_stages(setup: FitSetup, state: FitState, stage_list) -> list:
     return stages
 
 
+def state_vertices(setup: FitSetup, state: FitState) -> np.ndarray:
+    """World vertices of ``state``: ``pose(base(modes))``, or the free vertices."""
+    if state.vertices is not None:
+        return state.vertices.V
+    basis = setup.pre.basis
+    Y = basis.V0 + basis.U @ state.modes.phi
+    if state.base is not None:
+        Y = Y + np.tensordot(state.base.lift, state.base.B, axes=1)
+    return similarity(Y, state.pose.q, state.pose.s, state.pose.t)
+
+
 def fit_result(setup: FitSetup, state: FitState, stages: list, seconds: float) -> FitResult:
     """The :class:`FitResult` of ``state`` (the mesh in world mm, the stage records, the shifts)."""
     options = setup.options
     params = GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)
-    V = ghd_vertices(setup.pre.basis, params) if state.vertices is None else state.vertices.V
+    V = state_vertices(setup, state)
     shifts = setup.shift_model.report(setup.samples, V, setup.template.F) if setup.shift_model is not None else None
     return FitResult(V=V, F=setup.template.F, template=setup.template, basis=setup.pre.basis, params=params,
                      frame=setup.frame, samples=setup.samples, stages=stages, options=options,
                      seconds=seconds, inputs=[v.path or v.name for v in setup.volumes],
-                     warnings=setup.warnings, shifts=shifts)
+                     warnings=setup.warnings, shifts=shifts,
+                     base_lift=state.base.lift.copy() if state.base is not None else None, base_plane=setup.base_plane)

@@ -8,12 +8,13 @@ Every term reads named quantities of the current state and returns ``value, cota
 
 :class:`Objective` evaluates, for an optimisation vector ``x``,
 
-    Y = modes(x_modes);  V = pose(x_pose, Y)  (or V = vertices(x_vertices));  P = shifts(x_shifts)
+    Y = base(x_base, modes(x_modes));  V = pose(x_pose, Y)  (or V = vertices(x_vertices));  P = shifts(x_shifts)
     f = sum_terms term(V, P, x_blocks)
 
-and assembles the gradient by the chain rule, by hand, in one place (:meth:`Objective.__call__`):
+and assembles the gradient by the chain rule, by hand, in one place (:meth:`Objective.gradient`):
 
-    g_pose, dY = pose.pullback(x_pose, Y, df/dV);   g_modes = modes.pullback(x_modes, dY) + df/dx_modes
+    g_pose, dY = pose.pullback(x_pose, Y, df/dV);   g_base, dY = base.pullback(x_base, Y, dY)
+    g_modes = modes.pullback(x_modes, dY) + df/dx_modes
     g_shifts = shifts.pullback(x_shifts, df/dP) + df/dx_shifts
 
 Constraints have the same shape and the sign convention of the optimiser adapter:
@@ -45,6 +46,7 @@ __all__ = [
     "IncompressibilityTerm",
     "ModePriorTerm",
     "ShiftPriorTerm",
+    "BasePriorTerm",
     "SmoothnessTerm",
     "MinThicknessConstraint",
     "CavityBoundConstraint",
@@ -156,6 +158,25 @@ class ShiftPriorTerm:
 
 
 @dataclass(frozen=True)
+class BasePriorTerm:
+    """Gaussian prior on the basal rim's lift: ``weight * |x_base - centre|^2 / sigma^2`` (mm).
+
+    Holds the rim near the base plane the labels show (``centre``) where the data say
+    little (a short-axis stack alone does not image the base's tilt).
+    """
+
+    centre: np.ndarray
+    sigma_mm: float
+    weight: float
+    reads = ("base",)
+
+    def __call__(self, state):
+        d = state["base"] - self.centre
+        k = self.weight / self.sigma_mm**2
+        return k * float(d @ d), {"base": 2.0 * k * d}
+
+
+@dataclass(frozen=True)
 class SmoothnessTerm:
     """Laplacian smoothness of the displacement from ``V0`` (the Coord baseline's regulariser)."""
 
@@ -216,12 +237,15 @@ class Objective:
     terms : sequence of terms
     shifts : ShiftsBlock or None
         Moves the sample points (then the data term reads ``P``).
+    base : BaseBlock or None
+        Tilts and lifts the basal rim of ``Y`` (with ``pose`` only).
     """
 
-    def __init__(self, shape, pose, terms, shifts=None):
+    def __init__(self, shape, pose, terms, shifts=None, base=None):
         self.shape, self.pose, self.shifts = shape, pose, shifts
+        self.base = base if pose is not None else None
         self.terms = list(terms)
-        self.blocks = [b for b in (shape, pose, shifts) if b is not None]
+        self.blocks = [b for b in (shape, self.base, pose, shifts) if b is not None]
         self.slices, k = {}, 0
         for b in self.blocks:
             if b.free:
@@ -242,6 +266,8 @@ class Objective:
         s = {b.name: self.part(x, b) for b in self.blocks}
         if self.pose is not None:
             s["Y"] = self.shape.forward(self.part(x, self.shape))
+            if self.base is not None:
+                s["Y"] = self.base.forward(self.part(x, self.base), s["Y"])
             s["V"] = self.pose.forward(self.part(x, self.pose), s["Y"])
         else:
             s["V"] = self.shape.forward(self.part(x, self.shape))
@@ -265,6 +291,10 @@ class Objective:
         dV = cot.get("V", np.zeros_like(s["V"]))
         if self.pose is not None:
             g_pose, dY = self.pose.pullback(self.part(x, self.pose), s["Y"], dV)
+            if self.base is not None:
+                g_base, dY = self.base.pullback(self.part(x, self.base), s["Y"], dY)
+                if self.base.free:
+                    g[self.slices["base"]] += g_base
             g_shape, _ = self.shape.pullback(self.part(x, self.shape), None, dY)
             if self.pose.free:
                 g[self.slices["pose"]] += g_pose

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._validate import as_choice, as_int_in_range, as_positive_float
+from .base_plane import BASE_MODES
 from .optimize import METHODS
 from .plausibility import SPACING_RANGE_MM
 
@@ -86,6 +87,7 @@ class FitOptions:
     shifts: str = "auto"
     shift_sigma_mm: float | None = None
     shift_lax: bool = False
+    base: str = "fit"
     check: bool = True
     spacing_range_mm: tuple = SPACING_RANGE_MM
     progress: bool = False
@@ -99,6 +101,7 @@ class FitOptions:
         as_choice(self.optimizer, "optimizer", METHODS)
         as_choice(self.occupancy, "occupancy", OCCUPANCIES)
         as_choice(self.shifts, "shifts", SHIFT_MODES)
+        as_choice(self.base, "base", BASE_MODES)
         if self.shift_sigma_mm is not None and not (
                 isinstance(self.shift_sigma_mm, (int, float)) and not isinstance(self.shift_sigma_mm, bool)
                 and np.isfinite(self.shift_sigma_mm) and self.shift_sigma_mm > 0):

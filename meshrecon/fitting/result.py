@@ -32,6 +32,11 @@ class FitResult:
         Pose and mode coefficients (the vertex-wise model has its pose only).
     shifts : dict or None
         Per-slice shift estimates (see :func:`meshrecon.fitting.shifts.shift_report`).
+    base_lift : (3,) ndarray or None
+        The basal rim's lift ``(h, p, q)`` in template mm (:class:`meshrecon.fitting.blocks.BaseBlock`),
+        None without a base block; ``V`` includes it.
+    base_plane : BasePlane or None
+        The base plane estimated from the labels (the rim's start).
     stages : list of dict
         What every stage of the continuation did.
     """
@@ -49,6 +54,8 @@ class FitResult:
     inputs: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     shifts: dict | None = None
+    base_lift: np.ndarray | None = None
+    base_plane: object = None
 
     def dice_on_samples(self, points=None) -> dict:
         """Hard Dice of the mesh on the labelled points, per input and overall.

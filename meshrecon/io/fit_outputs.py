@@ -71,6 +71,7 @@ def fit_report(result) -> dict:
 
     from .. import __version__
     from ..evaluation.metrics import self_intersections
+    from ..fitting.base_plane import base_summary
     from ..fitting.options import options_dict
     from ..fitting.terms import cavity_volume
     from ..geometry import enclosed_volume, good_angle_ratio
@@ -109,6 +110,9 @@ def fit_report(result) -> dict:
     }
     if result.shifts is not None:
         rep["shifts"] = result.shifts
+    base = base_summary(result)
+    if base is not None:
+        rep["base"] = base
     return rep
 
 

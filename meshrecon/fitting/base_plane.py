@@ -1,0 +1,286 @@
+"""The base plane: where the myocardium ends at the base, from the labels, and the rim brought there.
+
+A real left ventricle's base (the mitral and aortic annulus) is not perpendicular to its
+long axis: it is tilted 15-30 degrees to the short-axis planes. The template's basal rim is
+a plane perpendicular to its axis, so the fit needs a way to tilt it, and a start that does.
+
+Estimate (:func:`base_plane`). Around the long axis of the labels' anatomical frame, the
+myocardium points are binned into angular sectors; in each sector the top of the wall (the
+largest axial coordinate) is one sample of the base's height there:
+
+* a long-axis image gives it to a pixel: its plane contains the axis, so in the sectors it
+  crosses it shows the wall ending;
+* a short-axis stack gives it to a slice: the base lies between the highest slice with
+  myocardium in that sector and the next one up (half a spacing is added; a sector whose
+  top is the stack's last slice is censored: the base may be anywhere above).
+
+A weighted least-squares plane ``t = h + alpha x + beta y`` (axial height over the frame's
+septal and anterior coordinates) through those samples, each weighted by the inverse of its
+quantisation variance (pixel or slice spacing squared), is the base plane.
+
+Block (:class:`meshrecon.fitting.blocks.BaseBlock`, template frame, the fields from :func:`base_field`): the
+rim is lifted along the long axis by ``h + p x/R + q y/R`` (``R`` the rim's radius), the
+lift tapering smoothly to zero towards the apex (a smoothstep over ``taper`` of the
+template's length), so the wall below shears and stays smooth:
+
+    Y' = Y + w(z) (x_0 + x_1 x/R + x_2 y/R) e_z,      x in mm of rim displacement.
+
+It is linear in its three unknowns and independent of ``Y``: its pull-back is the
+projection of the cotangent on its three fields.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..dvs.sampling import slice_axis
+from ..lv.template import REGION_BASE, AnatomicalFrame, Template
+
+__all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "on_base_plane", "base_field", "rim_vertices", "rim_radius", "initial_lift", "rim_normal", "base_summary", "BASE_MODES", "TAPER",
+           "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT"]
+
+#: ``fit``: the base block is free in every GHD stage (started from :func:`base_plane`);
+#: ``none``: no base block (the template's rim stays perpendicular to its axis, up to the modes).
+BASE_MODES = ("fit", "none")
+#: Gaussian prior of the rim's lift about the labels' base plane (mm), and its weight against the
+#: soft Dice data term: a lift 10 mm off the estimate costs 0.01 (a Dice point).
+BASE_PRIOR_SIGMA_MM = 10.0
+BASE_PRIOR_WEIGHT = 1e-2
+#: Fraction of the template's base-to-apex length over which the rim's lift tapers to zero.
+TAPER = 0.6
+_SECTORS = 24
+
+
+@dataclass(frozen=True)
+class BasePlane:
+    """A base plane in world mm.
+
+    Attributes
+    ----------
+    centre : (3,) ndarray
+        Where the plane meets the long axis.
+    normal : (3,) ndarray
+        Unit normal, towards the base (positive along the long axis).
+    slopes : (2,) ndarray
+        ``(alpha, beta)``: axial rise per mm along the frame's septal and anterior directions.
+    n_samples : int
+        Samples of the base's height (sectors, or sides of a long-axis plane).
+    pixel_samples : int
+        How many of them are accurate to a pixel (long-axis planes, dense volumes) rather
+        than to a slice step.
+    residual_mm : float
+        RMS residual of the samples from the plane (weighted).
+    """
+
+    centre: np.ndarray
+    normal: np.ndarray
+    slopes: np.ndarray
+    n_samples: int
+    pixel_samples: int
+    residual_mm: float
+
+    def tilt_deg(self, axis) -> float:
+        """Angle (degrees) between the plane's normal and ``axis``."""
+        c = abs(float(self.normal @ axis)) / float(np.linalg.norm(axis))
+        return float(np.degrees(np.arccos(min(1.0, c))))
+
+
+def _frame_axes(frame: AnatomicalFrame):
+    ez = frame.long_axis / np.linalg.norm(frame.long_axis)
+    ex = frame.septal - ez * (frame.septal @ ez)
+    ex /= np.linalg.norm(ex)
+    return ex, np.cross(ez, ex), ez
+
+
+def _tops(volume, myo: int, frame: AnatomicalFrame):
+    """Samples ``(x, y, t, sigma)`` of the wall's top in one volume (frame coordinates).
+
+    Only wall points at least half the frame's radius from the axis count (near the axis a
+    long-axis plane shows the apex, not the base). A single plane (or a dense volume) gives
+    its top on each side of the axis (a plane through the axis) or per sector; a stack, per
+    sector, half a slice step above its highest slice with wall there, unless that is the
+    stack's last slice towards the base (censored).
+    """
+    ijk = volume.indices_of(int(myo))
+    if ijk.shape[0] < 10:
+        return []
+    ex, ey, ez = _frame_axes(frame)
+    W = volume.voxel_to_world(ijk.astype(np.float64)) - frame.base_centre
+    x, y, t = W @ ex, W @ ey, W @ ez
+    far = np.hypot(x, y) >= 0.5 * float(frame.radius or 0.0)
+    ijk, x, y, t = ijk[far], x[far], y[far], t[far]
+    ax = slice_axis(volume)
+    step = float(abs(volume.affine[:3, ax] @ ez))  # axial distance between consecutive slices
+    inplane = float(np.delete(volume.spacing, ax).max())
+    normal = np.cross(volume.affine[:3, (ax + 1) % 3], volume.affine[:3, (ax + 2) % 3])
+    normal /= np.linalg.norm(normal)
+    if volume.shape[ax] == 1 and abs(normal @ ez) < np.cos(np.radians(60.0)):
+        # a long-axis plane: its two sides of the axis
+        side = np.cross(normal, ez)
+        bins = (np.stack([x, y], axis=1) @ np.array([side @ ex, side @ ey]) > 0).astype(np.int64)
+        n_bins, censor = 2, None
+    else:
+        bins = np.floor((np.arctan2(y, x) + np.pi) / (2 * np.pi) * _SECTORS).astype(np.int64) % _SECTORS
+        n_bins = _SECTORS
+        dense = volume.shape[ax] == 1 or step < 2.0 * inplane
+        towards_base = (volume.affine[:3, ax] @ ez) > 0
+        censor = None if dense else (volume.shape[ax] - 1 if towards_base else 0)
+    out = []
+    for s in range(n_bins):
+        m = np.flatnonzero(bins == s)
+        if m.size < 3:
+            continue
+        top = m[np.argmax(t[m])]
+        if censor is None:
+            out.append((x[top], y[top], t[top], inplane))
+        elif ijk[top, ax] != censor:
+            out.append((x[top], y[top], t[top] + 0.5 * step, step))
+    return out
+
+
+def base_samples(volumes, frame: AnatomicalFrame, myo: int) -> np.ndarray:
+    """``(k, 4)`` samples ``(x, y, t, sigma)`` of the base's height in the frame's coordinates (mm):
+    the wall's top per sector of every volume, or per side of every long-axis plane (module notes)."""
+    rows = [row for v in volumes for row in _tops(v, myo, frame)]
+    return np.asarray(rows, float).reshape(-1, 4)
+
+
+def pixel_count(samples: np.ndarray, volumes) -> int:
+    """How many ``samples`` are accurate to a pixel (their sigma is an in-plane pixel, not a slice step)."""
+    pixel = max(float(np.delete(v.spacing, slice_axis(v)).max()) for v in volumes)
+    return int(np.count_nonzero(samples[:, 3] <= pixel + 1e-9))
+
+
+def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | None = None) -> BasePlane | None:
+    """The base plane of the labels (see the module notes), or None when they do not show it.
+
+    Parameters
+    ----------
+    volumes : sequence of LabelVolume
+        In one world frame.
+    frame : AnatomicalFrame
+        The labels' frame (:func:`meshrecon.fitting.align.anatomical_frame`).
+    myo : int
+        Myocardium label.
+    samples : ndarray, optional
+        :func:`base_samples` of these inputs, if already made.
+
+    Returns
+    -------
+    BasePlane or None
+        None if fewer than four samples, or samples in fewer than three of the four quadrants
+        around the axis (e.g. a single long-axis plane and a stack that does not reach the
+        base): the plane is then not determined.
+    """
+    A = base_samples(volumes, frame, myo) if samples is None else samples
+    if len(A) < 4:
+        return None
+    quadrants = np.unique(np.floor((np.arctan2(A[:, 1], A[:, 0]) + np.pi) / (np.pi / 2)).astype(int) % 4)
+    if quadrants.size < 3:
+        return None
+    w = 1.0 / A[:, 3] ** 2
+    M = np.stack([np.ones(len(A)), A[:, 0], A[:, 1]], axis=1)
+    sw = np.sqrt(w)
+    coef = np.linalg.lstsq(M * sw[:, None], A[:, 2] * sw, rcond=None)[0]
+    res = A[:, 2] - M @ coef
+    ex, ey, ez = _frame_axes(frame)
+    h, alpha, beta = (float(c) for c in coef)
+    normal = ez - alpha * ex - beta * ey
+    return BasePlane(centre=frame.base_centre + h * ez, normal=normal / np.linalg.norm(normal),
+                     slopes=np.array([alpha, beta]), n_samples=len(A), pixel_samples=pixel_count(A, volumes),
+                     residual_mm=float(np.sqrt(np.sum(w * res**2) / np.sum(w))))
+
+
+def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
+    """``frame`` with its base centre moved to where ``plane`` meets the axis (axial range kept in place)."""
+    ez = _frame_axes(frame)[2]
+    dh = float((plane.centre - frame.base_centre) @ ez)
+    lo, hi = frame.axial_range if frame.axial_range is not None else (None, None)
+    rng = (lo - dh, hi - dh) if lo is not None else None
+    return replace(frame, base_centre=plane.centre.copy(), axial_range=rng,
+                   notes=frame.notes + (f"base centre on the base plane from {plane.n_samples} sector tops "
+                                        f"({plane.pixel_samples} to a pixel)",))
+
+
+def _template_axes(template: Template):
+    a = template.anatomy
+    ez = a.long_axis / np.linalg.norm(a.long_axis)
+    ex = a.septal - ez * (a.septal @ ez)
+    ex /= np.linalg.norm(ex)
+    return a.base_centre, ex, np.cross(ez, ex), ez
+
+
+def rim_vertices(template: Template) -> np.ndarray:
+    """Indices of the basal rim's vertices (those of its faces, the two base circles included)."""
+    if template.face_regions is None:
+        raise ValueError(f"template {template.name!r}: has no face regions; it has no basal rim")
+    return np.unique(template.F[template.face_regions == REGION_BASE])
+
+
+def rim_radius(template: Template) -> float:
+    """Mean distance (template mm) of the basal rim's vertices from the long axis (without regions: the
+    largest distance of any vertex)."""
+    c, ex, ey, _ = _template_axes(template)
+    X = template.V - c
+    if template.face_regions is None:
+        return float(np.max(np.hypot(X @ ex, X @ ey)))
+    X = X[rim_vertices(template)]
+    return float(np.mean(np.hypot(X @ ex, X @ ey)))
+
+
+def base_field(template: Template, taper: float = TAPER) -> np.ndarray:
+    """``(3, n, 3)``: the displacement of every vertex per mm of the block's three unknowns.
+
+    Raises
+    ------
+    ValueError
+        If the template has no anatomical frame, or ``taper`` is not in (0, 1].
+    """
+    if template.anatomy is None:
+        raise ValueError(f"template {template.name!r}: has no anatomical frame; its base cannot be tilted")
+    if not 0.0 < taper <= 1.0:
+        raise ValueError(f"taper: expected a fraction of the template's length in (0, 1], got {taper!r}")
+    c, ex, ey, ez = _template_axes(template)
+    X = template.V - c
+    z = X @ ez
+    R = rim_radius(template)
+    depth = taper * max(float(-z.min()), 1e-9)
+    u = np.clip((z + depth) / depth, 0.0, 1.0)
+    w = u * u * (3.0 - 2.0 * u)  # smoothstep: 0 below the taper, 1 at the base
+    f = np.stack([np.ones_like(z), (X @ ex) / R, (X @ ey) / R])
+    return (w * f)[:, :, None] * ez[None, None, :]
+
+
+def initial_lift(template: Template, plane: BasePlane | None) -> np.ndarray:
+    """The block's start (mm): the rim tilted to ``plane``'s slopes (the height comes from the pose)."""
+    if plane is None:
+        return np.zeros(3)
+    R = rim_radius(template)
+    return np.array([0.0, plane.slopes[0] * R, plane.slopes[1] * R])
+
+
+def rim_normal(V, template: Template) -> np.ndarray:
+    """Unit normal (sign arbitrary) of the least-squares plane through the basal rim's vertices of ``V``."""
+    P = np.asarray(V, float)[rim_vertices(template)]
+    return np.linalg.svd(P - P.mean(axis=0))[2][-1]
+
+
+def base_summary(result) -> dict | None:
+    """The report's ``base`` entry of a fit (None without a base block): the rim's fitted lift and
+    tilt to the fitted long axis, and the labels' base plane it started from."""
+    if result.base_lift is None or result.template.face_regions is None:
+        return None
+    from ..ghd.rotation import rotation_matrix
+
+    axis = rotation_matrix(result.params.q) @ _template_axes(result.template)[3]
+    n = rim_normal(result.V, result.template)
+    tilt = float(np.degrees(np.arccos(min(1.0, abs(float(n @ axis))))))
+    out = {"lift_mm": np.round(result.base_lift, 3).tolist(), "rim_tilt_deg": round(tilt, 2), "estimate": None}
+    p = result.base_plane
+    if p is not None:
+        out["estimate"] = {"tilt_deg": round(p.tilt_deg(result.frame.long_axis), 2), "samples": p.n_samples,
+                           "pixel_samples": p.pixel_samples, "residual_mm": round(p.residual_mm, 2),
+                           "centre_mm": np.round(p.centre, 3).tolist(), "normal": np.round(p.normal, 5).tolist()}
+    return out

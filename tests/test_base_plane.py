@@ -1,0 +1,93 @@
+"""The base plane: its estimate from the labels, the rim's fields, and fits that tilt the rim to it."""
+
+import numpy as np
+import pytest
+
+from meshrecon.fitting import FitOptions, fit_labels
+from meshrecon.fitting.align import anatomical_frame
+from meshrecon.fitting.base_plane import (
+    TAPER,
+    base_field,
+    base_plane,
+    initial_lift,
+    on_base_plane,
+    rim_normal,
+    rim_radius,
+    rim_vertices,
+)
+from meshrecon.lv.phantoms import realistic_case
+
+
+def _angle(u, v):
+    c = abs(float(u @ v)) / (np.linalg.norm(u) * np.linalg.norm(v))
+    return float(np.degrees(np.arccos(min(1.0, c))))
+
+
+@pytest.fixture(scope="module")
+def case():
+    return realistic_case(2)  # base tilted 20 degrees, 6 planes 14.7 mm apart, 4 long-axis planes
+
+
+def test_the_long_axis_planes_give_the_tilted_base(case):
+    vols = [case["sax"]] + case["lax"]
+    frame = anatomical_frame(vols, 2, 1, 3)
+    plane = base_plane(vols, frame, 2)
+    ph = case["phantom"]
+    assert plane.pixel_samples == 2 * len(case["lax"])  # both sides of every long-axis plane
+    assert _angle(plane.normal, ph.base_normal) < 3.0
+    assert plane.tilt_deg(frame.long_axis) == pytest.approx(_angle(ph.base_normal, frame.long_axis), abs=3.0)
+    assert plane.normal @ frame.long_axis > 0  # towards the base
+    # the centre is on the frame's axis, and the frame moved there keeps its axial range in place
+    d = plane.centre - frame.base_centre
+    assert np.linalg.norm(d - (d @ frame.long_axis) * frame.long_axis) < 1e-9
+    moved = on_base_plane(frame, plane)
+    lo0 = frame.base_centre + frame.axial_range[0] * frame.long_axis
+    lo1 = moved.base_centre + moved.axial_range[0] * moved.long_axis
+    np.testing.assert_allclose(lo0, lo1, atol=1e-9)
+    assert "base plane" in moved.notes[-1]
+
+
+def test_a_short_axis_stack_alone_does_not_image_the_base_to_a_pixel(case):
+    frame = anatomical_frame([case["sax"]], 2, 1, 3)
+    plane = base_plane([case["sax"]], frame, 2)
+    assert plane is None or plane.pixel_samples == 0
+
+
+def test_base_field_tapers_to_the_apex(template_small):
+    t = template_small
+    B = base_field(t)
+    assert B.shape == (3, t.n_vertices, 3)
+    z = t.V @ t.anatomy.long_axis
+    rim = rim_vertices(t)
+    np.testing.assert_allclose(B[0, rim] @ t.anatomy.long_axis, 1.0)  # the height lifts the whole rim by 1 mm
+    assert not B[:, z < TAPER * z.min() - 1e-9].any()  # nothing moves below the taper
+    assert np.allclose(np.cross(B.reshape(-1, 3), t.anatomy.long_axis), 0.0)  # only along the axis
+    tilt = B[1, rim] @ t.anatomy.long_axis  # the septal tilt: +-1 mm at the rim's radius
+    x = (t.V[rim] - t.anatomy.base_centre) @ t.anatomy.septal
+    np.testing.assert_allclose(tilt, x / rim_radius(t), atol=1e-12)
+    assert np.abs(tilt).max() == pytest.approx(1.0, rel=0.15)
+    with pytest.raises(ValueError, match="taper"):
+        base_field(t, taper=0.0)
+
+
+def test_initial_lift_takes_the_planes_slopes(template_small, case):
+    vols = [case["sax"]] + case["lax"]
+    plane = base_plane(vols, anatomical_frame(vols, 2, 1, 3), 2)
+    lift = initial_lift(template_small, plane)
+    np.testing.assert_allclose(lift[1:], plane.slopes * rim_radius(template_small))
+    assert lift[0] == 0.0 and not initial_lift(template_small, None).any()
+
+
+@pytest.mark.slow
+def test_the_fit_tilts_the_rim_to_the_base_the_long_axis_planes_show(case):
+    ph = case["phantom"]
+    vols = [case["sax"]] + case["lax"]
+    r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
+    flat = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, base="none"))
+    err = _angle(rim_normal(r.V, r.template), ph.base_normal)
+    assert err < 5.0 < _angle(rim_normal(flat.V, flat.template), ph.base_normal) - 1.0 or err < 3.0
+    rep = r.report()
+    assert rep["base"]["estimate"]["pixel_samples"] == 8
+    assert abs(rep["base"]["rim_tilt_deg"] - _angle(ph.base_normal, ph.long_axis)) < 5.0
+    assert r.base_lift is not None and flat.base_lift is None and "base" not in flat.report()
+    assert rep["dice"]["overall"] > flat.report()["dice"]["overall"]
