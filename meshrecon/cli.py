@@ -139,7 +139,8 @@ def _cmd_fit(args) -> int:
                          optimizer=args.optimizer, occupancy=args.occupancy, seed=args.seed,
                          allow_border=args.allow_border, progress=not args.quiet, model=args.model,
                          check=not args.skip_checks, spacing_range_mm=tuple(args.spacing_range),
-                         shifts=args.shifts, shift_sigma_mm=args.shift_sigma, shift_lax=args.shift_lax)
+                         shifts=args.shifts, shift_sigma_mm=args.shift_sigma, shift_lax=args.shift_lax,
+                         base=args.base)
     return _run_fit(args.inputs, options, args.out, args.force, render=args.render, corrected=args.write_corrected)
 
 
@@ -415,6 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .cycle.fit import JOINT_SMOOTHNESS
     from .evaluation.comparison import CASES, METHODS as BENCH_METHODS
     from .fitting.optimize import METHODS as OPTIMIZERS
+    from .fitting.base_plane import BASE_MODES
     from .fitting.options import MODELS, OCCUPANCIES, PRESETS, SHIFT_MODES
     from .fitting.plausibility import SPACING_RANGE_MM
     from .lv.template import MAX_FACES, MIN_FACES
@@ -457,6 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="standard deviation of the Gaussian prior on each slice shift (default: from the data, "
                         "twice the RMS of the centroid pre-step's shifts, 0.1-5 mm)")
     f.add_argument("--shift-lax", action="store_true", help="let long-axis slices shift too (default: the reference)")
+    f.add_argument("--base", choices=BASE_MODES, default="fit",
+                   help="the basal rim: fit (default; tilted and lifted to the base plane that long-axis images or "
+                        "dense volumes show, held at its start otherwise) or none (perpendicular to the long axis)")
     f.add_argument("--write-corrected", action="store_true",
                    help="also write the inputs moved by their estimated shifts (corrected/*.nii.gz)")
     f.add_argument("--skip-checks", action="store_true",

@@ -60,7 +60,10 @@ def test_base_field_tapers_to_the_apex(template_small):
     z = t.V @ t.anatomy.long_axis
     rim = rim_vertices(t)
     np.testing.assert_allclose(B[0, rim] @ t.anatomy.long_axis, 1.0)  # the height lifts the whole rim by 1 mm
-    assert not B[:, z < TAPER * z.min() - 1e-9].any()  # nothing moves below the taper
+    lift = base_field(t, taper=1.0)[0] @ t.anatomy.long_axis  # linear from the apex (0) to the base (1)
+    np.testing.assert_allclose(lift, 1.0 + z / -z.min(), atol=1e-12)
+    np.testing.assert_allclose(B, base_field(t, taper=TAPER))
+    assert not base_field(t, taper=0.5)[:, z < 0.5 * z.min() - 1e-9].any()  # nothing moves below a shorter taper
     assert np.allclose(np.cross(B.reshape(-1, 3), t.anatomy.long_axis), 0.0)  # only along the axis
     tilt = B[1, rim] @ t.anatomy.long_axis  # the septal tilt: +-1 mm at the rim's radius
     x = (t.V[rim] - t.anatomy.base_centre) @ t.anatomy.septal

@@ -48,8 +48,26 @@ def test_fit_writes_all_outputs(fitted, samples):
     assert mesh_dice(m.V, m.F, truth, 2) > 0.93
     p = np.load(out / "params.npz")
     assert p["phi"].shape[1] == 3 and abs(np.linalg.norm(p["q"]) - 1) < 1e-9 and str(p["basis_id"])
+    # the long-axis plane images the base: the rim's lift was fitted (one plane: no plane estimate to start from)
+    assert rep["options"]["base"] == "fit" and rep["base"]["estimate"] is None and p["base_lift"].shape == (3,)
+    assert rep["base"]["lift_mm"] == pytest.approx(p["base_lift"].tolist(), abs=1e-3)
+    assert rep["base"]["rim_tilt_deg"] < 5.0  # the phantom's base is flat
     png = (out / "overlay.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+
+
+def test_base_option_reaches_the_fit(tmp_path, samples, monkeypatch):
+    import meshrecon.fitting as fitmod
+
+    seen = {}
+
+    def capture(volumes, options):
+        seen["base"] = options.base
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fitmod, "fit_labels", capture)
+    rc = main(["fit", samples["ed_sax"], "--preset", "ukbb", "--quiet", "--base", "none", "--out", str(tmp_path / "o")])
+    assert rc == 130 and seen == {"base": "none"} and not os.listdir(tmp_path)
 
 
 def test_existing_output_needs_force(fitted, samples, capsys):

@@ -277,15 +277,15 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
             raise ValueError(f"volume_band_pct: expected a band below 50 %, got {volume_band_pct}")
     t0 = time.perf_counter()
     warm = replace(options, stages=WARM_STAGES)
-    fits, start = [], None  # per frame: (setup, state, stage records, seconds)
+    fits, start, lift = [], None, None  # per frame: (setup, state, stage records, seconds)
     for k, f in enumerate(frames):
         t_frame = time.perf_counter()
         setup = fit_setup([v[f] for v in views], options if start is None else warm)
-        state = initial_state(setup, start)
+        state = initial_state(setup, start, lift)
         stages = run_stages(setup, state, setup.options.stages)
         fits.append([setup, state, stages, time.perf_counter() - t_frame])
         r = fit_result(setup, state, stages, fits[-1][3])
-        start = r.params
+        start, lift = r.params, r.base_lift
         if k == 0 and incompressibility:
             warm = replace(warm, myocardial_volume_ml=enclosed_volume(r.V, r.F) / 1000.0)
         if progress is not None:

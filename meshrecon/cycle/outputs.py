@@ -125,6 +125,7 @@ def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = 
                  frames=np.asarray(result.frames), ed_frame=report["ed_frame"], es_frame=report["es_frame"],
                  phi=np.stack([p.phi for p in P]), q=np.stack([p.q for p in P]), s=np.array([p.s for p in P]),
                  t=np.stack([p.t for p in P]), template=t.name,
+                 base_lift=np.stack([r.base_lift if r.base_lift is not None else np.zeros(3) for r in result.results]),
                  template_recipe=json.dumps(t.recipe) if t.recipe is not None else "")
         curves_table(report).to_csv(os.path.join(tmp, "curves.csv"), index=False)
         curves_plot(report, os.path.join(tmp, "curves.png"))

@@ -2,7 +2,7 @@
 objective, the optimiser adapter and the coarse-to-fine stages.
 
 data (label volumes) -> samples (:mod:`meshrecon.dvs.sampling`) -> blocks
-(:mod:`.blocks`: pose, modes, vertices, slice shifts) -> terms (:mod:`.objective`: data,
+(:mod:`.blocks`: pose, modes, the basal rim (:mod:`.base_plane`), vertices, slice shifts) -> terms (:mod:`.objective`: data,
 thickness, cavity volume, priors) -> :class:`.objective.Objective` (the chain rule, in
 one place) -> the optimiser (:mod:`.optimize`: nlopt L-BFGS / MMA, scipy) -> outputs
 (:mod:`meshrecon.io.fit_outputs`).
@@ -14,7 +14,8 @@ where the forward is costly, ``forward(x) -> (y, vjp)``); scalar functions retur
 
 from . import terms
 from .align import AnatomicalFrame, anatomical_frame, initial_pose
-from .blocks import ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
+from .base_plane import BasePlane, base_plane
+from .blocks import BaseBlock, ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
 from .fit import fit_labels, occupancy_model, stage_objective
 from .mesh_fit import fit_mesh, mesh_fit_objective
 from .objective import Objective
@@ -25,7 +26,7 @@ from .result import FitResult
 
 __all__ = [
     "terms", "AnatomicalFrame", "anatomical_frame", "initial_pose",
-    "ModesBlock", "PoseBlock", "ShiftsBlock", "VerticesBlock",
+    "BasePlane", "base_plane", "BaseBlock", "ModesBlock", "PoseBlock", "ShiftsBlock", "VerticesBlock",
     "fit_labels", "occupancy_model", "stage_objective", "fit_mesh", "mesh_fit_objective", "Objective",
     "Constraint", "OptimizeResult", "minimize",
     "DEFAULT_STAGES", "MODELS", "OCCUPANCIES", "PRESETS", "SHIFT_MODES", "FitOptions", "Stage",

@@ -20,8 +20,11 @@ quantisation variance (pixel or slice spacing squared), is the base plane.
 
 Block (:class:`meshrecon.fitting.blocks.BaseBlock`, template frame, the fields from :func:`base_field`): the
 rim is lifted along the long axis by ``h + p x/R + q y/R`` (``R`` the rim's radius), the
-lift tapering smoothly to zero towards the apex (a smoothstep over ``taper`` of the
-template's length), so the wall below shears and stays smooth:
+lift falling linearly to zero at the apex (by default; or over a fraction ``taper`` of the
+template's length), so the wall below is sheared and stretched evenly: a tilted rim
+squeezes the rings of the low side by the same factor from base to apex, not all in a band
+(which made the triangles there too flat: GAR 0.947 with the lift tapered over 0.6 of
+the length on a 29 degree base):
 
     Y' = Y + w(z) (x_0 + x_1 x/R + x_2 y/R) e_z,      x in mm of rim displacement.
 
@@ -48,8 +51,9 @@ BASE_MODES = ("fit", "none")
 #: soft Dice data term: a lift 10 mm off the estimate costs 0.01 (a Dice point).
 BASE_PRIOR_SIGMA_MM = 10.0
 BASE_PRIOR_WEIGHT = 1e-2
-#: Fraction of the template's base-to-apex length over which the rim's lift tapers to zero.
-TAPER = 0.6
+#: Fraction of the template's base-to-apex length over which the rim's lift falls to zero (1: linearly
+#: from the base to the apex).
+TAPER = 1.0
 _SECTORS = 24
 
 
@@ -247,8 +251,7 @@ def base_field(template: Template, taper: float = TAPER) -> np.ndarray:
     z = X @ ez
     R = rim_radius(template)
     depth = taper * max(float(-z.min()), 1e-9)
-    u = np.clip((z + depth) / depth, 0.0, 1.0)
-    w = u * u * (3.0 - 2.0 * u)  # smoothstep: 0 below the taper, 1 at the base
+    w = np.clip((z + depth) / depth, 0.0, 1.0)  # 0 below the taper, 1 at the base (linear: no kink at taper 1)
     f = np.stack([np.ones_like(z), (X @ ex) / R, (X @ ey) / R])
     return (w * f)[:, :, None] * ez[None, None, :]
 

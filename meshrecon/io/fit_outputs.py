@@ -180,6 +180,7 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
         np.savez(
             os.path.join(tmp, "params.npz"),
             q=p.q, s=p.s, t=p.t, phi=p.phi,
+            base_lift=result.base_lift if result.base_lift is not None else np.zeros(0),
             basis_id=result.basis.basis_id if result.basis is not None else "",
             template=t.name, faces=t.n_faces, model=result.options.model,
             template_recipe=json.dumps(t.recipe) if t.recipe is not None else "",
