@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from meshrecon.io.volumes import LabelVolume
-from meshrecon.dvs.sampling import sample_labels, slice_axis
+from meshrecon.dvs.sampling import FAR_SHARE, NEAR_MM, _allocate, sample_labels, slice_axis
 
 
 def test_positives_are_the_target_voxel_centres(lv_phantom):
@@ -64,6 +64,34 @@ def test_subsampling_is_seeded_and_reweighted(lv_phantom):
     np.testing.assert_allclose(np.sum(a.weights), full.n_points)
     d = sample_labels(vols, target=2, max_points=2000, positive_fraction=0.5)
     assert d.n_positive == 1000
+
+
+def test_subsampling_favours_the_negatives_near_the_positives(lv_phantom):
+    vols, _ = lv_phantom
+    full = sample_labels(vols, target=2)
+    P, y = full.points, full.labels > 0.5
+    assert not np.any(full.near[y])  # only negatives are near or far
+    pick = np.random.default_rng(0).choice(np.flatnonzero(~y), 400, replace=False)
+    brute = np.array([np.min(np.linalg.norm(P[y] - p, axis=1)) <= NEAR_MM * (1 + 1e-9) for p in P[pick]])
+    np.testing.assert_array_equal(full.near[pick], brute)
+    assert 0 < brute.sum() < brute.size
+    a = full.subsample(2000, seed=1, positive_fraction=0.5)
+    near, far = a.near & (a.labels < 0.5), ~a.near & (a.labels < 0.5)
+    assert a.n_positive == 1000 and near.sum() == round(1000 * (1 - FAR_SHARE)) and far.sum() == 1000 - near.sum()
+    # each stratum's weights add up to its size in the full set: sums still estimate the whole
+    for mine, theirs in ((near, full.near), (far, ~full.near & (full.labels < 0.5))):
+        assert np.sum(a.weights[mine]) == pytest.approx(theirs.sum())
+    assert np.sum(a.weights) == pytest.approx(full.n_points)
+
+
+@pytest.mark.parametrize("sizes, shares, budget, expected", [
+    ([5000, 3000, 9000], [0.5, 1 / 3, 1 / 6], 2000, [1000, 667, 333]),
+    ([100, 3000, 9000], [0.5, 1 / 3, 1 / 6], 2000, [100, 1267, 633]),  # a short stratum passes its share on
+    ([100, 50, 9], [0.5, 1 / 3, 1 / 6], 2000, [100, 50, 9]),  # fewer points than the budget: all of them
+    ([0, 3000, 9000], [0.5, 0.3, 0.2], 2001, [0, 1201, 800]),
+])
+def test_allocation_by_strata(sizes, shares, budget, expected):
+    assert _allocate(sizes, shares, budget) == expected
 
 
 def test_slice_axis_rules():

@@ -8,7 +8,9 @@ single slices, each with its own affine), take
   centre lies within ``margin_mm`` of the positives' world bounding box;
 
 each with a weight, the input it came from and the image slice it lies in. Only the
-image planes are sampled: voxel centres, no interpolation between slices.
+image planes are sampled: voxel centres, no interpolation between slices. Negatives within
+:data:`NEAR_MM` of a positive are marked ``near``; subsampling draws them apart from the far
+ones (:meth:`SampleSet.subsample`), with weights that keep every sum an estimate of the whole.
 
 A slice is one index along an input's slice axis: the axis of length 1 for a single
 slice, otherwise the axis with the largest voxel spacing (the last on ties). Slices are
@@ -29,7 +31,13 @@ import numpy as np
 from .._validate import as_int_in_range, as_positive_float
 from ..io.volumes import LabelVolume, label_values_text
 
-__all__ = ["SampleSet", "sample_labels", "slice_axis", "check_overlap"]
+__all__ = ["SampleSet", "sample_labels", "slice_axis", "check_overlap", "near_positives", "NEAR_MM", "FAR_SHARE"]
+
+#: Negatives this close (mm) to a positive are "near": the band where the labels change, which
+#: subsampling favours over the far margin (a dense volume's margin is mostly far negatives).
+NEAR_MM = 3.0
+#: Share of the negatives' budget the far negatives get when a set is subsampled.
+FAR_SHARE = 1.0 / 3.0
 
 
 def slice_axis(volume: LabelVolume) -> int:
@@ -61,6 +69,11 @@ class SampleSet:
         ``(input index, axis, index along the axis)`` of every slice.
     sources : tuple of str
         Names of the inputs.
+    options : dict
+        How the set was made (for reports).
+    near : (N,) bool ndarray or None
+        Negatives within :data:`NEAR_MM` of a positive of the full set (the band where the
+        labels change), found once before any subsampling; None: not known.
     """
 
     points: np.ndarray
@@ -71,6 +84,7 @@ class SampleSet:
     slices: tuple = ()
     sources: tuple = ()
     options: dict = field(default_factory=dict)
+    near: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
@@ -91,36 +105,54 @@ class SampleSet:
     def subset(self, mask) -> "SampleSet":
         """The points where ``mask`` is true (weights unchanged)."""
         m = np.asarray(mask, dtype=bool)
-        return SampleSet(self.points[m], self.labels[m], self.weights[m], self.slice_ids[m],
-                         self.source_ids[m], self.slices, self.sources, dict(self.options))
+        return self._take(m, self.weights[m])
+
+    def _take(self, index, weights) -> "SampleSet":
+        return SampleSet(self.points[index], self.labels[index], weights, self.slice_ids[index], self.source_ids[index],
+                         self.slices, self.sources, dict(self.options),
+                         None if self.near is None else self.near[index])
 
     def subsample(self, max_points: int | None, seed: int = 0, positive_fraction: float | None = None) -> "SampleSet":
         """A seeded random subset of at most ``max_points`` points, reweighted to estimate the whole.
 
-        Positives and negatives are drawn separately (``positive_fraction`` of the points
-        positive; default: as in the set); each kept point's weight is multiplied by the
-        inverse of its class's kept fraction, so weighted sums estimate the full set's.
+        Drawn by strata, each kept point's weight multiplied by the inverse of its stratum's
+        kept fraction, so weighted sums (the soft Dice's) estimate the full set's:
+
+        * positives: ``positive_fraction`` of the points (default: as in the set);
+        * negatives: when the set knows which lie near a positive (``near``), those get
+          ``1 - FAR_SHARE`` of the negatives' budget and the far ones ``FAR_SHARE``:
+          the far negatives (most of a dense volume's margin) are easy, the near ones are
+          where the surface is. A stratum with fewer points than its share gives the rest
+          to the others.
+
         The kept points stay in their original order.
         """
         if max_points is None or self.n_points <= max_points:
             return self
         max_points = as_int_in_range(max_points, "max_points", 2)
         rng = np.random.default_rng(seed)
-        pos, neg = np.flatnonzero(self.labels > 0.5), np.flatnonzero(self.labels < 0.5)
+        pos = np.flatnonzero(self.labels > 0.5)
         frac = pos.size / self.n_points if positive_fraction is None else float(positive_fraction)
         if not 0.0 < frac < 1.0:
             raise ValueError(f"positive_fraction: expected a value in (0, 1), got {positive_fraction}")
-        n_pos = min(pos.size, max(1, int(round(frac * max_points))))
-        n_neg = min(neg.size, max_points - n_pos)
-        kp = rng.choice(pos, n_pos, replace=False)
-        kn = rng.choice(neg, n_neg, replace=False) if n_neg else np.zeros(0, np.int64)
+        neg = self.labels < 0.5
+        if self.near is None:
+            strata = [pos, np.flatnonzero(neg)]
+            shares = [frac, 1.0 - frac]
+        else:
+            strata = [pos, np.flatnonzero(neg & self.near), np.flatnonzero(neg & ~self.near)]
+            shares = [frac, (1.0 - frac) * (1.0 - FAR_SHARE), (1.0 - frac) * FAR_SHARE]
+        counts = _allocate([k.size for k in strata], shares, max_points)
         W = self.weights.copy()
-        W[kp] *= pos.size / max(n_pos, 1)
-        if n_neg:
-            W[kn] *= neg.size / n_neg
-        keep = np.sort(np.concatenate([kp, kn]))
-        return SampleSet(self.points[keep], self.labels[keep], W[keep], self.slice_ids[keep], self.source_ids[keep],
-                         self.slices, self.sources, dict(self.options))
+        kept = []
+        for idx, n in zip(strata, counts):
+            if n == 0:
+                continue
+            k = rng.choice(idx, n, replace=False)
+            W[k] *= idx.size / n
+            kept.append(k)
+        keep = np.sort(np.concatenate(kept))
+        return self._take(keep, W[keep])
 
     def summary(self) -> dict:
         """Sizes for reports."""
@@ -132,6 +164,48 @@ class SampleSet:
             "inputs": list(self.sources),
             **self.options,
         }
+
+
+def _allocate(sizes, shares, budget: int) -> list:
+    """Points per stratum: ``budget`` split by ``shares``, none above its stratum's size, what a full
+    stratum cannot take passed on to the others in proportion; rounded by largest remainders."""
+    sizes = np.asarray(sizes, float)
+    w = np.where(sizes > 0, np.asarray(shares, float), 0.0)
+    total = min(float(budget), sizes.sum())
+    target = np.zeros_like(sizes)
+    capped = sizes <= 0
+    while True:  # water-filling: at most one pass per stratum
+        free = ~capped
+        if not free.any():
+            break
+        left = total - target[capped].sum()
+        ws = w[free].sum()
+        target[free] = left * (w[free] / ws if ws > 0 else 1.0 / free.sum())
+        over = free & (target >= sizes)
+        if not over.any():
+            break
+        target[over] = sizes[over]
+        capped |= over
+    counts = np.floor(target + 1e-9).astype(np.int64)
+    short = int(round(total)) - int(counts.sum())
+    if short > 0:
+        order = np.argsort(-(target - counts) - 1e-12 * np.arange(sizes.size))  # stable largest remainders
+        room = [k for k in order if counts[k] < sizes[k]]
+        for k in room[:short]:
+            counts[k] += 1
+    return counts.tolist()
+
+
+def near_positives(points, labels, radius_mm: float) -> np.ndarray:
+    """Negatives within ``radius_mm`` (inclusive) of a positive (a k-d tree over the positives)."""
+    from scipy.spatial import cKDTree
+
+    pos = labels > 0.5
+    out = np.zeros(labels.shape[0], bool)
+    if pos.any() and (~pos).any():
+        d, _ = cKDTree(points[pos]).query(points[~pos], distance_upper_bound=radius_mm * (1.0 + 1e-9))
+        out[~pos] = np.isfinite(d)
+    return out
 
 
 def _as_values(target, name):
@@ -256,5 +330,5 @@ def sample_labels(
     opts = {"margin_mm": margin, "target": tvals, "ignore": ivals, "seed": seed, "max_points": max_points}
     names = [v.name for v in volumes]
     names = [f"{n}[{i}]" if names.count(n) > 1 else n for i, n in enumerate(names)]
-    full = SampleSet(P, Y, W, S, I, tuple(slices), tuple(names), opts)
+    full = SampleSet(P, Y, W, S, I, tuple(slices), tuple(names), opts, near_positives(P, Y, NEAR_MM))
     return full.subsample(max_points, seed, positive_fraction)

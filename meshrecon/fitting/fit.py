@@ -54,6 +54,8 @@ __all__ = ["fit_labels", "occupancy_model", "stage_objective", "FitSetup", "FitS
            "initial_state", "stage_problem", "run_stages", "stage_record", "state_vertices", "fit_result"]
 
 
+#: Share of positives in a fit's sample points (the soft Dice's weights make up for it).
+POSITIVE_FRACTION = 0.5
 #: nlopt's code for a run stopped by its evaluation budget.
 _MAXEVAL_REACHED = 5
 
@@ -178,7 +180,7 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
     volumes = check_inputs(volumes, options)
     template = _template(options)
     samples = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, max_points=options.max_points,
-                            seed=options.seed)
+                            positive_fraction=POSITIVE_FRACTION, seed=options.seed)
     frame = anatomical_frame(volumes, options.myo, options.cavity, options.rv)
     warnings = reader_warnings(volumes)
     plane = field = prior = None
@@ -225,7 +227,7 @@ def initial_state(setup: FitSetup, start: GHDParams | None = None, start_lift=No
 def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> StageProblem:
     """The problem of stage ``k`` from the current state: which blocks are free, the terms, the optimiser."""
     options, basis = setup.options, setup.pre.basis
-    sub = setup.samples.subsample(stage.max_points, options.seed + k, positive_fraction=0.5)
+    sub = setup.samples.subsample(stage.max_points, options.seed + k, positive_fraction=POSITIVE_FRACTION)
     shifts = setup.shift_model.for_stage(stage, sub) if setup.shift_model is not None else None
     if stage.modes == 0:
         state.pose.free = True
