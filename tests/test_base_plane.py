@@ -9,8 +9,10 @@ from meshrecon.fitting.base_plane import (
     TAPER,
     base_field,
     base_plane,
+    base_samples,
     initial_lift,
     on_base_plane,
+    pixel_count,
     rim_normal,
     rim_radius,
     rim_vertices,
@@ -51,6 +53,27 @@ def test_a_short_axis_stack_alone_does_not_image_the_base_to_a_pixel(case):
     frame = anatomical_frame([case["sax"]], 2, 1, 3)
     plane = base_plane([case["sax"]], frame, 2)
     assert plane is None or plane.pixel_samples == 0
+
+
+def test_what_each_kind_of_input_says_about_the_base(case):
+    from meshrecon.io.volumes import LabelVolume
+
+    sax = case["sax"]
+    frame = anatomical_frame([sax] + case["lax"], 2, 1, 3)
+    one = LabelVolume(sax.labels[:, :, 2:3].copy(), sax.affine @ _shift(2))
+    assert base_samples([one], frame, 2).shape == (0, 4)  # one short-axis plane: nothing
+    lax = base_samples(case["lax"][:1], frame, 2)
+    assert lax.shape == (2, 4) and np.allclose(lax[:, 3], case["geometry"]["pixel_mm"], rtol=1e-3)
+    stack = base_samples([sax], frame, 2)
+    assert np.all(stack[:, 3] > 2 * case["geometry"]["pixel_mm"])  # to a slice step, not a pixel
+    assert pixel_count(np.vstack([lax, stack]), [sax] + case["lax"]) == 2
+
+
+def _shift(k):
+    """The affine of slice ``k`` of a stack: a translation by ``k`` voxels along the third index."""
+    T = np.eye(4)
+    T[2, 3] = k
+    return T
 
 
 def test_base_field_tapers_to_the_apex(template_small):

@@ -12,7 +12,9 @@ largest axial coordinate) is one sample of the base's height there:
   crosses it shows the wall ending;
 * a short-axis stack gives it to a slice: the base lies between the highest slice with
   myocardium in that sector and the next one up (half a spacing is added; a sector whose
-  top is the stack's last slice is censored: the base may be anywhere above).
+  top is the stack's last slice is censored: the base may be anywhere above);
+* a dense volume gives it to a voxel, per sector (censored in the same way);
+* a short-axis plane on its own gives nothing: its top is its own height.
 
 A weighted least-squares plane ``t = h + alpha x + beta y`` (axial height over the frame's
 septal and anterior coordinates) through those samples, each weighted by the inverse of its
@@ -102,10 +104,11 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
     """Samples ``(x, y, t, sigma)`` of the wall's top in one volume (frame coordinates).
 
     Only wall points at least half the frame's radius from the axis count (near the axis a
-    long-axis plane shows the apex, not the base). A single plane (or a dense volume) gives
-    its top on each side of the axis (a plane through the axis) or per sector; a stack, per
-    sector, half a slice step above its highest slice with wall there, unless that is the
-    stack's last slice towards the base (censored).
+    long-axis plane shows the apex, not the base). A long-axis plane (a single plane within
+    60 degrees of containing the axis) gives its top on each side of the axis, to a pixel; a
+    single short-axis plane gives nothing (its top is its own height); a stack or a volume
+    gives its top per sector, half a slice step above its highest slice with wall there
+    (to a pixel for a dense volume), unless that is its last slice towards the base (censored).
     """
     ijk = volume.indices_of(int(myo))
     if ijk.shape[0] < 10:
@@ -118,29 +121,28 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
     ax = slice_axis(volume)
     step = float(abs(volume.affine[:3, ax] @ ez))  # axial distance between consecutive slices
     inplane = float(np.delete(volume.spacing, ax).max())
-    normal = np.cross(volume.affine[:3, (ax + 1) % 3], volume.affine[:3, (ax + 2) % 3])
-    normal /= np.linalg.norm(normal)
-    if volume.shape[ax] == 1 and abs(normal @ ez) < np.cos(np.radians(60.0)):
+    if volume.shape[ax] == 1:
+        normal = np.cross(volume.affine[:3, (ax + 1) % 3], volume.affine[:3, (ax + 2) % 3])
+        if abs(normal @ ez) / np.linalg.norm(normal) >= np.cos(np.radians(30.0)):
+            return []  # a short-axis plane on its own
         # a long-axis plane: its two sides of the axis
         side = np.cross(normal, ez)
         bins = (np.stack([x, y], axis=1) @ np.array([side @ ex, side @ ey]) > 0).astype(np.int64)
-        n_bins, censor = 2, None
+        n_bins, censor, lift, sigma = 2, None, 0.0, inplane
     else:
         bins = np.floor((np.arctan2(y, x) + np.pi) / (2 * np.pi) * _SECTORS).astype(np.int64) % _SECTORS
         n_bins = _SECTORS
-        dense = volume.shape[ax] == 1 or step < 2.0 * inplane
-        towards_base = (volume.affine[:3, ax] @ ez) > 0
-        censor = None if dense else (volume.shape[ax] - 1 if towards_base else 0)
+        censor = volume.shape[ax] - 1 if (volume.affine[:3, ax] @ ez) > 0 else 0
+        sparse = step >= 2.0 * inplane
+        lift, sigma = (0.5 * step, step) if sparse else (0.0, max(inplane, step))
     out = []
     for s in range(n_bins):
         m = np.flatnonzero(bins == s)
         if m.size < 3:
             continue
         top = m[np.argmax(t[m])]
-        if censor is None:
-            out.append((x[top], y[top], t[top], inplane))
-        elif ijk[top, ax] != censor:
-            out.append((x[top], y[top], t[top] + 0.5 * step, step))
+        if censor is None or ijk[top, ax] != censor:
+            out.append((x[top], y[top], t[top] + lift, sigma))
     return out
 
 
