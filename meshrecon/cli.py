@@ -136,6 +136,7 @@ def _cmd_fit(args) -> int:
 
     myo, cavity, rv = _labels(args)
     options = FitOptions(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces, modes=args.modes,
+                         max_points=args.points,
                          optimizer=args.optimizer, occupancy=args.occupancy, seed=args.seed,
                          allow_border=args.allow_border, progress=not args.quiet, model=args.model,
                          check=not args.skip_checks, spacing_range_mm=tuple(args.spacing_range),
@@ -443,7 +444,11 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
     f.add_argument("--template", default="lv", help="'lv' (canonical, default) or a mesh file (.ply .obj .off .stl)")
     f.add_argument("--faces", type=int, default=2000, help="face count of the canonical template (default 2000)")
-    f.add_argument("--modes", type=int, default=49, help="GHD modes in the last stages (default 49)")
+    f.add_argument("--modes", type=int, default=None,
+                   help="GHD modes in the last stages (default: from the inputs, 49 for planes, 81 for a dense volume)")
+    f.add_argument("--points", type=int, default=None, metavar="N",
+                   help="sample points kept from the labels (default: from the inputs, 16000 up to 48000 with the "
+                        "labelled voxels; the stages use fewer)")
     f.add_argument("--model", choices=MODELS, default="ghd", help="deformation model (coord: vertex-wise baseline)")
     f.add_argument("--optimizer", choices=OPTIMIZERS, default="lbfgs",
                    help="nlopt L-BFGS (default), nlopt MMA with a real minimum-thickness constraint, scipy L-BFGS-B")
@@ -485,7 +490,8 @@ def build_parser() -> argparse.ArgumentParser:
                                            "of the largest, else the largest)")
     cy.add_argument("--es", type=int, help="end-systole frame (default: the smallest fitted cavity)")
     cy.add_argument("--faces", type=int, default=2000, help="face count of the canonical template (default 2000)")
-    cy.add_argument("--modes", type=int, default=49, help="GHD modes (default 49)")
+    cy.add_argument("--modes", type=int, default=None,
+                    help="GHD modes (default: from the inputs, 49 for planes, 81 for a dense volume)")
     cy.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
     cy.add_argument("--shifts", choices=SHIFT_MODES, default="auto", help="per-slice shift correction, every frame")
     cy.add_argument("--skip-checks", action="store_true", help="skip the plausibility checks")

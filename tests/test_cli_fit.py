@@ -52,6 +52,8 @@ def test_fit_writes_all_outputs(fitted, samples):
     assert rep["options"]["base"] == "fit" and rep["base"]["estimate"] is None and p["base_lift"].shape == (3,)
     assert rep["base"]["lift_mm"] == pytest.approx(p["base_lift"].tolist(), abs=1e-3)
     assert rep["base"]["rim_tilt_deg"] < 5.0  # the phantom's base is flat
+    assert rep["capacity"]["modes"] == rep["options"]["modes"] == 49 and rep["capacity"]["reasons"]["modes"] != "given"
+    assert rep["capacity"]["max_points"] == rep["options"]["max_points"] >= 16000
     png = (out / "overlay.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
 

@@ -86,7 +86,9 @@ OCCUPANCIES = [
 def test_dvs_loss_gradient_to_vertices(occ, loss, dvs_case):
     V, F, samples = dvs_case
     fmm = "fmm" in repr(occ)
-    rep = check_gradient(lambda x: dvs_loss(x, F, samples, occ, loss), V, rel_step=1e-7, taylor_rel_step=1e-4,
+    # step 3e-7 of the scale: at 1e-7 the rounding of the bce value (0.13) reads as 1.3e-6 in one direction
+    # (the float64 dense sum as well as the compiled one; the Taylor slopes are 2.00 either way)
+    rep = check_gradient(lambda x: dvs_loss(x, F, samples, occ, loss), V, rel_step=3e-7, taylor_rel_step=1e-4,
                          full=False, n_directions=2 if fmm else 4)
     rep.raise_if_failed()
     assert rep.max_rel_error <= 1e-6

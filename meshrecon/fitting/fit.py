@@ -18,7 +18,7 @@ points. Everything is deterministic for a given seed.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from ..lv.template import Template, load_template, lv_template
 from .align import anatomical_frame, initial_pose
 from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, BasePlane, base_field, base_plane,
                          base_samples, initial_lift, on_base_plane, pixel_count)
+from .capacity import Capacity, choose_capacity
 from .blocks import BaseBlock, ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
 from .objective import (
@@ -138,6 +139,8 @@ class FitSetup:
     ``base_plane`` is the labels' base plane (None if they do not determine one), ``base_field``
     the rim block's fields, ``base_prior`` its prior about the plane, ``base_shown`` whether any
     input images the base to a pixel (then the rim's lift is an unknown of every GHD stage).
+    ``options`` has its modes, point budget and stages resolved by ``capacity``
+    (:func:`meshrecon.fitting.capacity.choose_capacity`).
     """
 
     options: FitOptions
@@ -152,6 +155,7 @@ class FitSetup:
     base_field: np.ndarray | None = None
     base_prior: object = None
     base_shown: bool = False
+    capacity: Capacity | None = None
 
 
 @dataclass
@@ -179,8 +183,10 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
     """Validate the inputs and build everything that does not change during the fit."""
     volumes = check_inputs(volumes, options)
     template = _template(options)
-    samples = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, max_points=options.max_points,
-                            positive_fraction=POSITIVE_FRACTION, seed=options.seed)
+    full = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, seed=options.seed)
+    capacity = choose_capacity(volumes, options, full.n_positive)
+    options = replace(options, modes=capacity.modes, max_points=capacity.max_points, stages=capacity.stages)
+    samples = full.subsample(options.max_points, options.seed, positive_fraction=POSITIVE_FRACTION)
     frame = anatomical_frame(volumes, options.myo, options.cavity, options.rv)
     warnings = reader_warnings(volumes)
     plane = field = prior = None
@@ -200,7 +206,8 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
     shift_model = ShiftModel.build(volumes, samples, options)
     if shift_model is not None:
         warnings += shift_model.notes
-    return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model, plane, field, prior, shown)
+    return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model, plane, field, prior, shown,
+                    capacity)
 
 
 def initial_state(setup: FitSetup, start: GHDParams | None = None, start_lift=None) -> FitState:
@@ -271,7 +278,7 @@ def fit_labels(volumes, options: FitOptions, start: GHDParams | None = None) -> 
     t_start = time.perf_counter()
     setup = fit_setup(volumes, options)
     state = initial_state(setup, start)
-    stages = run_stages(setup, state, options.stages)
+    stages = run_stages(setup, state, setup.options.stages)
     return fit_result(setup, state, stages, time.perf_counter() - t_start)
 
 
@@ -330,4 +337,5 @@ def fit_result(setup: FitSetup, state: FitState, stages: list, seconds: float) -
                      frame=setup.frame, samples=setup.samples, stages=stages, options=options,
                      seconds=seconds, inputs=[v.path or v.name for v in setup.volumes],
                      warnings=setup.warnings, shifts=shifts,
-                     base_lift=state.base.lift.copy() if state.base is not None else None, base_plane=setup.base_plane)
+                     base_lift=state.base.lift.copy() if state.base is not None else None, base_plane=setup.base_plane,
+                     capacity=setup.capacity)

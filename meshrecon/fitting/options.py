@@ -61,20 +61,24 @@ DEFAULT_STAGES = (
 
 @dataclass(frozen=True)
 class FitOptions:
-    """Options of :func:`fit_labels` (all recorded in the report)."""
+    """Options of :func:`fit_labels` (all recorded in the report).
+
+    ``modes`` and ``max_points`` None (the default): chosen from the inputs
+    (:mod:`meshrecon.fitting.capacity`; the report's ``capacity`` says what and why).
+    """
 
     myo: int
     cavity: int | None = None
     rv: int | None = None
     template: str = "lv"
     faces: int = 2000
-    modes: int = 49
+    modes: int | None = None
     model: str = "ghd"
     optimizer: str = "lbfgs"
     occupancy: str = "sdf"
     seed: int = 0
     margin_mm: float = 10.0
-    max_points: int = 16000
+    max_points: int | None = None
     thickness_mm: float = 4.0
     thickness_weight: float = 0.05
     shape_prior: float = 3e-4
@@ -95,7 +99,10 @@ class FitOptions:
 
     def __post_init__(self):
         as_int_in_range(self.faces, "faces", 500, 20000)
-        as_int_in_range(self.modes, "modes", 1, 400)
+        if self.modes is not None:
+            as_int_in_range(self.modes, "modes", 1, 400)
+        if self.max_points is not None:
+            as_int_in_range(self.max_points, "max_points", 100)
         as_int_in_range(self.seed, "seed", 0)
         as_choice(self.model, "model", MODELS)
         as_choice(self.optimizer, "optimizer", METHODS)

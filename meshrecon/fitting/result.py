@@ -37,6 +37,8 @@ class FitResult:
         None without a base block; ``V`` includes it.
     base_plane : BasePlane or None
         The base plane estimated from the labels (the rim's start).
+    capacity : Capacity or None
+        The modes and points the fit used and why (:mod:`meshrecon.fitting.capacity`).
     stages : list of dict
         What every stage of the continuation did.
     """
@@ -56,6 +58,7 @@ class FitResult:
     shifts: dict | None = None
     base_lift: np.ndarray | None = None
     base_plane: object = None
+    capacity: object = None
 
     def dice_on_samples(self, points=None) -> dict:
         """Hard Dice of the mesh on the labelled points, per input and overall.

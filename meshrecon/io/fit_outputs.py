@@ -113,6 +113,8 @@ def fit_report(result) -> dict:
     base = base_summary(result)
     if base is not None:
         rep["base"] = base
+    if getattr(result, "capacity", None) is not None:
+        rep["capacity"] = result.capacity.report(result.template.n_faces)
     return rep
 
 

@@ -1,0 +1,123 @@
+"""Capacity from the data: how many modes and sample points a fit uses, unless given.
+
+A fixed 16 000 points and 49 modes serve a 5-slice stack and a 100-slice volume alike; the
+latter has ten times the labelled voxels and detail the extra modes can follow. What the
+phantoms measured (3-D Dice against the analytic truth at 1.5 mm, default options otherwise,
+points drawn by strata as :mod:`meshrecon.dvs.sampling` does):
+
+* dense stack (1.25 x 1.25 x 2 mm, 30 000 myocardial voxels): 16 000 points 0.984, twice the
+  points 0.987, three times 0.989 (and fewer evaluations: 105 against 138); more modes
+  neither help nor hurt on the smooth phantom (49: 0.9887, 64: 0.9890, 81: 0.9887), while
+  real dense stacks need 81-144 modes to reach their accuracy in a mesh-to-mesh fit;
+* 5 short-axis slices (2 600 myocardial pixels): more points hurt (twice: 0.974 against
+  0.978: the positives are all used already and only negatives are added), half hurt too.
+
+The rule (:func:`choose_capacity`):
+
+* points: the default budget (``FitOptions.max_points`` 16 000 and every stage's) is scaled
+  by ``clip(positives / POSITIVES_PER_SCALE, 1, MAX_POINT_SCALE)``: a fit of ``n`` labelled
+  myocardial voxels uses about ``n`` positives in its last stage, up to three times the default;
+* modes: :data:`DENSE_MODES` for a dense input (a volume of at least :data:`DENSE_MIN_SLICES`
+  slices whose step is under twice its pixel), :data:`SPARSE_MODES` otherwise;
+* faces: the template's face count is not changed (2 000 faces; 4 000 gave the same Dice on the
+  dense phantom, 0.984, in 1.5 x the time).
+
+Whatever was given explicitly (``modes``, ``max_points``) is kept. The choice and its reasons
+are recorded in the report (``capacity``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..dvs.sampling import slice_axis
+
+__all__ = ["Capacity", "choose_capacity", "is_dense", "DEFAULT_MAX_POINTS", "SPARSE_MODES", "DENSE_MODES",
+           "POSITIVES_PER_SCALE", "MAX_POINT_SCALE", "DENSE_MIN_SLICES"]
+
+#: The point budget of a fit before scaling (the stages' own budgets scale with it).
+DEFAULT_MAX_POINTS = 16000
+#: GHD modes of a fit of sparse planes, and of a dense volume.
+SPARSE_MODES, DENSE_MODES = 49, 81
+#: Labelled myocardial voxels per unit of point scale, and the largest scale.
+POSITIVES_PER_SCALE = 10000
+MAX_POINT_SCALE = 3.0
+#: Slices (with a step under twice the pixel) that make a volume dense.
+DENSE_MIN_SLICES = 10
+
+
+@dataclass(frozen=True)
+class Capacity:
+    """What a fit uses, and why.
+
+    Attributes
+    ----------
+    modes : int
+    max_points : int
+        Points kept from the labels (the stages subsample these).
+    point_scale : float
+        Factor applied to the default budget and to every stage's points (1 when given).
+    stages : tuple of Stage
+        The continuation with its point counts scaled.
+    dense : bool
+        Whether an input is a dense volume.
+    positives : int
+        Labelled myocardial voxels (every input).
+    reasons : dict
+        ``"modes"``, ``"points"``: ``"given"`` or the rule that chose them.
+    """
+
+    modes: int
+    max_points: int
+    point_scale: float
+    stages: tuple
+    dense: bool
+    positives: int
+    reasons: dict
+
+    def report(self, faces: int) -> dict:
+        return {"modes": self.modes, "max_points": self.max_points, "point_scale": round(self.point_scale, 3),
+                "faces": int(faces), "dense_input": self.dense, "positives": self.positives,
+                "stage_points": [s.max_points for s in self.stages], "reasons": dict(self.reasons)}
+
+
+def is_dense(volume) -> bool:
+    """A volume of at least :data:`DENSE_MIN_SLICES` slices whose step is under twice its pixel."""
+    ax = slice_axis(volume)
+    sp = volume.spacing
+    return volume.shape[ax] >= DENSE_MIN_SLICES and sp[ax] < 2.0 * float(np.delete(sp, ax).max())
+
+
+def choose_capacity(volumes, options, positives: int) -> Capacity:
+    """The modes, points and stages of a fit of ``volumes`` (see the module notes).
+
+    Parameters
+    ----------
+    volumes : sequence of LabelVolume
+    options : FitOptions
+        ``modes`` / ``max_points`` None: chosen here; given: kept.
+    positives : int
+        Labelled myocardial voxels over all inputs (the full sample set's positives).
+    """
+    dense = any(is_dense(v) for v in volumes)
+    reasons = {}
+    if options.modes is None:
+        modes = DENSE_MODES if dense else SPARSE_MODES
+        reasons["modes"] = (f"{modes}: {'a dense volume' if dense else 'sparse planes'} "
+                            f"({DENSE_MODES} for a volume of {DENSE_MIN_SLICES}+ slices under twice the pixel apart, "
+                            f"{SPARSE_MODES} otherwise)")
+    else:
+        modes, reasons["modes"] = int(options.modes), "given"
+    if options.max_points is None:
+        scale = float(np.clip(positives / POSITIVES_PER_SCALE, 1.0, MAX_POINT_SCALE))
+        max_points = int(round(DEFAULT_MAX_POINTS * scale))
+        stages = tuple(st if st.max_points is None else replace(st, max_points=int(round(st.max_points * scale)))
+                       for st in options.stages)
+        reasons["points"] = (f"x{scale:.2f} the default: {positives} labelled myocardial voxels / {POSITIVES_PER_SCALE}, "
+                             f"clipped to 1..{MAX_POINT_SCALE:g}")
+    else:
+        scale, max_points, stages = 1.0, int(options.max_points), tuple(options.stages)
+        reasons["points"] = "given"
+    return Capacity(modes, max_points, scale, stages, dense, int(positives), reasons)

@@ -1,0 +1,55 @@
+"""Capacity from the data: modes and sample points chosen from the inputs unless given."""
+
+import pytest
+
+from meshrecon.fitting import FitOptions
+from meshrecon.fitting.capacity import (
+    DENSE_MODES,
+    MAX_POINT_SCALE,
+    POSITIVES_PER_SCALE,
+    SPARSE_MODES,
+    choose_capacity,
+    is_dense,
+)
+from meshrecon.fitting.fit import fit_setup
+from meshrecon.fitting.options import DEFAULT_STAGES
+from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
+
+
+@pytest.fixture(scope="module")
+def inputs(ed):
+    return {"sax": sax_stack(ed, n_slices=5, slice_spacing=12.0), "lax": lax_slice(ed, "4ch"),
+            "dense": dense_stack(ed, spacing=(1.25, 1.25, 2.0))}
+
+
+def test_what_makes_an_input_dense(inputs):
+    assert is_dense(inputs["dense"]) and not is_dense(inputs["sax"]) and not is_dense(inputs["lax"])
+
+
+@pytest.mark.parametrize("positives, scale", [(500, 1.0), (15000, 1.5), (10**6, MAX_POINT_SCALE)])
+def test_points_scale_with_the_labelled_voxels(inputs, positives, scale):
+    cap = choose_capacity([inputs["sax"]], FitOptions(myo=2), positives)
+    assert cap.point_scale == pytest.approx(scale) and cap.max_points == round(16000 * scale)
+    assert [s.max_points for s in cap.stages] == [round(s.max_points * scale) for s in DEFAULT_STAGES]
+    assert cap.modes == SPARSE_MODES and cap.reasons["points"].startswith(f"x{scale:.2f}")
+    assert str(POSITIVES_PER_SCALE) in cap.reasons["points"]
+
+
+def test_a_dense_volume_gets_more_modes_and_given_values_are_kept(inputs):
+    cap = choose_capacity([inputs["dense"]], FitOptions(myo=2), 30000)
+    assert cap.modes == DENSE_MODES and cap.dense and "dense" in cap.reasons["modes"]
+    given = choose_capacity([inputs["dense"]], FitOptions(myo=2, modes=25, max_points=5000), 30000)
+    assert (given.modes, given.max_points, given.point_scale) == (25, 5000, 1.0)
+    assert given.reasons == {"modes": "given", "points": "given"} and given.stages == DEFAULT_STAGES
+
+
+def test_the_fit_uses_and_reports_its_capacity(inputs):
+    setup = fit_setup([inputs["dense"]], FitOptions(myo=2, cavity=1, rv=3))
+    cap = setup.capacity
+    assert setup.options.modes == DENSE_MODES == setup.pre.basis.n_modes
+    assert setup.options.max_points == cap.max_points == setup.samples.n_points
+    assert cap.positives > POSITIVES_PER_SCALE and cap.point_scale > 1
+    assert setup.options.stages == cap.stages
+    rep = cap.report(2006)
+    assert rep["faces"] == 2006 and rep["stage_points"] == [s.max_points for s in cap.stages]
+    assert setup.samples.n_positive == cap.max_points // 2  # half the points positive
