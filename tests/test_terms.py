@@ -110,6 +110,31 @@ def test_wall_thickness_vjp_at_the_undeformed_template(template_small, scale):
     assert np.median(rep.taylor_slopes) > 1.9
 
 
+@pytest.mark.parametrize("min_mm", [2.0, 6.0, 7.0, 12.0])
+def test_thickness_penalty_skips_exactly_the_vertices_that_cannot_count(deformed, template_small, min_mm):
+    from meshrecon.fitting.terms import _smooth_hinge
+
+    V, _ = deformed
+    pre = thickness_precompute(template_small)
+    t, vjp = wall_thickness(V, pre)  # every vertex through the soft minimum
+    h, dh = _smooth_hinge((min_mm - t) / 0.5)
+    value, grad = thickness_penalty(V, pre, min_mm=min_mm, softness_mm=0.5)
+    assert value == pytest.approx(0.5 * h.sum() / t.size, rel=1e-12, abs=1e-300)
+    np.testing.assert_allclose(grad, vjp(-dh / t.size), rtol=1e-12, atol=1e-15)
+    if min_mm == 2.0:  # a wall of 4-9 mm: nothing below 2.5 mm, the term is exactly zero
+        assert value == 0.0 and not grad.any()
+
+
+def test_smooth_hinge_has_a_continuous_slope():
+    from meshrecon.fitting.terms import _smooth_hinge
+
+    z = np.array([-1.0 - 1e-9, -1.0 + 1e-9, 1.0 - 1e-9, 1.0 + 1e-9, -3.0, 0.0, 3.0])
+    h, dh = _smooth_hinge(z)
+    np.testing.assert_allclose(h[:4], [0.0, 0.0, 1.0, 1.0], atol=1e-8)
+    np.testing.assert_allclose(dh[:4], [0.0, 0.0, 1.0, 1.0], atol=1e-8)
+    np.testing.assert_allclose(h[4:], [0.0, 0.25, 3.0]) and np.testing.assert_allclose(dh[4:], [0.0, 0.5, 1.0])
+
+
 def test_soft_thickness_stays_a_thickness_in_mm(template_2000):
     """Between the closest-face distance and that plus a few temperatures."""
     from meshrecon.dvs.closest import closest_points

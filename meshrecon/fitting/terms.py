@@ -139,21 +139,38 @@ def wall_thickness(V, pre: ThicknessPre, temperature_mm: float = THICKNESS_TEMPE
     return t, vjp
 
 
+def _smooth_hinge(z):
+    """``0`` for ``z <= -1``, ``(z + 1)^2 / 4`` between, ``z`` for ``z >= 1``: a hinge with a continuous
+    slope, and exactly zero (value and slope) below ``-1``. Returns the value and the slope."""
+    value = np.where(z <= -1.0, 0.0, np.where(z >= 1.0, z, 0.25 * (z + 1.0) ** 2))
+    slope = np.where(z <= -1.0, 0.0, np.where(z >= 1.0, 1.0, 0.5 * (z + 1.0)))
+    return value, slope
+
+
 def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: float = 0.5,
                       temperature_mm: float = THICKNESS_TEMPERATURE_MM):
-    """Mean soft hinge ``s softplus((t_min - t) / s)`` over the endocardial vertices.
+    """Mean smooth hinge ``s h((t_min - t) / s)`` over the endocardial vertices.
 
-    The paper penalises apical thickness below 4 mm (section 3.2); the soft hinge is
-    near zero above ``t_min`` and grows linearly below it. ``t`` is the smooth
+    The paper penalises apical thickness below 4 mm (section 3.2). ``h`` is zero for
+    ``t >= t_min + s``, quadratic over the ``2 s`` around ``t_min`` and linear below
+    (:func:`_smooth_hinge`: continuous value and slope). ``t`` is the smooth
     :func:`wall_thickness` (soft minimum at ``temperature_mm``).
+
+    Since the soft thickness is at least the distance to the closest epicardial face, a vertex
+    whose closest-face distance is ``t_min + s`` or more contributes exactly zero: only the
+    others (none, for most of a fit) go through the soft minimum, which costs most of the term.
     """
     min_mm = as_positive_float(min_mm, "min_mm")
     s = as_positive_float(softness_mm, "softness_mm")
-    t, vjp = wall_thickness(V, pre, temperature_mm)
-    z = (min_mm - t) / s
-    value = float(np.mean(s * _softplus(z)))
-    g = -_sigmoid(z) / t.size
-    return value, vjp(g)
+    V = as_finite_array(V, "V", shape=(None, 3))
+    k = pre.query.size
+    d_near = closest_points(V[pre.query], V, pre.faces).distance
+    active = d_near < min_mm + s
+    if not active.any():
+        return 0.0, np.zeros_like(V)
+    t, vjp = wall_thickness(V, ThicknessPre(pre.query[active], pre.faces), temperature_mm)
+    h, dh = _smooth_hinge((min_mm - t) / s)
+    return float(s * np.sum(h) / k), vjp(-dh / k)
 
 
 def min_thickness_constraint(V, pre: ThicknessPre, min_mm: float = 4.0, sharpness_mm: float = 0.25,
