@@ -146,16 +146,17 @@ def surface_distances(V, F, ref_V, ref_F, n_points: int = 20000, seed: int = 0) 
 
 
 def self_intersections(V, F) -> int:
-    """Number of pairs of triangles that intersect (Open3D), 0 for an embedded surface.
+    """Number of pairs of triangles that intersect, 0 for an embedded surface.
 
     What can go wrong in a fit that keeps the template's connectivity: a wall folded
-    through itself, the endocardium through the epicardium.
+    through itself, the endocardium through the epicardium. The same count as Open3D's
+    ``get_self_intersecting_triangles``, without importing Open3D
+    (:func:`meshrecon.geometry.intersections.self_intersecting_pairs`).
     """
-    import open3d as o3d
+    from ..geometry.intersections import self_intersecting_pairs
 
     V, F = as_mesh(V, F)
-    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(V), o3d.utility.Vector3iVector(F.astype(np.int32)))
-    return int(np.asarray(m.get_self_intersecting_triangles()).shape[0])
+    return int(self_intersecting_pairs(V, F).shape[0])
 
 
 def mesh_quality(V, F) -> dict:
