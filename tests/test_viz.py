@@ -39,6 +39,17 @@ def test_slice_overlay_thins_many_slices(tmp_path, lv_phantom, template_small):
     _png(slice_overlay(Vw, template_small.F, vols, tmp_path / "o.png", max_panels=6))
 
 
+def test_overlay_panels_prefer_labelled_slices():
+    from meshrecon.io.volumes import LabelVolume
+
+    lab = np.zeros((8, 8, 40), np.int16)
+    lab[2:5, 2:5, 15:25] = 1  # slices 15..24 labelled, the rest empty margin
+    panels = overlay_panels([LabelVolume(lab, np.diag([1.0, 1.0, 2.0, 1.0]))], max_panels=6)
+    assert len(panels) == 6 and all(15 <= k <= 24 for _, k in panels) and panels[0][1] == 15 and panels[-1][1] == 24
+    few = overlay_panels([LabelVolume(lab, np.diag([1.0, 1.0, 2.0, 1.0]))], max_panels=12)  # more room than labels
+    assert len(few) == 12 and few[0][1] == 0
+
+
 def test_plotly_figure_and_field_validation(template_small):
     t = template_small
     fig = mesh_figure(t.V, t.F, field=t.V[:, 0])

@@ -25,6 +25,16 @@ def pyplot():
     return plt
 
 
+def agg_figure(figsize):
+    """A matplotlib ``Figure`` on its own Agg canvas, without pyplot (cheaper to import and lay out)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def _draw(ax, V, F, field=None, cmap="coolwarm", elev=15, azim=-60, clim=None):
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
@@ -55,13 +65,13 @@ def _draw(ax, V, F, field=None, cmap="coolwarm", elev=15, azim=-60, clim=None):
 
 
 def save_png(fig, path, dpi) -> str:
-    """Save a figure as PNG atomically and close it."""
-    plt = pyplot()
+    """Save a figure as PNG atomically and close it (a pyplot figure; a bare one needs no closing)."""
     path = os.fspath(path)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             fig.savefig(fh, format="png", dpi=dpi)
-    plt.close(fig)
+    if getattr(fig.canvas, "manager", None) is not None:
+        pyplot().close(fig)
     return path
 
 
