@@ -5,6 +5,7 @@ import pytest
 
 import _meshes
 from meshrecon.dvs.occupancy import (
+    BAND_WIDTH,
     FaceQuadrature,
     SignedDistance,
     SoftOccupancy,
@@ -43,6 +44,7 @@ MODELS = [
     FaceQuadrature(method="tree", theta=0.6),
     SignedDistance(tau=1.5),
     SignedDistance(tau=1.5, sign="pseudonormal"),
+    SignedDistance(tau=0.4, sign="pseudonormal", profile="band"),  # its narrow band warm: the checks move the mesh
 ]
 
 
@@ -116,6 +118,44 @@ def test_signed_distance_on_a_sphere():
     o, _ = SignedDistance(tau).forward(V, F, P)
     d = np.linalg.norm(P, axis=1) - 20.0
     np.testing.assert_allclose(o, 1 / (1 + np.exp(d / tau)), atol=2e-3)
+
+
+@pytest.mark.parametrize("sign", ["pseudonormal", "winding"])
+def test_the_narrow_band_gives_exactly_a_fresh_evaluation(template_2000, sign):
+    """Moves below the band's width reuse the reference (fewer points queried), moves beyond renew it;
+    values and both pull-backs are identical to a model that has seen nothing."""
+    t = template_2000
+    rng = np.random.default_rng(2)
+    P = t.V[rng.integers(0, t.n_vertices, 4000)] + rng.normal(0.0, 4.0, (4000, 3))
+    model = SignedDistance(0.4, sign=sign, profile="band")
+    model.forward(t.V, t.F, P)
+    w = BAND_WIDTH * 0.4
+    for step, shift in ((0.2, 0.0), (0.5, 0.3), (3.0, 0.0)):
+        V = t.V + step * rng.standard_normal(t.V.shape) / 3.0
+        Q = P + shift * rng.standard_normal(P.shape) / 3.0
+        queried = model._queried(V, Q)
+        if step < w / 3:
+            assert queried is not None and 0 < queried.size < P.shape[0] // 2  # most points saturated
+        o, vjp = model.forward(V, t.F, Q)
+        o1, vjp1 = SignedDistance(0.4, sign=sign, profile="band").forward(V, t.F, Q)
+        np.testing.assert_array_equal(o, o1)
+        g = rng.standard_normal(P.shape[0])
+        for a, b in zip(vjp(g, points=True), vjp1(g, points=True)):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+    assert np.any(o == 0.0) and np.any(o == 1.0)  # saturated points: exactly 0 or 1
+
+
+def test_band_profile_matches_the_sigmoid_at_the_surface():
+    from meshrecon.dvs.occupancy import _profile
+
+    d = np.array([-10.0, -BAND_WIDTH, -0.1, 0.0, 0.1, BAND_WIDTH, 10.0])
+    o, do = _profile(d, 1.0, "band")
+    s, ds = _profile(d, 1.0, "sigmoid")
+    assert o.tolist()[:2] == [1.0, 1.0] and o.tolist()[-2:] == [0.0, 0.0] and o[3] == 0.5
+    assert do[3] == pytest.approx(ds[3]) == pytest.approx(-0.25)  # the same slope at d = 0
+    np.testing.assert_allclose(o[2:5], s[2:5], atol=2e-4)
+    with pytest.raises(ValueError, match="profile"):
+        SignedDistance(profile="step")
 
 
 def test_pseudonormal_sign_equals_the_winding_number_on_a_closed_mesh(template_2000):

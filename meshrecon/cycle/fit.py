@@ -174,10 +174,10 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
     for setup, state, stages, _ in fits:
         # the frame's own last objective (same band, same subsample: the same seed index), without
         # the hold to frame 0's volume (the cycle's incompressibility term below replaces it)
-        last = setup.options.stages[-1]
         own = replace(setup, options=replace(setup.options, myocardial_volume_ml=None))
-        joint_stages.append(replace(JOINT_STAGE, softness=last.softness, max_points=last.max_points))
-        problems.append(stage_problem(own, len(stages) - 1, joint_stages[-1], state))
+        scale = setup.capacity.point_scale if setup.capacity is not None else 1.0
+        joint_stages.append(replace(JOINT_STAGE, max_points=int(round(JOINT_STAGE.max_points * scale))))
+        problems.append(stage_problem(own, len(stages), joint_stages[-1], state))
     F = fits[0][0].template.F
     couplings = [TemporalSmoothnessTerm(smoothness_weight, periodic)] if smoothness_weight > 0 else []
     # a breath-hold shifts all frames of a slice alike: one set of shifts for the whole cycle

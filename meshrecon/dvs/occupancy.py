@@ -29,7 +29,7 @@ precompute).
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import igl
 import numpy as np
@@ -60,6 +60,8 @@ __all__ = [
     "sharpen",
     "BETA_RANGE",
     "TAU_RANGE_MM",
+    "PROFILES",
+    "BAND_WIDTH",
 ]
 
 #: Accepted sharpening slopes; outside it a slope is rejected as absurd.
@@ -207,9 +209,29 @@ class WindingNumber(_Model):
         return o, _pullback(lambda g: np.zeros_like(V), lambda g: np.zeros_like(P), P.shape[0])
 
 
+#: Profiles of :class:`SignedDistance`: the logistic ``sigmoid(-d / tau)``, or ``band``: a quintic
+#: smootherstep that is exactly 0 or 1 beyond ``+-BAND_WIDTH * tau`` with the sigmoid's slope at 0.
+PROFILES = ("sigmoid", "band")
+#: Half-width of the ``band`` profile in units of ``tau``: the smootherstep's slope at its centre,
+#: ``15 / (16 w)``, equals the sigmoid's ``1 / (4 tau)`` for ``w = 3.75 tau``.
+BAND_WIDTH = 3.75
+
+
+def _profile(d, tau: float, kind: str):
+    """Occupancy ``o(d)`` and ``do/dd`` of signed distances ``d``."""
+    if kind == "sigmoid":
+        o = 0.5 * (1.0 + np.tanh(-d / (2.0 * tau)))  # sigmoid(-d / tau), overflow-free
+        return o, -o * (1.0 - o) / tau
+    w = BAND_WIDTH * tau
+    u = np.clip((w - d) / (2.0 * w), 0.0, 1.0)  # 0 at d = w (outside), 1 at d = -w (inside)
+    o = u * u * u * (u * (6.0 * u - 15.0) + 10.0)
+    do_du = 30.0 * u * u * (u - 1.0) ** 2
+    return o, -do_du / (2.0 * w)
+
+
 @dataclass(frozen=True)
 class SignedDistance(_Model):
-    """``sigmoid(-d / tau)``: a smooth occupancy from the signed distance ``d`` (mm).
+    """A smooth occupancy of the signed distance ``d`` (mm): ``sigmoid(-d / tau)``, or a band.
 
     ``d = s |q - c(q)|`` with ``c(q)`` the closest point on the mesh (libigl AABB) and
     ``s = -1`` inside, ``+1`` outside: by the winding number (> 1/2 inside; any mesh) or,
@@ -217,46 +239,95 @@ class SignedDistance(_Model):
     same tree search (a closed manifold mesh, such as a template and its fits; about a
     third less time).
 
+    ``profile="band"``: the quintic smootherstep of ``d`` over ``[-w, w]``, ``w =
+    BAND_WIDTH tau`` (twice continuously differentiable, the sigmoid's slope at ``d = 0``),
+    exactly 1 inside and 0 outside the band. Points outside the band then need no distance
+    at all, and the model keeps a *narrow band* between calls: it remembers every point's
+    signed distance ``d0`` at a reference mesh ``V0`` (and points ``P0``); while the mesh and
+    the points have moved by at most ``delta`` (the largest vertex plus the largest point
+    displacement), ``|d| >= |d0| - delta``, so a point with ``|d0| >= w + delta`` is still
+    saturated, on the same side, and is not queried. The result is exactly what a fresh
+    evaluation gives; the reference is renewed (every point queried) once ``delta`` exceeds
+    ``w``, or when the point set changes.
+
     Notes
     -----
     The closest point ``c = sum_i b_i x_i`` (barycentric ``b`` on the closest face) is a
     minimiser, so by the envelope theorem ``d|q - c| / d x_i = -b_i u`` with
     ``u = (q - c) / |q - c|``, whichever feature (face, edge, vertex) is closest; hence
-    ``dd/dx_i = -b_i s u`` and, for the query point, ``dd/dq = s u``. Then
-    ``do/dd = -o (1 - o) / tau``.
+    ``dd/dx_i = -b_i s u`` and, for the query point, ``dd/dq = s u``; ``do/dd`` is the
+    profile's slope.
     """
 
     tau: float = 1.0
     sign: str = "winding"
+    profile: str = "sigmoid"
+    _band: dict = field(default_factory=dict, compare=False, repr=False)
     name = "sdf"
 
     def __post_init__(self):
         as_choice(self.sign, "sign", ("winding", "pseudonormal"))
+        as_choice(self.profile, "profile", PROFILES)
         tau = as_positive_float(self.tau, "tau")
         if not (TAU_RANGE_MM[0] <= tau <= TAU_RANGE_MM[1]):
             raise ValueError(f"tau: a band of {tau} mm is absurd; expected {TAU_RANGE_MM[0]}..{TAU_RANGE_MM[1]} mm")
 
-    def _forward(self, V, F, P):
+    def _signed(self, V, F, P):
         if self.sign == "pseudonormal":
             cp, inside = signed_closest_points(P, V, F)
         else:
             cp = closest_points(P, V, F)
             inside = np.asarray(igl.fast_winding_number(V, F, P)) > 0.5
-        s = np.where(inside, -1.0, 1.0)
+        return cp, np.where(inside, -1.0, 1.0)
+
+    def _queried(self, V, P):
+        """Indices of the points to query (None: all, and the reference is renewed)."""
+        if self.profile != "band":
+            return None
+        ref = self._band
+        if not ref or ref["V"].shape != V.shape or ref["P"].shape != P.shape:
+            return None
+        delta = float(np.sqrt(np.max(np.sum((V - ref["V"]) ** 2, axis=1))) +
+                      np.sqrt(np.max(np.sum((P - ref["P"]) ** 2, axis=1))))
+        w = BAND_WIDTH * self.tau
+        if delta > w:
+            return None
+        return np.flatnonzero(np.abs(ref["d"]) < w + delta)
+
+    def _forward(self, V, F, P):
+        N, n = P.shape[0], V.shape[0]
+        idx = self._queried(V, P)
+        if idx is not None and idx.size == 0:  # every point saturated
+            o = (self._band["d"] < 0).astype(np.float64)
+            return o, _pullback(lambda g: np.zeros((n, 3)), lambda g: np.zeros((N, 3)), N)
+        cp, s = self._signed(V, F, P if idx is None else P[idx])
         d = s * cp.distance
-        o = 0.5 * (1.0 + np.tanh(-d / (2.0 * self.tau)))  # sigmoid(-d / tau), overflow-free
-        u = cp.directions(P)
-        n = V.shape[0]
+        if idx is None:
+            if self.profile == "band":
+                self._band.update(V=V.copy(), P=P.copy(), d=d.copy())
+            o, do_dd = _profile(d, self.tau, self.profile)
+        else:
+            o = (self._band["d"] < 0).astype(np.float64)  # saturated: 1 inside, 0 outside
+            o[idx], do_dd = _profile(d, self.tau, self.profile)
+        Pq = P if idx is None else P[idx]
+        u = cp.directions(Pq)
+
+        def _g(g):
+            return g if idx is None else g[idx]
 
         def dV(g):
-            gd = -g * o * (1.0 - o) / self.tau  # d o / d d
+            gd = _g(g) * do_dd
             return scatter_barycentric(cp, (-gd * s)[:, None] * u, n)  # dd/dx_i = -b_i s u
 
         def dP(g):
-            gd = -g * o * (1.0 - o) / self.tau
-            return (gd * s)[:, None] * u  # dd/dq = s u
+            gd = (_g(g) * do_dd * s)[:, None] * u  # dd/dq = s u
+            if idx is None:
+                return gd
+            out = np.zeros((N, 3))
+            out[idx] = gd
+            return out
 
-        return o, _pullback(dV, dP, P.shape[0])
+        return o, _pullback(dV, dP, N)
 
 
 def sharpen(o, beta: float, kind: str = "tanh"):

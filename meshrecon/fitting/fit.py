@@ -64,7 +64,9 @@ _MAXEVAL_REACHED = 5
 def occupancy_model(kind: str, softness: float):
     """The occupancy of a stage: signed distance with band ``softness`` mm, or a sharpened quadrature."""
     if kind == "sdf":
-        return SignedDistance(tau=softness, sign="pseudonormal")  # the template and its fits are closed
+        # the template and its fits are closed (pseudonormal sign); the band profile skips the points
+        # that are saturated (see SignedDistance)
+        return SignedDistance(tau=softness, sign="pseudonormal", profile="band")
     model = VertexQuadrature() if kind == "vertex" else FaceQuadrature()
     return SoftOccupancy(model, beta=6.0 / softness)
 
