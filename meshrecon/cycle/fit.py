@@ -30,11 +30,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._validate import as_positive_float
-from ..fitting.fit import fit_result, fit_setup, initial_state, run_stages, stage_problem, stage_record
+from ..fitting.fit import fit_result, fit_setup, initial_state, run_stages, stage_problem, stage_record, state_vertices
 from ..fitting.optimize import minimize
 from ..fitting.options import FTOL_REL, FitOptions, Stage
 from ..fitting.terms import cavity_volume
 from ..geometry import enclosed_volume
+from ..ghd.model import GHDParams
 from .joint import CycleIncompressibilityTerm, CycleObjective, CycleVolumeBand, TemporalSmoothnessTerm
 from .segments import segmental_analysis
 from .strain import global_strains, wall_lengths
@@ -277,19 +278,22 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
             raise ValueError(f"volume_band_pct: expected a band below 50 %, got {volume_band_pct}")
     t0 = time.perf_counter()
     warm = replace(options, stages=WARM_STAGES)
-    fits, start, lift = [], None, None  # per frame: (setup, state, stage records, seconds)
+    fits, start, lift, pre = [], None, None, None  # per frame: (setup, state, stage records, seconds)
     for k, f in enumerate(frames):
         t_frame = time.perf_counter()
-        setup = fit_setup([v[f] for v in views], options if start is None else warm)
+        # one template precompute for all frames (same template, same modes)
+        setup = fit_setup([v[f] for v in views], options if start is None else warm, pre=pre)
+        pre = setup.pre
         state = initial_state(setup, start, lift)
         stages = run_stages(setup, state, setup.options.stages)
         fits.append([setup, state, stages, time.perf_counter() - t_frame])
-        r = fit_result(setup, state, stages, fits[-1][3])
-        start, lift = r.params, r.base_lift
+        start = GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)
+        lift = state.base.lift.copy() if state.base is not None else None
         if k == 0 and incompressibility:
-            warm = replace(warm, myocardial_volume_ml=enclosed_volume(r.V, r.F) / 1000.0)
+            warm = replace(warm, myocardial_volume_ml=enclosed_volume(state_vertices(setup, state), setup.template.F)
+                           / 1000.0)
         if progress is not None:
-            progress(k, len(frames), r)
+            progress(k, len(frames), fit_result(setup, state, stages, fits[-1][3]))
     notes = []
     if joint:
         notes.append(_refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, volume_band_pct))

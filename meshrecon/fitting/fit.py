@@ -181,8 +181,12 @@ class StageProblem:
     shifts: object
 
 
-def fit_setup(volumes, options: FitOptions) -> FitSetup:
-    """Validate the inputs and build everything that does not change during the fit."""
+def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
+    """Validate the inputs and build everything that does not change during the fit.
+
+    ``pre``: a template precompute to reuse (e.g. every frame of a cine sequence shares its
+    template and modes); used only if it is of this fit's template and mode count.
+    """
     volumes = check_inputs(volumes, options)
     template = _template(options)
     full = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, seed=options.seed)
@@ -201,7 +205,11 @@ def fit_setup(volumes, options: FitOptions) -> FitSetup:
         if plane is not None:
             frame = on_base_plane(frame, plane)
         prior = BasePriorTerm(initial_lift(template, plane), BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT)
-    pre = template_precompute(template, options.modes)
+    if pre is None or pre.template.recipe is None or pre.template.recipe != template.recipe or \
+            pre.basis.n_modes != min(options.modes, template.n_vertices - 1):
+        pre = template_precompute(template, options.modes)
+    else:
+        template = pre.template
     if pre.basis.n_modes < options.modes:
         warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
                         f"supports {pre.basis.n_modes}; using {pre.basis.n_modes}")
