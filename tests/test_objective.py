@@ -72,6 +72,21 @@ def test_thickness_term_is_smooth_at_the_template_and_its_similarity_copies(pre,
         assert rep.max_rel_error < 1e-6 and np.median(rep.taylor_slopes) > 1.9, (name, rep)
 
 
+def test_thickness_term_skips_its_search_only_when_the_bound_says_zero(pre, template_small, rng):
+    from meshrecon.fitting.objective import THICKNESS_SOFTNESS_MM
+
+    V = template_small.V
+    term = ThicknessTerm(pre, 4.0, 0.05)  # the small template's wall: 4-9 mm
+    fresh = lambda X, t=4.0: ThicknessTerm(pre, t, 0.05)({"V": X})  # noqa: E731
+    for X in (V, V + 0.05 * rng.standard_normal(V.shape), V * 0.6, V + 0.05 * rng.standard_normal(V.shape)):
+        v, c = term({"V": X})
+        v1, c1 = fresh(X)
+        assert v == v1 and np.array_equal(c["V"], c1["V"])
+    assert term({"V": V * 0.6})[0] > 0  # a wall thinned below 4 mm: searched, not skipped
+    thin = ThicknessTerm(pre, 8.0 - THICKNESS_SOFTNESS_MM, 0.05)
+    assert thin({"V": V})[0] > 0 and thin._ref["d_min"] < 8.0
+
+
 def test_cavity_volume_term_inside_below_and_above_the_band(pre, template_small):
     vol = template_small.shape.cavity_volume_ml
     for bounds, zero in (((0.5 * vol, 2 * vol), True), ((1.2 * vol, 2 * vol), False), ((0.2 * vol, 0.8 * vol), False)):

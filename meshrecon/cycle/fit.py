@@ -48,17 +48,18 @@ __all__ = ["WARM_STAGES", "JOINT_STAGE", "JOINT_SMOOTHNESS", "ED_FIRST_FRAME_TOL
 #: full cycle the last frames come back to nearly the first one's volume).
 ED_FIRST_FRAME_TOLERANCE = 0.02
 
-#: The schedule of a warm-started frame: the pose first (the shape of the previous frame
-#: held), then all modes at the two finest bands of the default continuation.
-WARM_STAGES = (
-    Stage("pose", 0, 1.5, 3000, 30),
-    Stage("ghd-all", -1, 0.75, 10000, 60),
-    Stage("ghd-fine", -1, 0.4, 14000, 80),
-)
-#: The joint refinement: all modes of every frame, from the frame-by-frame fits. Its band and
-#: sample points are each frame's last stage's (the same subsample: the joint objective is the
-#: frames' own last objectives plus the couplings); ``maxeval`` is the budget of the one joint run.
-JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 40)
+#: The schedule of a warm-started frame: one stage at the finest band of the default continuation,
+#: every mode and the similarity free (the heart's scale and position change from frame to frame:
+#: with the pose held, the modes absorbed the radial contraction against their prior and the
+#: cavity lagged by 1-2 % near end-systole), started from the last two frames' solutions
+#: extrapolated. Measured on the 25-frame phantom: 30 evaluations, largest cavity error 2.5 %
+#: frame by frame; the previous three-stage schedule (pose, then 60 + 80 evaluations with the pose
+#: held) cost 4 times as much for 3.5 %.
+WARM_STAGES = (Stage("ghd-fine", -1, 0.4, 14000, 30, pose=True),)
+#: The joint refinement: all modes and the pose of every frame, from the frame-by-frame fits, at
+#: the same band and points; ``maxeval`` is the budget of the one joint run (its points scale with
+#: the fit's capacity like the stages').
+JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 15, pose=True)
 #: Default weight of the temporal smoothness in the joint refinement.
 JOINT_SMOOTHNESS = 3e-3
 
@@ -160,6 +161,21 @@ class CycleResult:
                 **{f"peak_{k}_pct": r(_peak(seg[f"{k}_pct"])) for k in ("radial", "circumferential", "longitudinal")},
             })
         return rows
+
+
+def _predicted(history):
+    """The start of the next frame: the last two frames' parameters extrapolated linearly (the motion
+    of a cine sequence is smooth: this is closer than the last frame by the frame-to-frame change);
+    the last frame's alone after the first frame."""
+    p1, l1 = history[-1]
+    if len(history) < 2:
+        return p1, l1
+    p0, l0 = history[-2]
+    q0 = p0.q if float(p0.q @ p1.q) >= 0 else -p0.q  # the same rotation, the nearer sign
+    q = 2.0 * p1.q - q0
+    start = GHDParams(2.0 * p1.phi - p0.phi, q / np.linalg.norm(q), 2.0 * p1.s - p0.s, 2.0 * p1.t - p0.t)
+    lift = None if l1 is None else (2.0 * l1 - l0 if l0 is not None else l1)
+    return start, lift
 
 
 def _peak(x) -> float:
@@ -279,6 +295,7 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     t0 = time.perf_counter()
     warm = replace(options, stages=WARM_STAGES)
     fits, start, lift, pre = [], None, None, None  # per frame: (setup, state, stage records, seconds)
+    history = []  # every fitted frame's parameters and rim lift
     for k, f in enumerate(frames):
         t_frame = time.perf_counter()
         # one template precompute for all frames (same template, same modes)
@@ -287,8 +304,9 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
         state = initial_state(setup, start, lift)
         stages = run_stages(setup, state, setup.options.stages)
         fits.append([setup, state, stages, time.perf_counter() - t_frame])
-        start = GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)
-        lift = state.base.lift.copy() if state.base is not None else None
+        history.append((GHDParams(state.modes.phi.copy(), state.pose.q.copy(), state.pose.s, state.pose.t.copy()),
+                        state.base.lift.copy() if state.base is not None else None))
+        start, lift = _predicted(history)
         if k == 0 and incompressibility:
             warm = replace(warm, myocardial_volume_ml=enclosed_volume(state_vertices(setup, state), setup.template.F)
                            / 1000.0)

@@ -215,6 +215,11 @@ PROFILES = ("sigmoid", "band")
 #: Half-width of the ``band`` profile in units of ``tau``: the smootherstep's slope at its centre,
 #: ``15 / (16 w)``, equals the sigmoid's ``1 / (4 tau)`` for ``w = 3.75 tau``.
 BAND_WIDTH = 3.75
+#: The narrow band's reference is renewed once the mesh and points have moved by more than this
+#: fraction of the band's half-width (the queried band is ``w + delta`` wide: renewing early keeps it
+#: near ``w``; a renewal queries every point once). Measured: 1, 0.5, 0.25, 0.125 of ``w`` took
+#: 3.97, 3.56, 3.11, 3.26 s for the dense phantom's fit.
+RENEW_FRACTION = 0.25
 
 
 def _profile(d, tau: float, kind: str):
@@ -248,7 +253,7 @@ class SignedDistance(_Model):
     displacement), ``|d| >= |d0| - delta``, so a point with ``|d0| >= w + delta`` is still
     saturated, on the same side, and is not queried. The result is exactly what a fresh
     evaluation gives; the reference is renewed (every point queried) once ``delta`` exceeds
-    ``w``, or when the point set changes.
+    ``RENEW_FRACTION * w``, or when the point set changes.
 
     Notes
     -----
@@ -290,7 +295,7 @@ class SignedDistance(_Model):
         delta = float(np.sqrt(np.max(np.sum((V - ref["V"]) ** 2, axis=1))) +
                       np.sqrt(np.max(np.sum((P - ref["P"]) ** 2, axis=1))))
         w = BAND_WIDTH * self.tau
-        if delta > w:
+        if delta > RENEW_FRACTION * w:
             return None
         return np.flatnonzero(np.abs(ref["d"]) < w + delta)
 

@@ -71,6 +71,16 @@ def occupancy_model(kind: str, softness: float):
     return SoftOccupancy(model, beta=6.0 / softness)
 
 
+def _same_template(template: Template, options: FitOptions) -> bool:
+    """Whether ``template`` is the one ``options`` ask for (the canonical LV at that face count)."""
+    from dataclasses import asdict
+
+    from ..lv.template import LVShape
+
+    return options.template == "lv" and template.recipe == {"generator": "lv_template", "n_faces": options.faces,
+                                                            **asdict(LVShape())}
+
+
 def _template(options: FitOptions) -> Template:
     if options.template == "lv":
         return lv_template(options.faces)
@@ -188,7 +198,7 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
     template and modes); used only if it is of this fit's template and mode count.
     """
     volumes = check_inputs(volumes, options)
-    template = _template(options)
+    template = pre.template if pre is not None and _same_template(pre.template, options) else _template(options)
     full = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, seed=options.seed)
     capacity = choose_capacity(volumes, options, full.n_positive)
     options = replace(options, modes=capacity.modes, max_points=capacity.max_points, stages=capacity.stages)
@@ -205,11 +215,8 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
         if plane is not None:
             frame = on_base_plane(frame, plane)
         prior = BasePriorTerm(initial_lift(template, plane), BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT)
-    if pre is None or pre.template.recipe is None or pre.template.recipe != template.recipe or \
-            pre.basis.n_modes != min(options.modes, template.n_vertices - 1):
+    if pre is None or pre.template is not template or pre.basis.n_modes != min(options.modes, template.n_vertices - 1):
         pre = template_precompute(template, options.modes)
-    else:
-        template = pre.template
     if pre.basis.n_modes < options.modes:
         warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
                         f"supports {pre.basis.n_modes}; using {pre.basis.n_modes}")
@@ -251,7 +258,7 @@ def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> Sta
         state.modes = ModesBlock(basis, state.modes.phi, 0, free=False)
         shape = state.modes
     elif options.model == "ghd":
-        state.pose.free = False
+        state.pose.free = bool(stage.pose)
         state.modes = ModesBlock(basis, state.modes.phi, basis.n_modes if stage.modes < 0 else min(stage.modes,
                                                                                                    basis.n_modes))
         shape = state.modes

@@ -23,7 +23,7 @@ Constraints have the same shape and the sign convention of the optimiser adapter
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,13 +33,18 @@ from .precompute import TemplatePre
 from .terms import (
     cavity_volume,
     cavity_volume_penalty,
+    closest_thickness,
     laplacian_term,
     min_thickness_constraint,
     thickness_penalty,
     volume_term,
 )
 
+#: Softness (mm) of the minimum-thickness penalty's hinge in a fit.
+THICKNESS_SOFTNESS_MM = 0.5
+
 __all__ = [
+    "THICKNESS_SOFTNESS_MM",
     "DataTerm",
     "ThicknessTerm",
     "CavityVolumeTerm",
@@ -80,15 +85,32 @@ class DataTerm:
 
 @dataclass(frozen=True)
 class ThicknessTerm:
-    """``weight *`` :func:`meshrecon.fitting.terms.thickness_penalty` (minimum wall thickness, eq. 6)."""
+    """``weight *`` :func:`meshrecon.fitting.terms.thickness_penalty` (minimum wall thickness, eq. 6).
+
+    The penalty is exactly zero while every endocardial vertex is ``min_mm + softness`` or more
+    from the epicardium. The term remembers the smallest such distance at a reference mesh;
+    while the mesh has moved by at most ``delta`` since, every distance has shrunk by at most
+    ``2 delta`` (both surfaces moved), so if the smallest minus ``2 delta`` still clears the
+    margin, the value and gradient are zero without a search. Otherwise it searches, and the
+    current mesh becomes the reference.
+    """
 
     pre: TemplatePre
     min_mm: float
     weight: float
+    _ref: dict = field(default_factory=dict, compare=False, repr=False)
     reads = ("V",)
 
     def __call__(self, state):
-        v, g = thickness_penalty(state["V"], self.pre.thickness, self.min_mm)
+        V = state["V"]
+        ref, clear = self._ref, self.min_mm + THICKNESS_SOFTNESS_MM
+        if ref and ref["V"].shape == V.shape:
+            delta = float(np.sqrt(np.max(np.sum((V - ref["V"]) ** 2, axis=1))))
+            if ref["d_min"] - 2.0 * delta >= clear:
+                return 0.0, {"V": np.zeros_like(V)}
+        d_near = closest_thickness(V, self.pre.thickness)
+        ref.update(V=np.array(V, copy=True), d_min=float(d_near.min()))
+        v, g = thickness_penalty(V, self.pre.thickness, self.min_mm, THICKNESS_SOFTNESS_MM, d_near=d_near)
         return self.weight * v, {"V": self.weight * g}
 
 

@@ -41,6 +41,10 @@ class Stage:
         Sample points used (seeded subsample), None for all.
     maxeval : int
         Largest number of objective evaluations.
+    pose : bool
+        With modes: the similarity is an unknown too (default: held, as the paper's schedule
+        does after its similarity stage); a warm-started frame of a cine sequence needs it
+        free, its scale and position change from frame to frame.
     """
 
     name: str
@@ -48,6 +52,7 @@ class Stage:
     softness: float
     max_points: int | None
     maxeval: int
+    pose: bool = False
 
 
 DEFAULT_STAGES = (

@@ -23,6 +23,7 @@ __all__ = [
     "thickness_precompute",
     "wall_thickness",
     "thickness_penalty",
+    "closest_thickness",
     "min_thickness_constraint",
     "volume_term",
     "cavity_volume",
@@ -148,7 +149,7 @@ def _smooth_hinge(z):
 
 
 def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: float = 0.5,
-                      temperature_mm: float = THICKNESS_TEMPERATURE_MM):
+                      temperature_mm: float = THICKNESS_TEMPERATURE_MM, d_near=None):
     """Mean smooth hinge ``s h((t_min - t) / s)`` over the endocardial vertices.
 
     The paper penalises apical thickness below 4 mm (section 3.2). ``h`` is zero for
@@ -159,12 +160,24 @@ def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: fl
     Since the soft thickness is at least the distance to the closest epicardial face, a vertex
     whose closest-face distance is ``t_min + s`` or more contributes exactly zero: only the
     others (none, for most of a fit) go through the soft minimum, which costs most of the term.
+    ``d_near``: those closest-face distances (:func:`closest_thickness`), if already known.
     """
     min_mm = as_positive_float(min_mm, "min_mm")
     s = as_positive_float(softness_mm, "softness_mm")
     V = as_finite_array(V, "V", shape=(None, 3))
+    if d_near is None:
+        d_near = closest_thickness(V, pre)
+    return _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near)
+
+
+def closest_thickness(V, pre: ThicknessPre) -> np.ndarray:
+    """Distance (mm) of every endocardial vertex to the closest epicardial face: a lower bound of the
+    soft :func:`wall_thickness`."""
+    return closest_points(V[pre.query], V, pre.faces).distance
+
+
+def _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near):
     k = pre.query.size
-    d_near = closest_points(V[pre.query], V, pre.faces).distance
     active = d_near < min_mm + s
     if not active.any():
         return 0.0, np.zeros_like(V)
