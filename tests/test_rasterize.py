@@ -33,3 +33,15 @@ def test_bad_shape():
     V, F = _meshes.tetrahedron()
     with pytest.raises(ValueError, match="shape"):
         mesh_labels([(V, F, 1)], np.eye(4), (3, 0, 3))
+
+
+def test_inside_mask_of_a_closed_mesh_by_its_pseudonormals(template_2000):
+    """``closed=True`` (one AABB search) agrees with the winding number on a closed, oriented template."""
+    from meshrecon.dvs.rasterize import inside_mask
+
+    t = template_2000
+    P = np.random.default_rng(4).uniform(t.V.min(0) - 5, t.V.max(0) + 5, (20000, 3))
+    a = inside_mask(t.V, t.F, P)
+    b = inside_mask(t.V, t.F, P, closed=True)
+    assert a.any() and not a.all()
+    np.testing.assert_array_equal(a, b)

@@ -52,14 +52,15 @@ ED_FIRST_FRAME_TOLERANCE = 0.02
 #: every mode and the similarity free (the heart's scale and position change from frame to frame:
 #: with the pose held, the modes absorbed the radial contraction against their prior and the
 #: cavity lagged by 1-2 % near end-systole), started from the last two frames' solutions
-#: extrapolated. Measured on the 25-frame phantom: 30 evaluations, largest cavity error 2.5 %
-#: frame by frame; the previous three-stage schedule (pose, then 60 + 80 evaluations with the pose
-#: held) cost 4 times as much for 3.5 %.
-WARM_STAGES = (Stage("ghd-fine", -1, 0.4, 14000, 30, pose=True),)
+#: extrapolated. Measured on the 25-frame phantom (``bench_cycle.py``): 30 evaluations, largest
+#: cavity error 2.5 % frame by frame; the previous three-stage schedule (pose, then 60 + 80
+#: evaluations with the pose held) cost 4 times as much for 3.5 %. With the joint refinement
+#: after it, 25 evaluations (and 10 joint ones) give 2.2 % where 30 (and 15) gave 2.2 % too.
+WARM_STAGES = (Stage("ghd-fine", -1, 0.4, 14000, 25, pose=True),)
 #: The joint refinement: all modes and the pose of every frame, from the frame-by-frame fits, at
 #: the same band and points; ``maxeval`` is the budget of the one joint run (its points scale with
 #: the fit's capacity like the stages').
-JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 15, pose=True)
+JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 10, pose=True)
 #: Default weight of the temporal smoothness in the joint refinement.
 JOINT_SMOOTHNESS = 3e-3
 

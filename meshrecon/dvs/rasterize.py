@@ -7,20 +7,26 @@ import numpy as np
 
 from .._validate import as_finite_array, as_mesh
 from ..io.volumes import LabelVolume
+from .closest import signed_closest_points
 
 __all__ = ["inside_mask", "mesh_labels"]
 
 
-def inside_mask(V, F, P, fast: bool = True) -> np.ndarray:
+def inside_mask(V, F, P, fast: bool = True, closed: bool = False) -> np.ndarray:
     """Points inside a closed mesh: generalized winding number above 1/2.
 
     ``fast`` uses libigl's hierarchical ``fast_winding_number`` (exact to about 1e-3,
-    far from the decision level 1/2 except within round-off of the surface).
+    far from the decision level 1/2 except within round-off of the surface). ``closed``:
+    the caller knows the mesh is closed, oriented and manifold (a template's fit), and the
+    side is the angle-weighted pseudonormal's at the closest feature (one AABB search, half
+    the time; the same answer on such a mesh).
     """
     V, F = as_mesh(V, F)
     P = as_finite_array(P, "P", shape=(None, 3))
     if P.shape[0] == 0:
         return np.zeros(0, dtype=bool)
+    if closed:
+        return signed_closest_points(P, V, F)[1]
     w = igl.fast_winding_number(V, F, P) if fast else igl.winding_number(V, F, P)
     return np.asarray(w) > 0.5
 

@@ -349,7 +349,8 @@ def fit_result(setup: FitSetup, state: FitState, stages: list, seconds: float) -
     options = setup.options
     params = GHDParams(state.modes.phi, state.pose.q, state.pose.s, state.pose.t)
     V = state_vertices(setup, state)
-    shifts = setup.shift_model.report(setup.samples, V, setup.template.F) if setup.shift_model is not None else None
+    shifts = (setup.shift_model.report(setup.samples, V, setup.template.F, closed=state.vertices is None)
+              if setup.shift_model is not None else None)
     return FitResult(V=V, F=setup.template.F, template=setup.template, basis=setup.pre.basis, params=params,
                      frame=setup.frame, samples=setup.samples, stages=stages, options=options,
                      seconds=seconds, inputs=[v.path or v.name for v in setup.volumes],

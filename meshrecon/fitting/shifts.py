@@ -196,8 +196,9 @@ class ShiftModel:
         """The sample points moved back by their slices' shifts."""
         return samples.points - self.world()[samples.slice_ids]
 
-    def report(self, samples: SampleSet, V=None, F=None) -> dict:
-        """Every slice's estimated shift (world mm and image axes), and per-slice Dice before/after."""
+    def report(self, samples: SampleSet, V=None, F=None, closed: bool = False) -> dict:
+        """Every slice's estimated shift (world mm and image axes), and per-slice Dice before/after
+        (``closed``: the mesh is a GHD fit of the closed template, see :func:`inside_mask`)."""
         from ..dvs.rasterize import inside_mask
         from ..evaluation.metrics import hard_dice
 
@@ -205,8 +206,8 @@ class ShiftModel:
         y = samples.labels > 0.5
         before = after = None
         if V is not None:
-            before = inside_mask(V, F, samples.points)
-            after = inside_mask(V, F, self.corrected_points(samples))
+            before = inside_mask(V, F, samples.points, closed=closed)
+            after = inside_mask(V, F, self.corrected_points(samples), closed=closed)
         rows = []
         for s, (i, ax, k) in enumerate(self.slices):
             m = samples.slice_ids == s
