@@ -55,12 +55,12 @@ ED_FIRST_FRAME_TOLERANCE = 0.02
 #: extrapolated. Measured on the 25-frame phantom (``bench_cycle.py``): 30 evaluations, largest
 #: cavity error 2.5 % frame by frame; the previous three-stage schedule (pose, then 60 + 80
 #: evaluations with the pose held) cost 4 times as much for 3.5 %. With the joint refinement
-#: after it, 25 evaluations (and 10 joint ones) give 2.2 % where 30 (and 15) gave 2.2 % too.
-WARM_STAGES = (Stage("ghd-fine", -1, 0.4, 14000, 25, pose=True),)
+#: after it: 22 evaluations (and 8 joint ones) 2.4 %, 25 (10) 2.2 %, 30 (15) 2.2 %.
+WARM_STAGES = (Stage("ghd-fine", -1, 0.4, 14000, 22, pose=True),)
 #: The joint refinement: all modes and the pose of every frame, from the frame-by-frame fits, at
 #: the same band and points; ``maxeval`` is the budget of the one joint run (its points scale with
 #: the fit's capacity like the stages').
-JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 10, pose=True)
+JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 8, pose=True)
 #: Default weight of the temporal smoothness in the joint refinement.
 JOINT_SMOOTHNESS = 3e-3
 
