@@ -163,9 +163,13 @@ def test_interrupt_and_resume(cohort, tmp_path):
     assert acted, err
     assert rc == 130, err
     assert "interrupted (SIGINT)" in err
-    assert sorted(os.listdir(out)) == ["ID0001"]  # no half-written subject, no hidden folder, no summary
+    # no half-written subject, no hidden folder, no summary; the second subject is there only if it
+    # finished before the signal was handled (a fit of this size takes well under a second)
+    names = sorted(os.listdir(out))
+    assert names in (["ID0001"], ["ID0001", "ID0002"]), names
+    assert all((out / n / "done.json").exists() for n in names)
     res = run_batch(manifest, out, workers=1, progress=False)
-    assert (res.computed, res.reused) == (1, 1) and res.all_ok
+    assert (res.computed, res.reused) == (2 - len(names), len(names)) and res.all_ok
 
 
 def test_cli_batch_errors(tmp_path, capsys):
