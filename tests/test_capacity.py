@@ -53,3 +53,13 @@ def test_the_fit_uses_and_reports_its_capacity(inputs):
     rep = cap.report(2006)
     assert rep["faces"] == 2006 and rep["stage_points"] == [s.max_points for s in cap.stages]
     assert setup.samples.n_positive == cap.max_points // 2  # half the points positive
+
+
+def test_bad_capacity_and_base_options_name_themselves():
+    with pytest.raises(ValueError, match="max_points"):
+        FitOptions(myo=2, max_points=10)
+    with pytest.raises(ValueError, match="modes"):
+        FitOptions(myo=2, modes=0)
+    with pytest.raises(ValueError, match="base"):
+        FitOptions(myo=2, base="tilted")
+    assert FitOptions(myo=2).modes is None and FitOptions(myo=2).max_points is None  # chosen from the inputs
