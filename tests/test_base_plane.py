@@ -49,10 +49,20 @@ def test_the_long_axis_planes_give_the_tilted_base(case):
     assert "base plane" in moved.notes[-1]
 
 
-def test_a_short_axis_stack_alone_does_not_image_the_base_to_a_pixel(case):
+def test_a_short_axis_stack_alone_gives_the_base_by_a_censored_fit(case):
+    from meshrecon.fitting.base_plane import _plane_fit
+
     frame = anatomical_frame([case["sax"]], 2, 1, 3)
-    plane = base_plane([case["sax"]], frame, 2)
-    assert plane is None or plane.pixel_samples == 0
+    S = base_samples([case["sax"]], frame, 2)
+    plane = base_plane([case["sax"]], frame, 2, S)
+    assert plane.pixel_samples == 0 and plane.n_samples == len(S)  # not to a pixel: the rim will keep it
+    assert _angle(plane.normal, case["phantom"].base_normal) < 6.0
+    # the censored sectors are lower bounds: the plane passes at or above every one it was bound by
+    A, C = S[S[:, 4] == 0], S[S[:, 4] == 1]
+    (h, a, b), _ = _plane_fit(A, C)
+    below = C[:, 2] - (h + a * C[:, 0] + b * C[:, 1])
+    free, _ = _plane_fit(A)
+    assert np.mean(below > 1e-6) < 0.5 and np.hypot(a, b) < np.hypot(*free[1:]) + 1.0
 
 
 def test_what_each_kind_of_input_says_about_the_base(case):
@@ -61,11 +71,13 @@ def test_what_each_kind_of_input_says_about_the_base(case):
     sax = case["sax"]
     frame = anatomical_frame([sax] + case["lax"], 2, 1, 3)
     one = LabelVolume(sax.labels[:, :, 2:3].copy(), sax.affine @ _shift(2))
-    assert base_samples([one], frame, 2).shape == (0, 4)  # one short-axis plane: nothing
+    assert base_samples([one], frame, 2).shape == (0, 5)  # one short-axis plane: nothing
     lax = base_samples(case["lax"][:1], frame, 2)
-    assert lax.shape == (2, 4) and np.allclose(lax[:, 3], case["geometry"]["pixel_mm"], rtol=1e-3)
+    assert lax.shape == (2, 5) and np.allclose(lax[:, 3], case["geometry"]["pixel_mm"], rtol=1e-3)
+    assert not lax[:, 4].any()  # a long-axis plane shows where the wall ends: never censored
     stack = base_samples([sax], frame, 2)
     assert np.all(stack[:, 3] > 2 * case["geometry"]["pixel_mm"])  # to a slice step, not a pixel
+    assert stack[:, 4].any() and not stack[:, 4].all()  # the stack starts below the tilted base
     assert pixel_count(np.vstack([lax, stack]), [sax] + case["lax"]) == 2
 
 

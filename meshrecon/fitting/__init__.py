@@ -14,7 +14,7 @@ where the forward is costly, ``forward(x) -> (y, vjp)``); scalar functions retur
 
 from . import terms
 from .align import AnatomicalFrame, anatomical_frame, initial_pose
-from .base_plane import BasePlane, base_plane
+from .base_plane import BasePlane
 from .blocks import BaseBlock, ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
 from .fit import fit_labels, occupancy_model, stage_objective
 from .mesh_fit import fit_mesh, mesh_fit_objective
@@ -26,7 +26,7 @@ from .result import FitResult
 
 __all__ = [
     "terms", "AnatomicalFrame", "anatomical_frame", "initial_pose",
-    "BasePlane", "base_plane", "BaseBlock", "ModesBlock", "PoseBlock", "ShiftsBlock", "VerticesBlock",
+    "BasePlane", "BaseBlock", "ModesBlock", "PoseBlock", "ShiftsBlock", "VerticesBlock",
     "fit_labels", "occupancy_model", "stage_objective", "fit_mesh", "mesh_fit_objective", "Objective",
     "Constraint", "OptimizeResult", "minimize",
     "DEFAULT_STAGES", "MODELS", "OCCUPANCIES", "PRESETS", "SHIFT_MODES", "FitOptions", "Stage",

@@ -53,6 +53,8 @@ BASE_MODES = ("fit", "none")
 #: soft Dice data term: a lift 10 mm off the estimate costs 0.01 (a Dice point).
 BASE_PRIOR_SIGMA_MM = 10.0
 BASE_PRIOR_WEIGHT = 1e-2
+#: Prior width of the base's slopes (tan 25 degrees) in the censored fit of a short-axis stack alone.
+SLOPE_PRIOR = float(np.tan(np.radians(25.0)))
 #: Fraction of the template's base-to-apex length over which the rim's lift falls to zero (1: linearly
 #: from the base to the apex).
 TAPER = 1.0
@@ -101,14 +103,15 @@ def _frame_axes(frame: AnatomicalFrame):
 
 
 def _tops(volume, myo: int, frame: AnatomicalFrame):
-    """Samples ``(x, y, t, sigma)`` of the wall's top in one volume (frame coordinates).
+    """Samples ``(x, y, t, sigma, censored)`` of the wall's top in one volume (frame coordinates).
 
     Only wall points at least half the frame's radius from the axis count (near the axis a
     long-axis plane shows the apex, not the base). A long-axis plane (a single plane within
     60 degrees of containing the axis) gives its top on each side of the axis, to a pixel; a
     single short-axis plane gives nothing (its top is its own height); a stack or a volume
     gives its top per sector, half a slice step above its highest slice with wall there
-    (to a pixel for a dense volume), unless that is its last slice towards the base (censored).
+    (to a pixel for a dense volume); where that is its last slice towards the base the sample
+    is censored (``censored`` 1: the wall may go on above, the height is a lower bound).
     """
     ijk = volume.indices_of(int(myo))
     if ijk.shape[0] < 10:
@@ -141,22 +144,52 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
         if m.size < 3:
             continue
         top = m[np.argmax(t[m])]
-        if censor is None or ijk[top, ax] != censor:
-            out.append((x[top], y[top], t[top] + lift, sigma))
+        censored = censor is not None and ijk[top, ax] == censor
+        out.append((x[top], y[top], t[top] + lift, sigma, float(censored)))
     return out
 
 
 def base_samples(volumes, frame: AnatomicalFrame, myo: int) -> np.ndarray:
-    """``(k, 4)`` samples ``(x, y, t, sigma)`` of the base's height in the frame's coordinates (mm):
-    the wall's top per sector of every volume, or per side of every long-axis plane (module notes)."""
+    """``(k, 5)`` samples ``(x, y, t, sigma, censored)`` of the base's height in the frame's coordinates
+    (mm): the wall's top per sector of every volume, or per side of every long-axis plane (module notes)."""
     rows = [row for v in volumes for row in _tops(v, myo, frame)]
-    return np.asarray(rows, float).reshape(-1, 4)
+    return np.asarray(rows, float).reshape(-1, 5)
 
 
 def pixel_count(samples: np.ndarray, volumes) -> int:
     """How many ``samples`` are accurate to a pixel (their sigma is an in-plane pixel, not a slice step)."""
     pixel = max(float(np.delete(v.spacing, slice_axis(v)).max()) for v in volumes)
-    return int(np.count_nonzero(samples[:, 3] <= pixel + 1e-9))
+    return int(np.count_nonzero((samples[:, 3] <= pixel + 1e-9) & (samples[:, 4] == 0)))
+
+
+def _enough(A) -> bool:
+    quadrants = np.unique(np.floor((np.arctan2(A[:, 1], A[:, 0]) + np.pi) / (np.pi / 2)).astype(int) % 4)
+    return len(A) >= 4 and quadrants.size >= 3
+
+
+def _plane_fit(A, C=None):
+    """``(h, alpha, beta)`` and the weighted RMS residual: least squares through the samples ``A``;
+    with censored samples ``C``, each a lower bound (a hinge, by active sets), and a Gaussian prior of
+    width :data:`SLOPE_PRIOR` on the slopes (the bounds alone let the tilt grow without limit)."""
+    M = np.stack([np.ones(len(A)), A[:, 0], A[:, 1]], axis=1)
+    sw = 1.0 / A[:, 3]
+    if C is None:
+        coef = np.linalg.lstsq(M * sw[:, None], A[:, 2] * sw, rcond=None)[0]
+    else:
+        Mc = np.stack([np.ones(len(C)), C[:, 0], C[:, 1]], axis=1)
+        swc = 1.0 / C[:, 3]
+        prior = np.array([[0.0, 1.0 / SLOPE_PRIOR, 0.0], [0.0, 0.0, 1.0 / SLOPE_PRIOR]])
+        active = np.ones(len(C), bool)
+        for _ in range(4 * len(C) + 4):
+            Mr = np.vstack([M * sw[:, None], Mc[active] * swc[active, None], prior])
+            br = np.concatenate([A[:, 2] * sw, C[active, 2] * swc[active], np.zeros(2)])
+            coef = np.linalg.lstsq(Mr, br, rcond=None)[0]
+            violated = Mc @ coef < C[:, 2] - 1e-9  # the plane below a lower bound
+            if np.array_equal(violated, active):
+                break
+            active = violated
+    res = A[:, 2] - M @ coef
+    return coef, float(np.sqrt(np.sum(sw**2 * res**2) / np.sum(sw**2)))
 
 
 def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | None = None) -> BasePlane | None:
@@ -176,27 +209,26 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
     Returns
     -------
     BasePlane or None
-        None if fewer than four samples, or samples in fewer than three of the four quadrants
-        around the axis (e.g. a single long-axis plane and a stack that does not reach the
-        base): the plane is then not determined.
+        From the uncensored samples when there are four or more in three or more of the four
+        quadrants around the axis; otherwise, from a stack that does not reach the base
+        everywhere (three or more uncensored samples, censored ones in other quadrants), the
+        censored fit of :func:`_plane_fit`; otherwise None (e.g. a single long-axis plane
+        and a stack that reaches above the base nowhere).
     """
-    A = base_samples(volumes, frame, myo) if samples is None else samples
-    if len(A) < 4:
+    S = base_samples(volumes, frame, myo) if samples is None else samples
+    A, C = S[S[:, 4] == 0], S[S[:, 4] == 1]
+    if _enough(A):
+        coef, rms = _plane_fit(A)
+    elif len(A) >= 3 and _enough(S) and pixel_count(S, volumes) == 0:
+        coef, rms = _plane_fit(A, C)
+    else:
         return None
-    quadrants = np.unique(np.floor((np.arctan2(A[:, 1], A[:, 0]) + np.pi) / (np.pi / 2)).astype(int) % 4)
-    if quadrants.size < 3:
-        return None
-    w = 1.0 / A[:, 3] ** 2
-    M = np.stack([np.ones(len(A)), A[:, 0], A[:, 1]], axis=1)
-    sw = np.sqrt(w)
-    coef = np.linalg.lstsq(M * sw[:, None], A[:, 2] * sw, rcond=None)[0]
-    res = A[:, 2] - M @ coef
     ex, ey, ez = _frame_axes(frame)
     h, alpha, beta = (float(c) for c in coef)
     normal = ez - alpha * ex - beta * ey
     return BasePlane(centre=frame.base_centre + h * ez, normal=normal / np.linalg.norm(normal),
-                     slopes=np.array([alpha, beta]), n_samples=len(A), pixel_samples=pixel_count(A, volumes),
-                     residual_mm=float(np.sqrt(np.sum(w * res**2) / np.sum(w))))
+                     slopes=np.array([alpha, beta]), n_samples=len(S) if len(A) < 4 or not _enough(A) else len(A),
+                     pixel_samples=pixel_count(S, volumes), residual_mm=rms)
 
 
 def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
