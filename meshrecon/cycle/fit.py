@@ -190,11 +190,10 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
     """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
     problems, joint_stages = [], []
     for setup, state, stages, _ in fits:
-        # the frame's own last objective (same band, same subsample: the same seed index), without
+        # the frame's own objective at the joint stage's band and points (scaled like its stages), without
         # the hold to frame 0's volume (the cycle's incompressibility term below replaces it)
         own = replace(setup, options=replace(setup.options, myocardial_volume_ml=None))
-        scale = setup.capacity.point_scale if setup.capacity is not None else 1.0
-        joint_stages.append(replace(JOINT_STAGE, max_points=int(round(JOINT_STAGE.max_points * scale))))
+        joint_stages.append(setup.capacity.scaled(JOINT_STAGE) if setup.capacity is not None else JOINT_STAGE)
         problems.append(stage_problem(own, len(stages), joint_stages[-1], state))
     F = fits[0][0].template.F
     couplings = [TemporalSmoothnessTerm(smoothness_weight, periodic)] if smoothness_weight > 0 else []

@@ -50,6 +50,7 @@ from ..geometry import (
     vertex_normals_vjp,
 )
 from ..geometry.topology import mesh_report
+from ..geometry.vertices import largest_displacement
 
 __all__ = [
     "VertexQuadrature",
@@ -292,8 +293,7 @@ class SignedDistance(_Model):
         ref = self._band
         if not ref or ref["V"].shape != V.shape or ref["P"].shape != P.shape:
             return None
-        delta = float(np.sqrt(np.max(np.sum((V - ref["V"]) ** 2, axis=1))) +
-                      np.sqrt(np.max(np.sum((P - ref["P"]) ** 2, axis=1))))
+        delta = largest_displacement(V, ref["V"]) + largest_displacement(P, ref["P"])
         w = BAND_WIDTH * self.tau
         if delta > RENEW_FRACTION * w:
             return None

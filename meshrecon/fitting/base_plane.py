@@ -96,6 +96,7 @@ class BasePlane:
 
 
 def _frame_axes(frame: AnatomicalFrame):
+    """Unit septal, anterior and long axes of a frame (of labels or of a template)."""
     ez = frame.long_axis / np.linalg.norm(frame.long_axis)
     ex = frame.septal - ez * (frame.septal @ ez)
     ex /= np.linalg.norm(ex)
@@ -243,11 +244,7 @@ def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
 
 
 def _template_axes(template: Template):
-    a = template.anatomy
-    ez = a.long_axis / np.linalg.norm(a.long_axis)
-    ex = a.septal - ez * (a.septal @ ez)
-    ex /= np.linalg.norm(ex)
-    return a.base_centre, ex, np.cross(ez, ex), ez
+    return (template.anatomy.base_centre, *_frame_axes(template.anatomy))
 
 
 def rim_vertices(template: Template) -> np.ndarray:

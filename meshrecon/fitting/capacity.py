@@ -77,10 +77,20 @@ class Capacity:
     positives: int
     reasons: dict
 
+    def scaled(self, stage):
+        """``stage`` with its points scaled like the fit's own stages (a later stage, e.g. a joint one)."""
+        return _scaled(stage, self.point_scale)
+
     def report(self, faces: int) -> dict:
         return {"modes": self.modes, "max_points": self.max_points, "point_scale": round(self.point_scale, 3),
                 "faces": int(faces), "dense_input": self.dense, "positives": self.positives,
                 "stage_points": [s.max_points for s in self.stages], "reasons": dict(self.reasons)}
+
+
+def _scaled(stage, scale: float):
+    if stage.max_points is None or scale == 1.0:
+        return stage
+    return replace(stage, max_points=int(round(stage.max_points * scale)))
 
 
 def is_dense(volume) -> bool:
@@ -113,8 +123,7 @@ def choose_capacity(volumes, options, positives: int) -> Capacity:
     if options.max_points is None:
         scale = float(np.clip(positives / POSITIVES_PER_SCALE, 1.0, MAX_POINT_SCALE))
         max_points = int(round(DEFAULT_MAX_POINTS * scale))
-        stages = tuple(st if st.max_points is None else replace(st, max_points=int(round(st.max_points * scale)))
-                       for st in options.stages)
+        stages = tuple(_scaled(st, scale) for st in options.stages)
         reasons["points"] = (f"x{scale:.2f} the default: {positives} labelled myocardial voxels / {POSITIVES_PER_SCALE}, "
                              f"clipped to 1..{MAX_POINT_SCALE:g}")
     else:

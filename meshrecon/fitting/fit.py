@@ -18,14 +18,14 @@ points. Everything is deterministic for a given seed.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from ..dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from ..dvs.sampling import sample_labels
 from ..ghd.model import GHDParams, similarity
-from ..lv.template import Template, load_template, lv_template
+from ..lv.template import LVShape, Template, load_template, lv_template
 from .align import anatomical_frame, initial_pose
 from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, BasePlane, base_field, base_plane,
                          base_samples, initial_lift, on_base_plane, pixel_count)
@@ -73,10 +73,6 @@ def occupancy_model(kind: str, softness: float):
 
 def _same_template(template: Template, options: FitOptions) -> bool:
     """Whether ``template`` is the one ``options`` ask for (the canonical LV at that face count)."""
-    from dataclasses import asdict
-
-    from ..lv.template import LVShape
-
     return options.template == "lv" and template.recipe == {"generator": "lv_template", "n_faces": options.faces,
                                                             **asdict(LVShape())}
 

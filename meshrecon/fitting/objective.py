@@ -29,6 +29,7 @@ import numpy as np
 
 from ..dvs.losses import soft_dice_loss
 from ..dvs.sampling import SampleSet
+from ..geometry.vertices import largest_displacement
 from .precompute import TemplatePre
 from .terms import (
     cavity_volume,
@@ -105,7 +106,7 @@ class ThicknessTerm:
         V = state["V"]
         ref, clear = self._ref, self.min_mm + THICKNESS_SOFTNESS_MM
         if ref and ref["V"].shape == V.shape:
-            delta = float(np.sqrt(np.max(np.sum((V - ref["V"]) ** 2, axis=1))))
+            delta = largest_displacement(V, ref["V"])
             if ref["d_min"] - 2.0 * delta >= clear:
                 return 0.0, {"V": np.zeros_like(V)}
         d_near = closest_thickness(V, self.pre.thickness)

@@ -13,6 +13,7 @@ from .angles import corner_dots, corner_dots_vjp, double_areas_vjp
 from .faces import _area_vectors_vjp, face_area_vectors, scatter_corners
 
 __all__ = [
+    "largest_displacement",
     "vertex_area_vectors",
     "vertex_normals",
     "vertex_normals_vjp",
@@ -146,3 +147,9 @@ def mixed_voronoi_areas_vjp(V, F, g) -> np.ndarray:
     ge = 2.0 * gl2[:, :, None] * e
     G = np.roll(ge, 2, axis=1) - np.roll(ge, 1, axis=1)
     return scatter_corners(F, G, V.shape[0]) + corner_dots_vjp(V, F, gd) + double_areas_vjp(V, F, gW)
+
+
+def largest_displacement(A, B) -> float:
+    """``max_i |A_i - B_i|``: how far the farthest of corresponding points moved (the bound the
+    narrow band and the thickness term's skip rest on)."""
+    return float(np.sqrt(np.max(np.sum((np.asarray(A) - np.asarray(B)) ** 2, axis=1))))
