@@ -37,7 +37,7 @@ def main(argv=None):
     ap.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
     ap.add_argument("--shifts", choices=SHIFT_MODES, default="auto")
     ap.add_argument("--occupancy", choices=OCCUPANCIES, default="sdf")
-    ap.add_argument("--faces", type=int, default=2000)
+    ap.add_argument("--faces", type=int, default=None, help="template faces (default: the fit's choice)")
     ap.add_argument("--quick", action="store_true", help="two short stages (a smoke run, not a measurement)")
     ap.add_argument("--no-cli", action="store_true", help="skip the subprocess wall-time rows")
     args = ap.parse_args(argv)
@@ -56,13 +56,21 @@ def main(argv=None):
                                         faces=args.faces, stages=stages))
         sec = time.perf_counter() - t0
         rep = r.report()
+        dice = round(mesh_dice(r.V, r.F, truth, 2), 4)
+        versus = {}
+        if args.occupancy != "sdf":  # the signed-distance fit of the same inputs, for the gap
+            rs = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts=args.shifts, stages=stages))
+            d_sdf = round(mesh_dice(rs.V, rs.F, truth, 2), 4)
+            versus = {"dice_3d_sdf": d_sdf, "dice_gap_to_sdf": round(dice - d_sdf, 4)}
         print(json.dumps({
             "name": f"fit/{name}", "faces": int(r.F.shape[0]), "points": rep["samples"]["points"],
             "occupancy": args.occupancy, "shifts": args.shifts,
             "seconds": round(sec, 3), "evaluations": rep["evaluations"],
             "evaluations_per_stage": {s["name"]: s["n_evals"] for s in rep["stages"]},
             "converged_per_stage": {s["name"]: s["converged"] for s in rep["stages"]},
-            "dice_3d": round(mesh_dice(r.V, r.F, truth, 2), 4), "dice_samples": round(rep["dice"]["overall"], 4),
+            **({"beta_per_stage": [s["beta"] for s in rep["stages"]], "core_mm": rep["stages"][-1]["core_mm"]}
+               if args.occupancy != "sdf" else {}),
+            "dice_3d": dice, **versus, "dice_samples": round(rep["dice"]["overall"], 4),
             "gar": rep["gar"], "self_intersections": rep["mesh"]["self_intersections"], "converged": rep["converged"],
             "myocardium_ml": rep["volumes"]["myocardium_ml"], "true_myocardium_ml": round(ed.myocardial_volume_ml, 3),
         }), flush=True)

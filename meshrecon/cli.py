@@ -443,7 +443,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--rv", type=int, help="right-ventricle label value (septal orientation)")
     f.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
     f.add_argument("--template", default="lv", help="'lv' (canonical, default) or a mesh file (.ply .obj .off .stl)")
-    f.add_argument("--faces", type=int, default=2000, help="face count of the canonical template (default 2000)")
+    f.add_argument("--faces", type=int, default=None,
+                   help="face count of the canonical template (default: 2000, 4000 with --occupancy vertex)")
     f.add_argument("--modes", type=int, default=None,
                    help="GHD modes in the last stages (default: from the inputs, 49 for planes, 81 for a dense volume)")
     f.add_argument("--points", type=int, default=None, metavar="N",
@@ -489,7 +490,8 @@ def build_parser() -> argparse.ArgumentParser:
     cy.add_argument("--ed", type=int, help="end-diastole frame (default: frame 0 if its fitted cavity is within 2 %% "
                                            "of the largest, else the largest)")
     cy.add_argument("--es", type=int, help="end-systole frame (default: the smallest fitted cavity)")
-    cy.add_argument("--faces", type=int, default=2000, help="face count of the canonical template (default 2000)")
+    cy.add_argument("--faces", type=int, default=None,
+                    help="face count of the canonical template (default: 2000, 4000 with --occupancy vertex)")
     cy.add_argument("--modes", type=int, default=None,
                     help="GHD modes (default: from the inputs, 49 for planes, 81 for a dense volume)")
     cy.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")

@@ -1,4 +1,4 @@
-"""Capacity from the data: modes and sample points chosen from the inputs unless given."""
+"""Capacity from the data: faces, modes and sample points chosen from the inputs unless given."""
 
 import pytest
 
@@ -8,7 +8,10 @@ from meshrecon.fitting.capacity import (
     MAX_POINT_SCALE,
     POSITIVES_PER_SCALE,
     SPARSE_MODES,
+    DEFAULT_FACES,
+    VERTEX_QUADRATURE_FACES,
     choose_capacity,
+    choose_faces,
     is_dense,
 )
 from meshrecon.fitting.fit import fit_setup
@@ -40,7 +43,19 @@ def test_a_dense_volume_gets_more_modes_and_given_values_are_kept(inputs):
     assert cap.modes == DENSE_MODES and cap.dense and "dense" in cap.reasons["modes"]
     given = choose_capacity([inputs["dense"]], FitOptions(myo=2, modes=25, max_points=5000), 30000)
     assert (given.modes, given.max_points, given.point_scale) == (25, 5000, 1.0)
-    assert given.reasons == {"modes": "given", "points": "given"} and given.stages == DEFAULT_STAGES
+    assert given.reasons["modes"] == given.reasons["points"] == "given" and given.stages == DEFAULT_STAGES
+
+
+def test_the_vertex_quadrature_gets_a_finer_template_and_given_faces_are_kept(inputs):
+    assert choose_faces(FitOptions(myo=2)) == (DEFAULT_FACES, f"{DEFAULT_FACES}: the default "
+                                                              f"({VERTEX_QUADRATURE_FACES} with the vertex quadrature)")
+    faces, why = choose_faces(FitOptions(myo=2, occupancy="vertex"))
+    assert faces == VERTEX_QUADRATURE_FACES and "sagitta" in why
+    assert choose_faces(FitOptions(myo=2, occupancy="face"))[0] == DEFAULT_FACES
+    assert choose_faces(FitOptions(myo=2, occupancy="vertex", faces=1500)) == (1500, "given")
+    setup = fit_setup([inputs["sax"]], FitOptions(myo=2, cavity=1, rv=3, occupancy="vertex"))
+    assert setup.options.faces == VERTEX_QUADRATURE_FACES and abs(setup.template.n_faces - 4000) < 100
+    assert setup.capacity.reasons["faces"].startswith(f"{VERTEX_QUADRATURE_FACES}: the vertex quadrature")
 
 
 def test_the_fit_uses_and_reports_its_capacity(inputs):

@@ -205,3 +205,78 @@ def test_a_stale_build_is_refused_with_a_warning(monkeypatch, tmp_path):
     monkeypatch.setattr(dipoles, "_LIB", None)
     monkeypatch.setattr(dipoles, "_ABI_VERSION", built)
     assert compiled_available()
+
+
+# ---- the regularised kernel (core > 0) ---------------------------------------------------
+
+
+@pytest.mark.parametrize("width", ["1", "4", "8"])
+def test_core_compiled_agrees_with_dense_to_rounding(layer, width, monkeypatch):
+    monkeypatch.delenv("MESHRECON_SIMD", raising=False)
+    if int(width) > compiled_info()["simd_width"]:
+        pytest.skip(f"this CPU ({_cpu_name()}) has {compiled_info()['simd_width']}-wide vectors only")
+    monkeypatch.setenv("MESHRECON_SIMD", width)
+    X, M, Q = layer
+    X, M, Q = X[:-3], M[:-3], Q[:-5]
+    w = np.random.default_rng(7).standard_normal(Q.shape[0])
+    od, oc = dipole_sum(X, M, Q, "dense", core=0.7), dipole_sum(X, M, Q, "compiled", core=0.7)
+    np.testing.assert_allclose(oc, od, rtol=0, atol=1e-13 * np.abs(od).max())
+    for a, b in zip(dipole_sum_vjp(X, M, Q, w, "dense", core=0.7), dipole_sum_vjp(X, M, Q, w, "compiled", core=0.7)):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
+    a, b = dipole_sum_points_vjp(X, M, Q, w, "dense", core=0.7), dipole_sum_points_vjp(X, M, Q, w, "compiled", core=0.7)
+    np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
+
+
+def test_core_is_the_regularised_kernel_by_its_formula(rng):
+    X, M, Q = rng.standard_normal((6, 3)), rng.standard_normal((6, 3)), rng.standard_normal((4, 3))
+    c = 0.4
+    r = X[None] - Q[:, None]
+    ref = np.einsum("qsk,sk,qs->q", r, M, (np.einsum("qsk,qsk->qs", r, r) + c * c) ** -1.5) / (4 * np.pi)
+    for method in ("dense", "compiled", "tree"):
+        np.testing.assert_allclose(dipole_sum(X, M, Q, method, core=c), ref, rtol=1e-6 if method == "tree" else 1e-13)
+    # a core bounds the sum at a source (the Gauss kernel skips a coincident pair; here it is finite and 0 by symmetry)
+    on = dipole_sum(X, M, X[:1], "compiled", core=c)
+    assert np.isfinite(on).all()
+
+
+@pytest.mark.parametrize("method", ["dense", "compiled", "tree"])
+def test_core_vjps_are_gradient_checked(method, rng):
+    X, M = 3 * rng.standard_normal((40, 3)), rng.standard_normal((40, 3))
+    Q = 3 * rng.standard_normal((60, 3))
+    kw = dict(method=method, core=0.8)
+    full = method == "dense"
+    check_vjp(lambda x: dipole_sum(x, M, Q, **kw), lambda x, w: dipole_sum_vjp(x, M, Q, w, **kw)[0], X,
+              full=full).raise_if_failed()
+    check_vjp(lambda m: dipole_sum(X, m, Q, **kw), lambda m, w: dipole_sum_vjp(X, m, Q, w, **kw)[1], M,
+              full=full).raise_if_failed()
+    check_vjp(lambda p: dipole_sum(X, M, p, **kw), lambda p, w: dipole_sum_points_vjp(X, M, p, w, **kw), Q,
+              full=full).raise_if_failed()
+
+
+def test_core_leaves_the_far_field_and_tames_the_near_field(template_2000):
+    V, F = template_2000.V, template_2000.F
+    X, M = G.face_centroids(V, F), G.face_area_vectors(V, F)
+    c = np.asarray(V.mean(axis=0))
+    far = c + np.array([[400.0, 0, 0], [0, 500.0, 0], [0, 0, -450.0]])
+    # an open patch (a closed surface's far field cancels to rounding): relative change O(c^2 / r^2)
+    a, b = dipole_sum(X[:300], M[:300], far, "compiled"), dipole_sum(X[:300], M[:300], far, "compiled", core=1.0)
+    np.testing.assert_allclose(b, a, rtol=1e-4)
+    near = X[:50] + 0.01 * M[:50] / np.linalg.norm(M[:50], axis=1, keepdims=True)  # 10 um off each face centre
+    assert np.abs(dipole_sum(X, M, near, "compiled")).max() > 100  # the Gauss kernel's spike
+    assert np.abs(dipole_sum(X, M, near, "compiled", core=1.0)).max() < 2
+
+
+def test_core_refuses_fmm_and_bad_values(rng):
+    X, M, Q = rng.standard_normal((4, 3)), rng.standard_normal((4, 3)), rng.standard_normal((5, 3))
+    with pytest.raises(ValueError, match="method='fmm': FMM3D has no regularised kernel, got core=0.5"):
+        dipole_sum(X, M, Q, "fmm", core=0.5)
+    for bad in (-1.0, np.nan, "1"):
+        with pytest.raises((ValueError, TypeError), match="core"):
+            dipole_sum(X, M, Q, core=bad)
+    assert chosen_method("fmm", 4, 5, core=0.0) == "fmm"
+
+
+def test_core_auto_never_picks_fmm(monkeypatch):
+    monkeypatch.setattr(dipoles, "_LIB", False)  # without the compiled kernel
+    assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000 + 1) == "fmm"
+    assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000 + 1, core=1.0) == "dense"

@@ -49,10 +49,11 @@ def test_deterministic_for_a_seed(ed):
 
 
 # 3-D Dice floors of the two-stage FAST schedule (the template at its initial pose scores 0.81;
-# measured with points drawn by strata: coord 0.914, mma 0.891, scipy 0.889, vertex 0.962, face 0.959,
-# default 0.887; with uniform negatives they were 0.923, 0.912, 0.911, 0.951, 0.946, 0.911: the full
-# schedule gains from the strata, this two-stage smoke run does not)
-VARIANT_FLOORS = {"coord": 0.90, "mma": 0.87, "scipy": 0.87, "vertex-quadrature": 0.94, "face-quadrature": 0.94}
+# measured with points drawn by strata: coord 0.914, mma 0.891, scipy 0.889, default 0.887; the
+# quadratures with their schedule (beta, core, 4 000 faces for the vertex one) 0.971 and 0.980, with
+# the former beta = 6 / softness and no core 0.962 and 0.959; with uniform negatives the first four
+# were 0.923, 0.912, 0.911, 0.911: the full schedule gains from the strata, this two-stage smoke run does not)
+VARIANT_FLOORS = {"coord": 0.90, "mma": 0.87, "scipy": 0.87, "vertex-quadrature": 0.96, "face-quadrature": 0.965}
 
 
 @pytest.mark.parametrize("kw", [dict(model="coord"), dict(optimizer="mma"), dict(optimizer="scipy"),

@@ -42,6 +42,10 @@ MODELS = [
     FaceQuadrature(method="compiled"),
     VertexQuadrature(method="tree", theta=0.6),
     FaceQuadrature(method="tree", theta=0.6),
+    VertexQuadrature(method="compiled", core=1.0),  # the regularised kernel of the quadrature fits
+    FaceQuadrature(method="compiled", core=1.0),
+    FaceQuadrature(method="tree", theta=0.6, core=1.0),
+    VertexQuadrature(method="dense", core=0.5),
     SignedDistance(tau=1.5),
     SignedDistance(tau=1.5, sign="pseudonormal"),
     SignedDistance(tau=0.4, sign="pseudonormal", profile="band"),  # its narrow band warm: the checks move the mesh
@@ -208,6 +212,10 @@ def test_bad_parameters_and_inputs(template_small):
         VertexQuadrature(areas="cotan")
     with pytest.raises(ValueError, match="method"):
         FaceQuadrature(method="gpu")
+    with pytest.raises(ValueError, match="FaceQuadrature: method='fmm' has no regularised kernel, got core=1.0 mm"):
+        FaceQuadrature(method="fmm", core=1.0)
+    with pytest.raises(ValueError, match="core"):
+        VertexQuadrature(core=-0.5)
     with pytest.raises(ValueError, match="P: expected finite values"):
         VertexQuadrature().forward(t.V, t.F, np.array([[0.0, np.nan, 0.0]]))
     with pytest.raises(ValueError, match="P: expected at least one point"):

@@ -7,7 +7,8 @@
  *
  * Notation (see the derivation in meshrecon/dvs/tree.py): u = c - q (node centre minus query),
  * r = |u|, and per node the moments M0_a = sum m_a, M1_ab = sum m_a d_b, M2_abc = sum m_a d_b d_c
- * with d = x - c; trM1 = M1_aa, v_b = M2_aab, t_a = M2_abb. Without the 1/(4 pi):
+ * with d = x - c; trM1 = M1_aa, v_b = M2_aab, t_a = M2_abb. Without the 1/(4 pi), and with r^2
+ * read as |u|^2 + c2 for a regularised kernel (the expansion keeps its form; see _dipole_kernels.c):
  *
  *   T    = A0/r^3 + trM1/r^3 - 3 B/r^5 - 1.5 (2 v.u + t.u)/r^5 + 7.5 C/r^7
  *   A0 = M0.u, B = u.M1.u, P_e = M2_e(u, u), C = u.P, Q_e = sum_ac u_a M2_aec u_c
@@ -19,13 +20,13 @@
 /* out[k] += T for the queries k < n of a group. */
 MR_TATTR static void MR_TNAME(far_forward)(const mr_node_moments *restrict K, const double *restrict qx,
                                            const double *restrict qy, const double *restrict qz, ptrdiff_t n,
-                                           double *restrict out) {
+                                           double *restrict out, double c2) {
     const double cx = K->c[0], cy = K->c[1], cz = K->c[2];
     const double *M0 = K->M0, *M1 = K->M1, *M2 = K->M2;
     const double trM1 = K->trM1, v0 = K->v[0], v1 = K->v[1], v2 = K->v[2], t0 = K->t[0], t1 = K->t[1], t2 = K->t[2];
     _Pragma("omp simd") for (ptrdiff_t k = 0; k < n; ++k) {
         double u0 = cx - qx[k], u1 = cy - qy[k], u2 = cz - qz[k];
-        double ir2 = 1.0 / (u0 * u0 + u1 * u1 + u2 * u2), ir = sqrt(ir2);
+        double ir2 = 1.0 / (c2 + u0 * u0 + u1 * u1 + u2 * u2), ir = sqrt(ir2);
         double ir3 = ir * ir2, ir5 = ir3 * ir2, ir7 = ir5 * ir2;
         double A0 = M0[0] * u0 + M0[1] * u1 + M0[2] * u2;
         double m1u0 = M1[0] * u0 + M1[1] * u1 + M1[2] * u2;
@@ -83,11 +84,11 @@ MR_TATTR static void MR_TNAME(far_forward)(const mr_node_moments *restrict K, co
 MR_TATTR static void MR_TNAME(far_field)(const mr_node_moments *restrict K, const double *restrict qx,
                                          const double *restrict qy, const double *restrict qz,
                                          const double *restrict w, ptrdiff_t n, double *restrict gx,
-                                         double *restrict gy, double *restrict gz) {
+                                         double *restrict gy, double *restrict gz, double c2) {
     MR_FAR_SETUP
     _Pragma("omp simd") for (ptrdiff_t k = 0; k < n; ++k) {
         double u0 = cx - qx[k], u1 = cy - qy[k], u2 = cz - qz[k];
-        double ir2 = 1.0 / (u0 * u0 + u1 * u1 + u2 * u2), ir = sqrt(ir2);
+        double ir2 = 1.0 / (c2 + u0 * u0 + u1 * u1 + u2 * u2), ir = sqrt(ir2);
         double ir3 = ir * ir2, ir5 = ir3 * ir2, ir7 = ir5 * ir2, ir9 = ir7 * ir2;
         MR_FAR_GRADIENT
         gx[k] -= w[k] * g0;
@@ -100,7 +101,8 @@ MR_TATTR static void MR_TNAME(far_field)(const mr_node_moments *restrict K, cons
  * [W3, U3 (3), U5 (3), UU5 (6: 00 01 02 11 12 22), UUU7 (10: 000 001 002 011 012 022 111 112 122 222)]. */
 MR_TATTR static void MR_TNAME(far_adjoint)(const mr_node_moments *restrict K, const double *restrict qx,
                                            const double *restrict qy, const double *restrict qz,
-                                           const double *restrict w, ptrdiff_t n, double *restrict acc) {
+                                           const double *restrict w, ptrdiff_t n, double *restrict acc,
+                                           double c2) {
     const double cx = K->c[0], cy = K->c[1], cz = K->c[2];
     double W3 = 0, U30 = 0, U31 = 0, U32 = 0, U50 = 0, U51 = 0, U52 = 0;
     double X00 = 0, X01 = 0, X02 = 0, X11 = 0, X12 = 0, X22 = 0;
@@ -109,7 +111,7 @@ MR_TATTR static void MR_TNAME(far_adjoint)(const mr_node_moments *restrict K, co
                                     Y002, Y011, Y012, Y022, Y111, Y112, Y122, Y222)") for (ptrdiff_t k = 0; k < n;
                                                                                             ++k) {
         double u0 = cx - qx[k], u1 = cy - qy[k], u2 = cz - qz[k];
-        double ir2 = 1.0 / (u0 * u0 + u1 * u1 + u2 * u2), ir = sqrt(ir2);
+        double ir2 = 1.0 / (c2 + u0 * u0 + u1 * u1 + u2 * u2), ir = sqrt(ir2);
         double w3 = w[k] * ir * ir2, w5 = w3 * ir2, w7 = w5 * ir2;
         W3 += w3;
         U30 += w3 * u0;
@@ -149,12 +151,13 @@ MR_TATTR static void MR_TNAME(near_forward)(const double *restrict xs, const dou
                                             const double *restrict zs, const double *restrict mx,
                                             const double *restrict my, const double *restrict mz, ptrdiff_t ns,
                                             const double *restrict qx, const double *restrict qy,
-                                            const double *restrict qz, ptrdiff_t n, double *restrict out) {
+                                            const double *restrict qz, ptrdiff_t n, double *restrict out,
+                                            double c2) {
     for (ptrdiff_t s = 0; s < ns; ++s) {
         const double x = xs[s], y = ys[s], z = zs[s], a = mx[s], b = my[s], c = mz[s];
         _Pragma("omp simd") for (ptrdiff_t k = 0; k < n; ++k) {
             double rx = x - qx[k], ry = y - qy[k], rz = z - qz[k];
-            double r2 = rx * rx + ry * ry + rz * rz;
+            double r2 = c2 + rx * rx + ry * ry + rz * rz;
             double inv2 = r2 > 0.0 ? 1.0 / r2 : 0.0;
             out[k] += (a * rx + b * ry + c * rz) * inv2 * sqrt(inv2);
         }
@@ -167,12 +170,13 @@ MR_TATTR static void MR_TNAME(near_field)(const double *restrict xs, const doubl
                                           const double *restrict my, const double *restrict mz, ptrdiff_t ns,
                                           const double *restrict qx, const double *restrict qy,
                                           const double *restrict qz, const double *restrict w, ptrdiff_t n,
-                                          double *restrict gx, double *restrict gy, double *restrict gz) {
+                                          double *restrict gx, double *restrict gy, double *restrict gz,
+                                          double c2) {
     for (ptrdiff_t s = 0; s < ns; ++s) {
         const double x = xs[s], y = ys[s], z = zs[s], a = mx[s], b = my[s], c = mz[s];
         _Pragma("omp simd") for (ptrdiff_t k = 0; k < n; ++k) {
             double rx = x - qx[k], ry = y - qy[k], rz = z - qz[k];
-            double r2 = rx * rx + ry * ry + rz * rz;
+            double r2 = c2 + rx * rx + ry * ry + rz * rz;
             double inv2 = r2 > 0.0 ? 1.0 / r2 : 0.0;
             double i3 = inv2 * sqrt(inv2), wk = w[k];
             double t = 3.0 * (a * rx + b * ry + c * rz) * inv2 * i3;

@@ -1,9 +1,13 @@
 /*
  * Direct summation of point dipoles and its exact adjoint, compiled (see meshrecon/dipoles.py).
  *
- *   forward:  o_q  = 1/(4 pi) sum_s <m_s, r> / |r|^3,                    r = x_s - q
- *   adjoint:  gM_s = 1/(4 pi) sum_q w_q r / |r|^3
- *             gX_s = 1/(4 pi) sum_q w_q (m_s / |r|^3 - 3 <r, m_s> r / |r|^5)
+ *   forward:  o_q  = 1/(4 pi) sum_s <m_s, r> / s^3,                      r = x_s - q
+ *   adjoint:  gM_s = 1/(4 pi) sum_q w_q r / s^3
+ *             gX_s = 1/(4 pi) sum_q w_q (m_s / s^3 - 3 <r, m_s> r / s^5)
+ *
+ * with s^2 = |r|^2 + c2: c2 = 0 is the Gauss kernel, c2 > 0 its regularisation with core
+ * radius sqrt(c2) (every formula keeps its form with |r|^2 replaced by s^2, so each loop
+ * only starts its sum of squares at c2).
  *
  * The same numbers as the dense NumPy reference up to the order of summation. Pairs with
  * r = 0 are skipped (the kernel is singular there). Arrays are structure-of-arrays
@@ -28,7 +32,7 @@
 #define MR_THREADS 0
 #endif
 #define MR_MAX_THREADS 64
-#define MR_ABI_VERSION 3
+#define MR_ABI_VERSION 4
 #if defined(_MSC_VER) && !defined(restrict)
 #define restrict __restrict
 #endif
@@ -54,11 +58,11 @@
 #define MR_FORWARD_ONE(NAME, ATTR)                                                                                  \
     ATTR static double NAME(double qx, double qy, double qz, const double *restrict xs, const double *restrict ys, \
                             const double *restrict zs, const double *restrict mx, const double *restrict my,       \
-                            const double *restrict mz, ptrdiff_t ns) {                                             \
+                            const double *restrict mz, ptrdiff_t ns, double c2) {                                  \
         double acc = 0.0;                                                                                           \
         _Pragma("omp simd reduction(+ : acc)") for (ptrdiff_t s = 0; s < ns; ++s) {                                 \
             double rx = xs[s] - qx, ry = ys[s] - qy, rz = zs[s] - qz;                                               \
-            double r2 = rx * rx + ry * ry + rz * rz;                                                                \
+            double r2 = c2 + rx * rx + ry * ry + rz * rz;                                                                \
             double inv2 = r2 > 0.0 ? 1.0 / r2 : 0.0; /* this form if-converts and vectorises */                     \
             double t = (mx[s] * rx + my[s] * ry + mz[s] * rz) * inv2;                                               \
             acc += t * sqrt(inv2);                                                                                  \
@@ -69,11 +73,11 @@
 #define MR_ADJOINT_ONE(NAME, ATTR)                                                                                   \
     ATTR static void NAME(double x, double y, double z, double mx, double my, double mz, const double *restrict qx, \
                           const double *restrict qy, const double *restrict qz, const double *restrict w,           \
-                          ptrdiff_t nq, double *acc) {                                                              \
+                          ptrdiff_t nq, double *acc, double c2) {                                                   \
         double gmx = 0.0, gmy = 0.0, gmz = 0.0, sw3 = 0.0, cx = 0.0, cy = 0.0, cz = 0.0;                            \
         _Pragma("omp simd reduction(+ : gmx, gmy, gmz, sw3, cx, cy, cz)") for (ptrdiff_t q = 0; q < nq; ++q) {     \
             double rx = x - qx[q], ry = y - qy[q], rz = z - qz[q];                                                  \
-            double r2 = rx * rx + ry * ry + rz * rz;                                                                \
+            double r2 = c2 + rx * rx + ry * ry + rz * rz;                                                                \
             double inv2 = r2 > 0.0 ? 1.0 / r2 : 0.0;                                                                \
             double w3 = w[q] * inv2 * sqrt(inv2); /* w / r^3 */                                                     \
             double w5 = 3.0 * w3 * (mx * rx + my * ry + mz * rz) * inv2;                                            \
@@ -99,11 +103,11 @@
 #define MR_FIELD_ONE(NAME, ATTR)                                                                                    \
     ATTR static void NAME(double qx, double qy, double qz, const double *restrict xs, const double *restrict ys,   \
                           const double *restrict zs, const double *restrict mx, const double *restrict my,         \
-                          const double *restrict mz, ptrdiff_t ns, double *acc) {                                  \
+                          const double *restrict mz, ptrdiff_t ns, double *acc, double c2) {                       \
         double fx = 0.0, fy = 0.0, fz = 0.0;                                                                        \
         _Pragma("omp simd reduction(+ : fx, fy, fz)") for (ptrdiff_t s = 0; s < ns; ++s) {                          \
             double rx = xs[s] - qx, ry = ys[s] - qy, rz = zs[s] - qz;                                               \
-            double r2 = rx * rx + ry * ry + rz * rz;                                                                \
+            double r2 = c2 + rx * rx + ry * ry + rz * rz;                                                                \
             double inv2 = r2 > 0.0 ? 1.0 / r2 : 0.0;                                                                \
             double i3 = inv2 * sqrt(inv2);                                                                          \
             double t = 3.0 * (mx[s] * rx + my[s] * ry + mz[s] * rz) * inv2 * i3;                                    \
@@ -117,11 +121,11 @@
     }
 
 typedef double (*mr_forward_fn)(double, double, double, const double *, const double *, const double *,
-                                const double *, const double *, const double *, ptrdiff_t);
+                                const double *, const double *, const double *, ptrdiff_t, double);
 typedef void (*mr_adjoint_fn)(double, double, double, double, double, double, const double *, const double *,
-                              const double *, const double *, ptrdiff_t, double *);
+                              const double *, const double *, ptrdiff_t, double *, double);
 typedef void (*mr_field_fn)(double, double, double, const double *, const double *, const double *, const double *,
-                            const double *, const double *, ptrdiff_t, double *);
+                            const double *, const double *, ptrdiff_t, double *, double);
 
 MR_FORWARD_ONE(forward_base, )
 MR_ADJOINT_ONE(adjoint_base, )
@@ -286,12 +290,13 @@ typedef struct {
     mr_forward_fn forward;
     mr_adjoint_fn adjoint;
     mr_field_fn field;
+    double c2; /* squared core radius (0: the Gauss kernel) */
 } mr_job;
 
 static void *forward_range(void *arg) {
     const mr_job *j = (const mr_job *)arg;
     for (ptrdiff_t q = j->lo; q < j->hi; ++q)
-        j->out[q] = j->forward(j->qx[q], j->qy[q], j->qz[q], j->xs, j->ys, j->zs, j->mx, j->my, j->mz, j->ns);
+        j->out[q] = j->forward(j->qx[q], j->qy[q], j->qz[q], j->xs, j->ys, j->zs, j->mx, j->my, j->mz, j->ns, j->c2);
     return NULL;
 }
 
@@ -299,7 +304,8 @@ static void *field_range(void *arg) {
     const mr_job *j = (const mr_job *)arg;
     for (ptrdiff_t q = j->lo; q < j->hi; ++q) {
         double acc[3] = {0.0, 0.0, 0.0};
-        if (j->w[q] != 0.0) j->field(j->qx[q], j->qy[q], j->qz[q], j->xs, j->ys, j->zs, j->mx, j->my, j->mz, j->ns, acc);
+        if (j->w[q] != 0.0)
+            j->field(j->qx[q], j->qy[q], j->qz[q], j->xs, j->ys, j->zs, j->mx, j->my, j->mz, j->ns, acc, j->c2);
         double c = -j->w[q] * MR_INV_4PI;
         j->out[q] = c * acc[0];
         j->out[j->nq + q] = c * acc[1];
@@ -316,7 +322,7 @@ static void *adjoint_range(void *arg) {
         ptrdiff_t n = j->nq - b < MR_BLOCK ? j->nq - b : MR_BLOCK;
         for (ptrdiff_t s = j->lo; s < j->hi; ++s)
             j->adjoint(j->xs[s], j->ys[s], j->zs[s], j->mx[s], j->my[s], j->mz[s], j->qx + b, j->qy + b, j->qz + b,
-                       j->w + b, n, j->acc + 7 * s);
+                       j->w + b, n, j->acc + 7 * s, j->c2);
     }
     return NULL;
 }
@@ -357,16 +363,16 @@ static void run_split(mr_job base, ptrdiff_t n, ptrdiff_t pairs, void *(*fn)(voi
 /* o[q] for q < nq. */
 void mr_dipole_forward(const double *xs, const double *ys, const double *zs, const double *mx, const double *my,
                        const double *mz, ptrdiff_t ns, const double *qx, const double *qy, const double *qz,
-                       ptrdiff_t nq, double *out) {
-    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, NULL, ns, nq, 0, 0, out, NULL, pick_forward(), NULL, NULL};
+                       ptrdiff_t nq, double *out, double c2) {
+    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, NULL, ns, nq, 0, 0, out, NULL, pick_forward(), NULL, NULL, c2};
     run_split(j, nq, ns * nq, forward_range);
 }
 
 /* gq = w_q d o(q) / d q for q < nq (3 x nq, structure of arrays): the pull-back to the queries. */
 void mr_dipole_points_vjp(const double *xs, const double *ys, const double *zs, const double *mx, const double *my,
                           const double *mz, ptrdiff_t ns, const double *qx, const double *qy, const double *qz,
-                          const double *w, ptrdiff_t nq, double *gq) {
-    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, w, ns, nq, 0, 0, gq, NULL, NULL, NULL, pick_field()};
+                          const double *w, ptrdiff_t nq, double *gq, double c2) {
+    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, w, ns, nq, 0, 0, gq, NULL, NULL, NULL, pick_field(), c2};
     run_split(j, nq, ns * nq, field_range);
 }
 
@@ -374,9 +380,9 @@ void mr_dipole_points_vjp(const double *xs, const double *ys, const double *zs, 
  * of 7 * ns doubles. */
 void mr_dipole_adjoint(const double *xs, const double *ys, const double *zs, const double *mx, const double *my,
                        const double *mz, ptrdiff_t ns, const double *qx, const double *qy, const double *qz,
-                       const double *w, ptrdiff_t nq, double *gx, double *gm, double *acc) {
+                       const double *w, ptrdiff_t nq, double *gx, double *gm, double *acc, double c2) {
     for (ptrdiff_t i = 0; i < 7 * ns; ++i) acc[i] = 0.0;
-    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, w, ns, nq, 0, 0, NULL, acc, NULL, pick_adjoint(), NULL};
+    mr_job j = {xs, ys, zs, mx, my, mz, qx, qy, qz, w, ns, nq, 0, 0, NULL, acc, NULL, pick_adjoint(), NULL, c2};
     run_split(j, ns, ns * nq, adjoint_range);
     for (ptrdiff_t s = 0; s < ns; ++s) {
         const double *a = acc + 7 * s;

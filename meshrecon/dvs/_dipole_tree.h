@@ -43,17 +43,17 @@ typedef struct {
 #undef MR_FAR_SETUP
 
 typedef void (*mr_far_forward_fn)(const mr_node_moments *, const double *, const double *, const double *, ptrdiff_t,
-                                  double *);
+                                  double *, double);
 typedef void (*mr_far_field_fn)(const mr_node_moments *, const double *, const double *, const double *,
-                                const double *, ptrdiff_t, double *, double *, double *);
+                                const double *, ptrdiff_t, double *, double *, double *, double);
 typedef void (*mr_far_adjoint_fn)(const mr_node_moments *, const double *, const double *, const double *,
-                                  const double *, ptrdiff_t, double *);
+                                  const double *, ptrdiff_t, double *, double);
 typedef void (*mr_near_forward_fn)(const double *, const double *, const double *, const double *, const double *,
                                    const double *, ptrdiff_t, const double *, const double *, const double *, ptrdiff_t,
-                                   double *);
+                                   double *, double);
 typedef void (*mr_near_field_fn)(const double *, const double *, const double *, const double *, const double *,
                                  const double *, ptrdiff_t, const double *, const double *, const double *,
-                                 const double *, ptrdiff_t, double *, double *, double *);
+                                 const double *, ptrdiff_t, double *, double *, double *, double);
 
 typedef struct {
     mr_near_forward_fn near_forward;
@@ -461,6 +461,7 @@ typedef struct {
     ptrdiff_t lo, hi;
     double *out;  /* forward: nq (permuted); field: 3 x nq (permuted); adjoint far: 23 per node; near: 7 per source */
     double *out2;
+    double c2; /* squared core radius (0: the Gauss kernel) */
 } mr_tree_job;
 
 static void *tree_forward_range(void *arg) {
@@ -472,11 +473,11 @@ static void *tree_forward_range(void *arg) {
         double *out = j->out + q0;
         for (ptrdiff_t k = 0; k < n; ++k) out[k] = 0.0;
         for (ptrdiff_t f = T->far_ptr[g]; f < T->far_ptr[g + 1]; ++f)
-            j->k.far_forward(S->K + T->far_idx[f], S->qx + q0, S->qy + q0, S->qz + q0, n, out);
+            j->k.far_forward(S->K + T->far_idx[f], S->qx + q0, S->qy + q0, S->qz + q0, n, out, j->c2);
         for (ptrdiff_t f = T->near_ptr[g]; f < T->near_ptr[g + 1]; ++f) {
             ptrdiff_t leaf = T->near_idx[f], s0 = T->src.lo[leaf], m = T->src.hi[leaf] - s0;
             j->k.near_forward(S->x + s0, S->y + s0, S->z + s0, S->mx + s0, S->my + s0, S->mz + s0, m, S->qx + q0,
-                              S->qy + q0, S->qz + q0, n, out);
+                              S->qy + q0, S->qz + q0, n, out, j->c2);
         }
         for (ptrdiff_t k = 0; k < n; ++k) out[k] *= MR_INV_4PI;
     }
@@ -493,12 +494,12 @@ static void *tree_field_range(void *arg) {
         double *gx = j->out + q0, *gy = j->out + nq + q0, *gz = j->out + 2 * nq + q0;
         for (ptrdiff_t k = 0; k < n; ++k) gx[k] = gy[k] = gz[k] = 0.0;
         for (ptrdiff_t f = T->far_ptr[g]; f < T->far_ptr[g + 1]; ++f)
-            j->k.far_field(S->K + T->far_idx[f], S->qx + q0, S->qy + q0, S->qz + q0, S->w + q0, n, gx, gy, gz);
+            j->k.far_field(S->K + T->far_idx[f], S->qx + q0, S->qy + q0, S->qz + q0, S->w + q0, n, gx, gy, gz, j->c2);
         /* near: the direct pull-back, added to the far one (both w dT/dq) */
         for (ptrdiff_t f = T->near_ptr[g]; f < T->near_ptr[g + 1]; ++f) {
             ptrdiff_t leaf = T->near_idx[f], s0 = T->src.lo[leaf], m = T->src.hi[leaf] - s0;
             j->k.near_field(S->x + s0, S->y + s0, S->z + s0, S->mx + s0, S->my + s0, S->mz + s0, m, S->qx + q0,
-                            S->qy + q0, S->qz + q0, S->w + q0, n, gx, gy, gz);
+                            S->qy + q0, S->qz + q0, S->w + q0, n, gx, gy, gz, j->c2);
         }
         for (ptrdiff_t k = 0; k < n; ++k) gx[k] *= MR_INV_4PI, gy[k] *= MR_INV_4PI, gz[k] *= MR_INV_4PI;
     }
@@ -516,7 +517,7 @@ static void *tree_adjoint_range(void *arg) {
         for (int i = 0; i < 23; ++i) acc[i] = 0.0;
         for (ptrdiff_t f = T->farT_ptr[node]; f < T->farT_ptr[node + 1]; ++f) {
             ptrdiff_t gi = T->group[T->farT_idx[f]], q0 = T->qry.lo[gi], n = T->qry.hi[gi] - q0;
-            j->k.far_adjoint(S->K + node, S->qx + q0, S->qy + q0, S->qz + q0, S->w + q0, n, acc);
+            j->k.far_adjoint(S->K + node, S->qx + q0, S->qy + q0, S->qz + q0, S->w + q0, n, acc, j->c2);
         }
         if (T->src.child[2 * node] >= 0) continue;
         for (ptrdiff_t s = T->src.lo[node]; s < T->src.hi[node]; ++s) {
@@ -525,7 +526,7 @@ static void *tree_adjoint_range(void *arg) {
             for (ptrdiff_t f = T->nearT_ptr[node]; f < T->nearT_ptr[node + 1]; ++f) {
                 ptrdiff_t gi = T->group[T->nearT_idx[f]], q0 = T->qry.lo[gi], n = T->qry.hi[gi] - q0;
                 j->k.adjoint(S->x[s], S->y[s], S->z[s], S->mx[s], S->my[s], S->mz[s], S->qx + q0, S->qy + q0,
-                             S->qz + q0, S->w + q0, n, a7);
+                             S->qz + q0, S->w + q0, n, a7, j->c2);
             }
         }
     }
@@ -552,14 +553,14 @@ static int tree_threads(const mr_tree *T) {
 /* o[q] for the nq queries of the plan (original order). 0, or -1 if out of memory. */
 int mr_tree_forward(const mr_tree *T, const double *xs, const double *ys, const double *zs, const double *mx,
                     const double *my, const double *mz, const double *qx, const double *qy, const double *qz,
-                    double *out) {
+                    double *out, double c2) {
     mr_tree_state S;
     double *tmp = malloc((T->nq > 0 ? T->nq : 1) * sizeof *tmp);
     if (!tmp || tree_state_init(T, &S, xs, ys, zs, mx, my, mz, qx, qy, qz, NULL)) {
         free(tmp);
         return -1;
     }
-    mr_tree_job j = {T, &S, pick_tree_kernels(), 0, 0, tmp, NULL};
+    mr_tree_job j = {T, &S, pick_tree_kernels(), 0, 0, tmp, NULL, c2};
     tree_run(j, T->ngroups, tree_threads(T), tree_forward_range);
     for (ptrdiff_t i = 0; i < T->nq; ++i) out[T->qperm[i]] = tmp[i];
     free(tmp);
@@ -570,7 +571,7 @@ int mr_tree_forward(const mr_tree *T, const double *xs, const double *ys, const 
 /* gq = w_q d o(q) / d q (3 x nq, structure of arrays, original order). 0, or -1 if out of memory. */
 int mr_tree_points_vjp(const mr_tree *T, const double *xs, const double *ys, const double *zs, const double *mx,
                        const double *my, const double *mz, const double *qx, const double *qy, const double *qz,
-                       const double *w, double *gq) {
+                       const double *w, double *gq, double c2) {
     mr_tree_state S;
     ptrdiff_t nq = T->nq;
     double *tmp = malloc(3 * (nq > 0 ? nq : 1) * sizeof *tmp);
@@ -578,7 +579,7 @@ int mr_tree_points_vjp(const mr_tree *T, const double *xs, const double *ys, con
         free(tmp);
         return -1;
     }
-    mr_tree_job j = {T, &S, pick_tree_kernels(), 0, 0, tmp, NULL};
+    mr_tree_job j = {T, &S, pick_tree_kernels(), 0, 0, tmp, NULL, c2};
     tree_run(j, T->ngroups, tree_threads(T), tree_field_range);
     for (ptrdiff_t i = 0; i < nq; ++i) {
         ptrdiff_t q = T->qperm[i];
@@ -593,7 +594,7 @@ int mr_tree_points_vjp(const mr_tree *T, const double *xs, const double *ys, con
  * 0, or -1 if out of memory. */
 int mr_tree_adjoint(const mr_tree *T, const double *xs, const double *ys, const double *zs, const double *mx,
                     const double *my, const double *mz, const double *qx, const double *qy, const double *qz,
-                    const double *w, double *gx, double *gm) {
+                    const double *w, double *gx, double *gm, double c2) {
     mr_tree_state S;
     ptrdiff_t ns = T->ns, nn = T->src.n;
     double *far = malloc(23 * nn * sizeof *far), *near = malloc(7 * (ns > 0 ? ns : 1) * sizeof *near);
@@ -602,7 +603,7 @@ int mr_tree_adjoint(const mr_tree *T, const double *xs, const double *ys, const 
         free(far), free(near), free(g);
         return -1;
     }
-    mr_tree_job j = {T, &S, pick_tree_kernels(), 0, 0, far, near};
+    mr_tree_job j = {T, &S, pick_tree_kernels(), 0, 0, far, near, c2};
     tree_run(j, nn, tree_threads(T), tree_adjoint_range);
     /* near field: the direct adjoint (see mr_dipole_adjoint) */
     for (ptrdiff_t i = 0; i < ns; ++i) {

@@ -11,7 +11,19 @@ normals). This module evaluates it and its vector-Jacobian product
     dL/dx_s = 1/(4 pi) sum_q w_q J(x_s - q) m_s,      J(r) = I/|r|^3 - 3 r r^T / |r|^5,
 
 for a cotangent ``w`` (``dL/do``), by three exact strategies with the same numbers, and one
-approximation:
+approximation.
+
+**Core.** Every function takes ``core`` ``c`` (mm, default 0): the kernel regularised as
+``K_c(r) = r / (|r|^2 + c^2)^{3/2}`` (the field of a Plummer-softened charge; ``J`` likewise
+with ``|r|^2 + c^2`` in place of ``|r|^2``). ``c = 0`` is the Gauss kernel itself. A core much
+smaller than the spacing of the sources leaves the far field unchanged (relative
+``O(c^2 / r^2)``) and removes the singular spikes of the quadrature next to each source,
+where a sharpened occupancy otherwise swings between 0 and 1 within a fraction of a
+millimetre (what stops a fit's line searches; see :func:`meshrecon.fitting.fit.occupancy_model`).
+The compiled, tree and dense strategies support it; FMM3D's Laplace kernel has no core, so
+``method="fmm"`` with ``core > 0`` is refused and ``"auto"`` does not pick it.
+
+The strategies:
 
 * ``"dense"``: direct summation in NumPy, chunked over queries so memory stays bounded
   (about ``chunk * n_sources * 8`` bytes a temporary); the reference.
@@ -61,6 +73,7 @@ import numpy as np
 from .._validate import as_choice, as_finite_array, as_points, as_positive_float
 
 __all__ = [
+    "check_core",
     "check_method",
     "chosen_method",
     "DENSE_MAX_PAIRS",
@@ -96,7 +109,7 @@ _CHUNK_ELEMENTS = 2_000_000  # pairs per dense chunk (about 16 MB a temporary)
 
 
 METHODS = ("auto", "dense", "compiled", "fmm", "tree")
-_ABI_VERSION = 3  # must match MR_ABI_VERSION in _dipole_kernels.c
+_ABI_VERSION = 4  # must match MR_ABI_VERSION in _dipole_kernels.c
 _LIB = None
 
 
@@ -107,11 +120,12 @@ def _load(path: str):
     if found != _ABI_VERSION:
         raise OSError(f"interface version {found}, expected {_ABI_VERSION}")
     dp, n = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS"), ctypes.c_ssize_t
-    lib.mr_dipole_forward.argtypes = [dp] * 6 + [n] + [dp] * 3 + [n, dp]
+    c = ctypes.c_double  # the squared core radius, last
+    lib.mr_dipole_forward.argtypes = [dp] * 6 + [n] + [dp] * 3 + [n, dp, c]
     lib.mr_dipole_forward.restype = None
-    lib.mr_dipole_adjoint.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, dp, dp]
+    lib.mr_dipole_adjoint.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, dp, dp, c]
     lib.mr_dipole_adjoint.restype = None
-    lib.mr_dipole_points_vjp.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp]
+    lib.mr_dipole_points_vjp.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, c]
     lib.mr_dipole_points_vjp.restype = None
     for name in ("mr_num_threads", "mr_simd_width"):
         getattr(lib, name).argtypes = []
@@ -155,14 +169,24 @@ def check_method(method: str) -> str:
     return as_choice(method, "method", METHODS)
 
 
-def chosen_method(method: str, n_sources: int, n_queries: int) -> str:
-    """The strategy ``method`` resolves to for ``n_sources`` sources and ``n_queries`` queries."""
+def check_core(core) -> float:
+    """``core`` (mm) as a float >= 0, else a ValueError naming it."""
+    return as_positive_float(core, "core", allow_zero=True)
+
+
+def chosen_method(method: str, n_sources: int, n_queries: int, core: float = 0.0) -> str:
+    """The strategy ``method`` resolves to for ``n_sources`` sources and ``n_queries`` queries
+    (with a ``core``, never FMM3D: it has no regularised kernel)."""
     check_method(method)
+    core = check_core(core)
     pairs = n_sources * n_queries
+    if method == "fmm" and core > 0:
+        raise ValueError(f"method='fmm': FMM3D has no regularised kernel, got core={core} mm; use core=0 or "
+                         "method='auto', 'compiled', 'tree' or 'dense'")
     if method == "auto":
         if compiled_available():
             return "tree" if pairs >= TREE_MIN_PAIRS and n_sources >= TREE_MIN_SOURCES else "compiled"
-        return "dense" if pairs <= DENSE_MAX_PAIRS else "fmm"
+        return "dense" if pairs <= DENSE_MAX_PAIRS or core > 0 else "fmm"
     if method in ("compiled", "tree") and not compiled_available():
         raise RuntimeError(f"method={method!r}: the compiled dipole kernels (meshrecon.dvs._dipole_kernels) were not "
                            "built when meshrecon was installed (no C compiler?); reinstall with a C compiler "
@@ -183,27 +207,27 @@ def _chunks(nq: int, ns: int):
         yield slice(i, min(nq, i + step))
 
 
-def _dense_pairs(X, Qc):
+def _dense_pairs(X, Qc, c2):
     r = X[None, :, :] - Qc[:, None, :]  # (c, s, 3): r = x_s - q
-    r2 = np.einsum("csk,csk->cs", r, r)
+    r2 = np.einsum("csk,csk->cs", r, r) + c2
     with np.errstate(divide="ignore"):
         inv3 = np.where(r2 > 0, r2 ** -1.5, 0.0)
     return r, r2, inv3
 
 
-def _dense_forward(X, M, Q):
+def _dense_forward(X, M, Q, c2):
     out = np.empty(Q.shape[0])
     for sl in _chunks(Q.shape[0], X.shape[0]):
-        r, _, inv3 = _dense_pairs(X, Q[sl])
+        r, _, inv3 = _dense_pairs(X, Q[sl], c2)
         out[sl] = np.einsum("csk,sk,cs->c", r, M, inv3, optimize=True)
     return out / _FOUR_PI
 
 
-def _dense_vjp(X, M, Q, w):
+def _dense_vjp(X, M, Q, w, c2):
     gX = np.zeros_like(X)
     gM = np.zeros_like(X)
     for sl in _chunks(Q.shape[0], X.shape[0]):
-        r, r2, inv3 = _dense_pairs(X, Q[sl])
+        r, r2, inv3 = _dense_pairs(X, Q[sl], c2)
         W3 = w[sl, None] * inv3  # w_q / r^3
         gM += np.einsum("cs,csk->sk", W3, r)
         u = np.einsum("csk,sk->cs", r, M)  # <r, m_s>
@@ -213,10 +237,10 @@ def _dense_vjp(X, M, Q, w):
     return gX / _FOUR_PI, gM / _FOUR_PI
 
 
-def _dense_points_vjp(X, M, Q, w):
+def _dense_points_vjp(X, M, Q, w, c2):
     out = np.empty_like(Q)
     for sl in _chunks(Q.shape[0], X.shape[0]):
-        r, r2, inv3 = _dense_pairs(X, Q[sl])
+        r, r2, inv3 = _dense_pairs(X, Q[sl], c2)
         u = np.einsum("csk,sk->cs", r, M)
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where(r2 > 0, 3.0 * u * inv3 / r2, 0.0)
@@ -231,23 +255,24 @@ def _soa(A):
     return T[0], T[1], T[2]
 
 
-def _compiled_forward(X, M, Q):
+def _compiled_forward(X, M, Q, c2):
     out = np.empty(Q.shape[0])
-    _library().mr_dipole_forward(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), Q.shape[0], out)
+    _library().mr_dipole_forward(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), Q.shape[0], out, c2)
     return out
 
 
-def _compiled_vjp(X, M, Q, w):
+def _compiled_vjp(X, M, Q, w, c2):
     ns = X.shape[0]
     gX, gM, scratch = np.empty(3 * ns), np.empty(3 * ns), np.empty(7 * ns)
     _library().mr_dipole_adjoint(*_soa(X), *_soa(M), ns, *_soa(Q), np.ascontiguousarray(w), Q.shape[0],
-                                 gX, gM, scratch)
+                                 gX, gM, scratch, c2)
     return gX.reshape(3, ns).T.copy(), gM.reshape(3, ns).T.copy()
 
 
-def _compiled_points_vjp(X, M, Q, w):
+def _compiled_points_vjp(X, M, Q, w, c2):
     out = np.empty(3 * Q.shape[0])
-    _library().mr_dipole_points_vjp(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), np.ascontiguousarray(w), Q.shape[0], out)
+    _library().mr_dipole_points_vjp(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), np.ascontiguousarray(w), Q.shape[0], out,
+                                    c2)
     return out.reshape(3, -1).T.copy()
 
 
@@ -298,18 +323,18 @@ class DipolePlan:
 
     ``forward(X, M, Q)``, ``vjp(X, M, Q, w)`` and ``points_vjp(X, M, Q, w)`` are the three
     kernels at sources, moments and queries of the sizes the plan was made for (the tree
-    code's plan holds its tree and interaction lists; the direct strategies hold nothing).
-    Inputs are trusted: the public functions validate them.
+    code's plan holds its tree and interaction lists; the direct strategies hold nothing), with
+    the plan's ``core`` (mm). Inputs are trusted: the public functions validate them.
     """
 
-    def __init__(self, method: str, eps: float, tree=None):
-        self.method, self.eps, self.tree = method, eps, tree
+    def __init__(self, method: str, eps: float, tree=None, core: float = 0.0):
+        self.method, self.eps, self.tree, self.core = method, eps, tree, float(core)
 
     def _call(self, kind, X, M, Q, *w):
         if self.tree is not None:
-            return getattr(self.tree, kind)(X, M, Q, *w)
+            return getattr(self.tree, kind)(X, M, Q, *w, core=self.core)
         fn = _KERNELS[kind][self.method]
-        return fn(X, M, Q, *w, self.eps) if self.method == "fmm" else fn(X, M, Q, *w)
+        return fn(X, M, Q, *w, self.eps) if self.method == "fmm" else fn(X, M, Q, *w, self.core ** 2)
 
     def forward(self, X, M, Q):
         return self._call("forward", X, M, Q)
@@ -325,7 +350,8 @@ class DipolePlan:
         return self._call("points_vjp", X, M, Q, w)
 
 
-def dipole_plan(X, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: float = DEFAULT_THETA) -> DipolePlan:
+def dipole_plan(X, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: float = DEFAULT_THETA,
+                core: float = 0.0) -> DipolePlan:
     """The strategy ``method`` resolves to for sources ``X`` and queries ``Q``, set up once.
 
     Parameters
@@ -337,15 +363,18 @@ def dipole_plan(X, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: flo
         FMM precision.
     theta : float
         Opening angle of the tree code.
+    core : float
+        Core radius of the kernel in mm (0: the Gauss kernel; see the module notes).
 
     Returns
     -------
     DipolePlan
     """
     eps = as_positive_float(eps, "eps")
-    chosen = chosen_method(method, X.shape[0], Q.shape[0])
+    core = check_core(core)
+    chosen = chosen_method(method, X.shape[0], Q.shape[0], core)
     tree = _tree_plan(X, Q, theta) if chosen == "tree" else None
-    return DipolePlan(chosen, eps, tree)
+    return DipolePlan(chosen, eps, tree, core)
 
 
 def _tree_plan(X, Q, theta):
@@ -373,8 +402,9 @@ def _tree_plan(X, Q, theta):
     return tree
 
 
-def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: float = DEFAULT_THETA) -> np.ndarray:
-    """``o(q) = 1/(4 pi) sum_s <m_s, x_s - q> / |x_s - q|^3`` at every query.
+def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: float = DEFAULT_THETA,
+               core: float = 0.0) -> np.ndarray:
+    """``o(q) = 1/(4 pi) sum_s <m_s, x_s - q> / (|x_s - q|^2 + core^2)^{3/2}`` at every query.
 
     Parameters
     ----------
@@ -389,17 +419,19 @@ def dipole_sum(X, M, Q, method: str = "auto", eps: float = DEFAULT_EPS, theta: f
         FMM precision (ignored by the other strategies).
     theta : float
         Opening angle of the tree code (ignored by the others).
+    core : float
+        Core radius in mm (0, the default: the Gauss kernel).
 
     Returns
     -------
     (N,) float ndarray
     """
     X, M, Q = _check(X, M, Q)
-    return dipole_plan(X, Q, method, eps, theta).forward(X, M, Q)
+    return dipole_plan(X, Q, method, eps, theta, core).forward(X, M, Q)
 
 
 def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, prune: float = 0.0,
-                   theta: float = DEFAULT_THETA):
+                   theta: float = DEFAULT_THETA, core: float = 0.0):
     """Gradients of ``<w, dipole_sum(X, M, Q)>`` with respect to ``X`` and ``M``.
 
     Parameters
@@ -424,11 +456,11 @@ def dipole_sum_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS, p
         Q, w = Q[keep], w[keep]
     if Q.shape[0] == 0 or not np.any(w):
         return np.zeros_like(X), np.zeros_like(X)
-    return dipole_plan(X, Q, method, eps, theta).vjp(X, M, Q, w)
+    return dipole_plan(X, Q, method, eps, theta, core).vjp(X, M, Q, w)
 
 
 def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT_EPS,
-                          theta: float = DEFAULT_THETA) -> np.ndarray:
+                          theta: float = DEFAULT_THETA, core: float = 0.0) -> np.ndarray:
     """Gradient of ``<w, dipole_sum(X, M, Q)>`` with respect to the query points ``Q``.
 
     Notes
@@ -447,4 +479,4 @@ def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT
     eps = as_positive_float(eps, "eps")
     if Q.shape[0] == 0 or X.shape[0] == 0 or not np.any(w):
         return np.zeros_like(Q)
-    return dipole_plan(X, Q, method, eps, theta).points_vjp(X, M, Q, w)
+    return dipole_plan(X, Q, method, eps, theta, core).points_vjp(X, M, Q, w)

@@ -22,8 +22,10 @@ precompute).
    inside; sign from the winding number, magnitude from libigl's AABB point-mesh
    distance), a band of width ``tau`` mm. Local and O(N log F).
 
-``E_q(x) = (x - q) / |x - q|^3``. The quadratures are sharpened by :func:`sharpen`
-(eq. 5) inside :class:`SoftOccupancy`.
+``E_q(x) = (x - q) / |x - q|^3``, or with a ``core`` ``c`` (mm) the regularised
+``(x - q) / (|x - q|^2 + c^2)^{3/2}`` (:mod:`meshrecon.dvs.dipoles`): the paper's kernel at
+``core=0`` (the default). The quadratures are sharpened by :func:`sharpen` (eq. 5) inside
+:class:`SoftOccupancy`.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ import numpy as np
 
 from .._validate import as_choice, as_finite_array, as_mesh, as_points, as_positive_float
 from .closest import closest_points, scatter_barycentric, signed_closest_points
-from .dipoles import DEFAULT_EPS, DEFAULT_THETA, check_method, dipole_plan
+from .dipoles import DEFAULT_EPS, DEFAULT_THETA, check_core, check_method, dipole_plan
 from ..geometry import (
     face_area_vectors,
     face_area_vectors_vjp,
@@ -116,6 +118,8 @@ def _check_strategy(model) -> None:
     check_method(model.method)
     as_positive_float(model.eps, "eps")
     check_theta(model.theta)
+    if check_core(model.core) > 0 and model.method == "fmm":
+        raise ValueError(f"{type(model).__name__}: method='fmm' has no regularised kernel, got core={model.core} mm")
 
 
 @dataclass(frozen=True)
@@ -133,12 +137,15 @@ class VertexQuadrature(_Model):
         FMM precision.
     theta : float
         Opening angle of the tree code (:mod:`meshrecon.dvs.tree`).
+    core : float
+        Core radius of the kernel in mm (0: the paper's Gauss kernel).
     """
 
     areas: str = "voronoi"
     method: str = "auto"
     eps: float = DEFAULT_EPS
     theta: float = DEFAULT_THETA
+    core: float = 0.0
     name = "vertex"
 
     def __post_init__(self):
@@ -154,7 +161,7 @@ class VertexQuadrature(_Model):
         n = vertex_normals(V, F)
         A = area(V, F)
         M = n * A[:, None]
-        plan = dipole_plan(V, P, self.method, self.eps, self.theta)  # one tree for the forward and its pull-backs
+        plan = dipole_plan(V, P, self.method, self.eps, self.theta, self.core)  # one tree for the forward and pull-backs
         o = plan.forward(V, M, P)
 
         def dV(g):
@@ -167,11 +174,15 @@ class VertexQuadrature(_Model):
 
 @dataclass(frozen=True)
 class FaceQuadrature(_Model):
-    """Paper eq. 4: dipoles ``N_f = A_f n_f`` (face area vectors) at the face centroids."""
+    """Paper eq. 4: dipoles ``N_f = A_f n_f`` (face area vectors) at the face centroids.
+
+    Parameters as :class:`VertexQuadrature` (without ``areas``).
+    """
 
     method: str = "auto"
     eps: float = DEFAULT_EPS
     theta: float = DEFAULT_THETA
+    core: float = 0.0
     name = "face"
 
     def __post_init__(self):
@@ -180,7 +191,7 @@ class FaceQuadrature(_Model):
     def _forward(self, V, F, P):
         X = face_centroids(V, F)
         M = face_area_vectors(V, F)
-        plan = dipole_plan(X, P, self.method, self.eps, self.theta)
+        plan = dipole_plan(X, P, self.method, self.eps, self.theta, self.core)
         o = plan.forward(X, M, P)
 
         def dV(g):

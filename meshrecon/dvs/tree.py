@@ -38,6 +38,11 @@ since the centres are fixed by the plan (``dd_s/dx_s = I``). The pull-back to th
 ``-w_q dT/dR`` (``dR/dq = -I``), which needs the fourth derivative of ``1/|R|`` contracted
 with ``M2``; the closed forms are in ``_dipole_far.h``.
 
+**Core.** With a regularised kernel (``core`` ``c``, :mod:`meshrecon.dvs.dipoles`) ``1/|R|`` is
+read as ``1/sqrt(|R|^2 + c^2)``: its derivatives keep their form with ``|R|^2 + c^2`` in place of
+``|R|^2`` (``phi`` depends on ``R`` through ``R.R`` only), so the same expansion, adjoint and
+pull-back apply, evaluated there.
+
 **Cost and accuracy.** Building is ``O(S log S + N log N)`` plus the lists; an evaluation is
 ``O(N log S)`` far terms plus the near pairs. The truncation error of a far node is of relative
 order ``theta^3``; :func:`tree_error` measures it against the exact direct sum.
@@ -73,11 +78,12 @@ def _bind(lib):
     lib.mr_tree_free.restype = None
     lib.mr_tree_stats.argtypes = [vp, dp]
     lib.mr_tree_stats.restype = None
-    lib.mr_tree_forward.argtypes = [vp] + [dp] * 10
+    c = ctypes.c_double  # the squared core radius, last
+    lib.mr_tree_forward.argtypes = [vp] + [dp] * 10 + [c]
     lib.mr_tree_forward.restype = ctypes.c_int
-    lib.mr_tree_points_vjp.argtypes = [vp] + [dp] * 11
+    lib.mr_tree_points_vjp.argtypes = [vp] + [dp] * 11 + [c]
     lib.mr_tree_points_vjp.restype = ctypes.c_int
-    lib.mr_tree_adjoint.argtypes = [vp] + [dp] * 12
+    lib.mr_tree_adjoint.argtypes = [vp] + [dp] * 12 + [c]
     lib.mr_tree_adjoint.restype = ctypes.c_int
     lib._tree_bound = True
     return lib
@@ -158,31 +164,38 @@ class DipoleTree:
         if rc != 0:
             raise MemoryError(f"DipoleTree.{what}: out of memory for {self.n_sources} sources and {self.n_points} points")
 
-    def forward(self, X, M, Q) -> np.ndarray:
-        """The approximated ``o(q)``, (N,), at sources ``X``, moments ``M`` and queries ``Q``."""
+    def forward(self, X, M, Q, core: float = 0.0) -> np.ndarray:
+        """The approximated ``o(q)``, (N,), at sources ``X``, moments ``M`` and queries ``Q``
+        (``core``: the kernel's core radius in mm, see :mod:`meshrecon.dvs.dipoles`)."""
         out = np.empty(self.n_points)
-        self._check(self._lib.mr_tree_forward(self._handle, *self._args(X, M, Q), out), "forward")
+        self._check(self._lib.mr_tree_forward(self._handle, *self._args(X, M, Q), out, _core2(core)), "forward")
         return out
 
-    def vjp(self, X, M, Q, w):
-        """``(dX, dM)``, each (S, 3): the gradient of ``<w, forward(X, M, Q)>``."""
+    def vjp(self, X, M, Q, w, core: float = 0.0):
+        """``(dX, dM)``, each (S, 3): the gradient of ``<w, forward(X, M, Q, core)>``."""
         args = self._args(X, M, Q)
         w = np.ascontiguousarray(as_finite_array(w, "w", shape=(self.n_points,)))
         ns = self.n_sources
         gX, gM = np.empty(3 * ns), np.empty(3 * ns)
-        self._check(self._lib.mr_tree_adjoint(self._handle, *args, w, gX, gM), "vjp")
+        self._check(self._lib.mr_tree_adjoint(self._handle, *args, w, gX, gM, _core2(core)), "vjp")
         return gX.reshape(3, ns).T.copy(), gM.reshape(3, ns).T.copy()
 
-    def points_vjp(self, X, M, Q, w) -> np.ndarray:
-        """(N, 3): the gradient of ``<w, forward(X, M, Q)>`` with respect to ``Q``."""
+    def points_vjp(self, X, M, Q, w, core: float = 0.0) -> np.ndarray:
+        """(N, 3): the gradient of ``<w, forward(X, M, Q, core)>`` with respect to ``Q``."""
         args = self._args(X, M, Q)
         w = np.ascontiguousarray(as_finite_array(w, "w", shape=(self.n_points,)))
         out = np.empty(3 * self.n_points)
-        self._check(self._lib.mr_tree_points_vjp(self._handle, *args, w, out), "points_vjp")
+        self._check(self._lib.mr_tree_points_vjp(self._handle, *args, w, out, _core2(core)), "points_vjp")
         return out.reshape(3, -1).T.copy()
 
 
-def tree_error(X, M, Q, w=None, theta: float = DEFAULT_THETA) -> dict:
+def _core2(core) -> float:
+    from .dipoles import check_core
+
+    return check_core(core) ** 2
+
+
+def tree_error(X, M, Q, w=None, theta: float = DEFAULT_THETA, core: float = 0.0) -> dict:
     """Relative errors of the tree code against the exact compiled direct sum.
 
     Returns
@@ -198,9 +211,9 @@ def tree_error(X, M, Q, w=None, theta: float = DEFAULT_THETA) -> dict:
     Q = as_points(Q, "points")
     w = np.random.default_rng(0).normal(size=Q.shape[0]) if w is None else w
     tree = DipoleTree(X, Q, theta)
-    o, ot = dipole_sum(X, M, Q, "compiled"), tree.forward(X, M, Q)
-    exact = (*dipole_sum_vjp(X, M, Q, w, "compiled"), dipole_sum_points_vjp(X, M, Q, w, "compiled"))
-    approx = (*tree.vjp(X, M, Q, w), tree.points_vjp(X, M, Q, w))
+    o, ot = dipole_sum(X, M, Q, "compiled", core=core), tree.forward(X, M, Q, core)
+    exact = (*dipole_sum_vjp(X, M, Q, w, "compiled", core=core), dipole_sum_points_vjp(X, M, Q, w, "compiled", core=core))
+    approx = (*tree.vjp(X, M, Q, w, core), tree.points_vjp(X, M, Q, w, core))
     out = {"value": float(np.abs(ot - o).max() / np.abs(o).max())}
     for name, a, b in zip(("sources", "moments", "points"), approx, exact):
         out[name] = float(np.linalg.norm(a - b) / np.linalg.norm(b))

@@ -19,10 +19,16 @@ The rule (:func:`choose_capacity`):
   myocardial voxels uses about ``n`` positives in its last stage, up to three times the default;
 * modes: :data:`DENSE_MODES` for a dense input (a volume of at least :data:`DENSE_MIN_SLICES`
   slices whose step is under twice its pixel), :data:`SPARSE_MODES` otherwise;
-* faces: the template's face count is not changed (2 000 faces; 4 000 gave the same Dice on the
-  dense phantom, 0.984, in 1.5 x the time).
+* faces (:func:`choose_faces`): :data:`DEFAULT_FACES` (2 000; 4 000 gave the same Dice on the
+  dense phantom with the signed distance, 0.984, in 1.5 x the time), and
+  :data:`VERTEX_QUADRATURE_FACES` for the paper's vertex quadrature: its dipoles sit at the
+  vertices, which lie off the flat faces by the sagitta of an edge (``h^2 kappa / 8``, about
+  0.2 mm for 6 mm edges on a 25 mm radius) on both walls, so its occupancy's 0.5 level follows
+  the vertices' smooth surface rather than the mesh; with 2 000 faces its fits stayed 0.007-0.011
+  Dice below the signed distance's on the 5-slice phantom, with 4 000 faces (a quarter of
+  the sagitta) above it. The face quadrature's dipoles lie on the faces and need no more.
 
-Whatever was given explicitly (``modes``, ``max_points``) is kept. The choice and its reasons
+Whatever was given explicitly (``faces``, ``modes``, ``max_points``) is kept. The choice and its reasons
 are recorded in the report (``capacity``).
 """
 
@@ -34,8 +40,9 @@ import numpy as np
 
 from ..dvs.sampling import slice_axis
 
-__all__ = ["Capacity", "choose_capacity", "is_dense", "DEFAULT_MAX_POINTS", "SPARSE_MODES", "DENSE_MODES",
-           "POSITIVES_PER_SCALE", "MAX_POINT_SCALE", "DENSE_MIN_SLICES"]
+__all__ = ["Capacity", "choose_capacity", "choose_faces", "is_dense", "DEFAULT_MAX_POINTS", "SPARSE_MODES",
+           "DENSE_MODES", "POSITIVES_PER_SCALE", "MAX_POINT_SCALE", "DENSE_MIN_SLICES", "DEFAULT_FACES",
+           "VERTEX_QUADRATURE_FACES"]
 
 #: The point budget of a fit before scaling (the stages' own budgets scale with it).
 DEFAULT_MAX_POINTS = 16000
@@ -46,6 +53,18 @@ POSITIVES_PER_SCALE = 10000
 MAX_POINT_SCALE = 3.0
 #: Slices (with a step under twice the pixel) that make a volume dense.
 DENSE_MIN_SLICES = 10
+#: Faces of the canonical template, and with the vertex quadrature.
+DEFAULT_FACES, VERTEX_QUADRATURE_FACES = 2000, 4000
+
+
+def choose_faces(options) -> tuple:
+    """``(faces, reason)``: the canonical template's face count for ``options`` (see the module notes)."""
+    if options.faces is not None:
+        return int(options.faces), "given"
+    if options.occupancy == "vertex":
+        return VERTEX_QUADRATURE_FACES, (f"{VERTEX_QUADRATURE_FACES}: the vertex quadrature (its dipoles at the "
+                                         f"vertices, off the faces by an edge's sagitta; {DEFAULT_FACES} otherwise)")
+    return DEFAULT_FACES, f"{DEFAULT_FACES}: the default ({VERTEX_QUADRATURE_FACES} with the vertex quadrature)"
 
 
 @dataclass(frozen=True)
@@ -66,7 +85,7 @@ class Capacity:
     positives : int
         Labelled myocardial voxels (every input).
     reasons : dict
-        ``"modes"``, ``"points"``: ``"given"`` or the rule that chose them.
+        ``"faces"``, ``"modes"``, ``"points"``: ``"given"`` or the rule that chose them.
     """
 
     modes: int
@@ -107,12 +126,12 @@ def choose_capacity(volumes, options, positives: int) -> Capacity:
     ----------
     volumes : sequence of LabelVolume
     options : FitOptions
-        ``modes`` / ``max_points`` None: chosen here; given: kept.
+        ``faces`` / ``modes`` / ``max_points`` None: chosen here; given: kept.
     positives : int
         Labelled myocardial voxels over all inputs (the full sample set's positives).
     """
     dense = any(is_dense(v) for v in volumes)
-    reasons = {}
+    reasons = {"faces": choose_faces(options)[1] if options.template == "lv" else "the template file's"}
     if options.modes is None:
         modes = DENSE_MODES if dense else SPARSE_MODES
         reasons["modes"] = (f"{modes}: {'a dense volume' if dense else 'sparse planes'} "

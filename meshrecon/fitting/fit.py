@@ -13,6 +13,18 @@ misregistration is corrected (:mod:`meshrecon.fitting.shifts`).
 The fit runs coarse to fine (:data:`~meshrecon.fitting.options.DEFAULT_STAGES`): a
 similarity stage, then more and more modes with a sharper occupancy and more sample
 points. Everything is deterministic for a given seed.
+
+The paper's quadratures (``occupancy="vertex"`` or ``"face"``) follow the same stages with
+their own schedule (:func:`occupancy_model`): their spatial resolution is the spacing of
+their dipoles, not a band, so a stage's softness sets the sharpening ``beta`` only; the
+kernel gets a core of a quarter of the dipole spacing (the exact sum next to a dipole swings
+between 0 and 1 within a fraction of a millimetre, which stopped every stage's line searches
+at its budget); the sums are the exact direct ones (the tree code's plan is rebuilt as the
+mesh moves, and each rebuild shifts the sum by its approximation error, which failed line
+searches near convergence: nlopt code -1 in two of five stages on the 5-slice phantom; at a
+fit's sizes the tree is only 1.2-1.3x faster an evaluation); and each stage may use
+``QUADRATURE_BUDGET`` times its evaluations, as their objectives are rougher than the signed
+distance's.
 """
 
 from __future__ import annotations
@@ -22,14 +34,16 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from ..dvs.dipoles import compiled_available
 from ..dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
+from ..geometry import face_area_vectors
 from ..dvs.sampling import sample_labels
 from ..ghd.model import GHDParams, similarity
 from ..lv.template import LVShape, Template, load_template, lv_template
 from .align import anatomical_frame, initial_pose
 from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, BasePlane, base_field, base_plane,
                          base_samples, initial_lift, on_base_plane, pixel_count)
-from .capacity import Capacity, choose_capacity
+from .capacity import Capacity, choose_capacity, choose_faces
 from .blocks import BaseBlock, ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
 from .objective import (
@@ -51,7 +65,7 @@ from .precompute import template_precompute
 from .result import FitResult
 from .shifts import ShiftModel
 
-__all__ = ["fit_labels", "occupancy_model", "stage_objective", "FitSetup", "FitState", "StageProblem", "fit_setup",
+__all__ = ["fit_labels", "occupancy_model", "dipole_spacing", "stage_budget", "stage_objective", "FitSetup", "FitState", "StageProblem", "fit_setup",
            "initial_state", "stage_problem", "run_stages", "stage_record", "state_vertices", "fit_result"]
 
 
@@ -61,14 +75,51 @@ POSITIVE_FRACTION = 0.5
 _MAXEVAL_REACHED = 5
 
 
-def occupancy_model(kind: str, softness: float):
-    """The occupancy of a stage: signed distance with band ``softness`` mm, or a sharpened quadrature."""
+#: Sharpening of the quadratures: ``beta = max(BETA_MIN, BETA_MM / softness)`` (6, 6, 8, 16, 30
+#: over the default stages). Below 6 the soft Dice of a sharpened quadrature barely moves (the
+#: similarity stage at the former ``6 / softness`` = 1.5 ended at a loss of 0.499).
+QUADRATURE_BETA_MIN = 6.0
+QUADRATURE_BETA_MM = 12.0
+#: Core radius of the quadratures' kernel, as a fraction of the dipole spacing (see :func:`dipole_spacing`).
+CORE_FRACTION = 0.25
+#: Evaluation budget of a quadrature stage, in multiples of the stage's ``maxeval``.
+QUADRATURE_BUDGET = 3
+
+
+def dipole_spacing(V, F, kind: str) -> float:
+    """Mean spacing (mm) of a quadrature's dipoles on the mesh: ``sqrt(area / count)``, with
+    the vertices (``kind="vertex"``) or the faces (``"face"``) as the dipoles."""
+    area = float(np.linalg.norm(face_area_vectors(V, F), axis=1).sum())
+    return float(np.sqrt(area / (V.shape[0] if kind == "vertex" else F.shape[0])))
+
+
+def occupancy_model(kind: str, softness: float, spacing: float | None = None):
+    """The occupancy of a stage: signed distance with band ``softness`` mm, or a sharpened quadrature.
+
+    Parameters
+    ----------
+    kind : {"sdf", "vertex", "face"}
+    softness : float
+        The stage's softness in mm: the signed distance's band; for a quadrature it sets the
+        sharpening ``beta = max(QUADRATURE_BETA_MIN, QUADRATURE_BETA_MM / softness)``.
+    spacing : float, optional
+        A quadrature's dipole spacing in mm (:func:`dipole_spacing`): its kernel gets a core of
+        ``CORE_FRACTION`` of it. None: no core (the paper's kernel).
+    """
     if kind == "sdf":
         # the template and its fits are closed (pseudonormal sign); the band profile skips the points
         # that are saturated (see SignedDistance)
         return SignedDistance(tau=softness, sign="pseudonormal", profile="band")
-    model = VertexQuadrature() if kind == "vertex" else FaceQuadrature()
-    return SoftOccupancy(model, beta=6.0 / softness)
+    core = CORE_FRACTION * float(spacing) if spacing is not None else 0.0
+    method = "compiled" if compiled_available() else "auto"  # exact sums: one smooth objective (module notes)
+    model = (VertexQuadrature(method=method, core=core) if kind == "vertex"
+             else FaceQuadrature(method=method, core=core))
+    return SoftOccupancy(model, beta=max(QUADRATURE_BETA_MIN, QUADRATURE_BETA_MM / softness))
+
+
+def stage_budget(options: FitOptions, stage: Stage) -> int:
+    """Evaluations a stage may use: its ``maxeval``, times ``QUADRATURE_BUDGET`` for a quadrature."""
+    return stage.maxeval * (QUADRATURE_BUDGET if options.occupancy != "sdf" else 1)
 
 
 def _same_template(template: Template, options: FitOptions) -> bool:
@@ -97,7 +148,11 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
     """
     mma = options.optimizer == "mma"
     has_modes = isinstance(shape, ModesBlock) and shape.free
-    terms = [DataTerm(samples, occupancy_model(options.occupancy, stage.softness), pre.F)]
+    spacing = None
+    if options.occupancy != "sdf":  # the dipoles' spacing on the stage's starting mesh
+        start = Objective(shape, pose if isinstance(shape, ModesBlock) else None, [], base=base)
+        spacing = dipole_spacing(start.state(start.x0())["V"], pre.F, options.occupancy)
+    terms = [DataTerm(samples, occupancy_model(options.occupancy, stage.softness, spacing), pre.F)]
     cons = []
     thick = pre.thickness is not None and options.thickness_mm > 0
     bounds = options.cavity_volume_ml if pre.cavity is not None else None
@@ -194,9 +249,11 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
     template and modes); used only if it is of this fit's template and mode count.
     """
     volumes = check_inputs(volumes, options)
+    given = options
+    options = replace(options, faces=choose_faces(options)[0])
     template = pre.template if pre is not None and _same_template(pre.template, options) else _template(options)
     full = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, seed=options.seed)
-    capacity = choose_capacity(volumes, options, full.n_positive)
+    capacity = choose_capacity(volumes, given, full.n_positive)
     options = replace(options, modes=capacity.modes, max_points=capacity.max_points, stages=capacity.stages)
     samples = full.subsample(options.max_points, options.seed, positive_fraction=POSITIVE_FRACTION)
     frame = anatomical_frame(volumes, options.myo, options.cavity, options.rv)
@@ -300,11 +357,12 @@ def stage_record(setup: FitSetup, st: Stage, prob: StageProblem, res) -> dict:
     options, n_modes = setup.options, setup.pre.basis.n_modes
     if res.status == _MAXEVAL_REACHED:
         setup.warnings.append(
-            f"stage {st.name}: stopped at its budget of {st.maxeval} evaluations before converging (relative "
+            f"stage {st.name}: stopped at its budget of {stage_budget(options, st)} evaluations before converging (relative "
             f"change still above {FTOL_REL:g}); the fit may be improvable (report.json 'stages_at_budget')")
     return {
         "name": st.name, "modes": (n_modes if st.modes < 0 else st.modes) if options.model == "ghd" else "vertex",
-        "points": prob.samples.n_points, "softness_mm": st.softness, "n_evals": res.nfev, "code": res.status,
+        "points": prob.samples.n_points, "softness_mm": st.softness, **_occupancy_record(prob.objective),
+        "n_evals": res.nfev, "code": res.status,
         "message": res.message, "converged": res.success, "seconds": round(res.seconds, 3),
         "loss_start": round(float(res.history[0]), 6) if res.history else None, "loss_end": round(float(res.fun), 6),
         "history": [round(float(h), 7) for h in res.history],
@@ -314,13 +372,22 @@ def stage_record(setup: FitSetup, st: Stage, prob: StageProblem, res) -> dict:
     }
 
 
+def _occupancy_record(objective) -> dict:
+    """A quadrature stage's sharpening and core (the signed distance's band is its softness)."""
+    occ = next((t.occupancy for t in objective.terms if isinstance(t, DataTerm)), None)
+    if not isinstance(occ, SoftOccupancy):
+        return {}
+    return {"beta": round(float(occ.beta), 4), "core_mm": round(float(occ.model.core), 4)}
+
+
 def run_stages(setup: FitSetup, state: FitState, stage_list) -> list:
     """Run the continuation ``stage_list`` from ``state`` (updated in place); one record per stage."""
     options = setup.options
     stages = []
     for k, st in enumerate(stage_list):
         prob = stage_problem(setup, k, st, state)
-        res = minimize(prob.objective, prob.objective.x0(), method=prob.method, maxeval=st.maxeval, ftol_rel=FTOL_REL,
+        res = minimize(prob.objective, prob.objective.x0(), method=prob.method, maxeval=stage_budget(options, st),
+                       ftol_rel=FTOL_REL,
                        constraints=prob.constraints, progress=st.name if options.progress else False)
         prob.objective.update(res.x)
         if prob.shifts is not None:

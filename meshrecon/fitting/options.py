@@ -68,15 +68,15 @@ DEFAULT_STAGES = (
 class FitOptions:
     """Options of :func:`fit_labels` (all recorded in the report).
 
-    ``modes`` and ``max_points`` None (the default): chosen from the inputs
-    (:mod:`meshrecon.fitting.capacity`; the report's ``capacity`` says what and why).
+    ``faces``, ``modes`` and ``max_points`` None (the default): chosen from the inputs and the
+    occupancy (:mod:`meshrecon.fitting.capacity`; the report's ``capacity`` says what and why).
     """
 
     myo: int
     cavity: int | None = None
     rv: int | None = None
     template: str = "lv"
-    faces: int = 2000
+    faces: int | None = None
     modes: int | None = None
     model: str = "ghd"
     optimizer: str = "lbfgs"
@@ -103,7 +103,8 @@ class FitOptions:
     stages: tuple = DEFAULT_STAGES
 
     def __post_init__(self):
-        as_int_in_range(self.faces, "faces", 500, 20000)
+        if self.faces is not None:
+            as_int_in_range(self.faces, "faces", 500, 20000)
         if self.modes is not None:
             as_int_in_range(self.modes, "modes", 1, 400)
         if self.max_points is not None:
