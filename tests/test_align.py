@@ -59,3 +59,30 @@ def test_too_few_voxels():
     vol.labels[2, 2, 2] = 2
     with pytest.raises(ValueError, match="too few"):
         anatomical_frame([vol], myo=2)
+
+
+def test_a_crescent_keeps_its_circle_centre():
+    from meshrecon.fitting.align import _slice_centre
+
+    e1, e2 = np.eye(3)[0], np.eye(3)[1]
+    rng = np.random.default_rng(0)
+    phi = rng.uniform(-0.6 * np.pi, 0.6 * np.pi, 800)  # 216 degrees of wall: what a tilted base leaves
+    r = rng.uniform(25.0, 33.0, 800)
+    wall = np.stack([10 + r * np.cos(phi), -4 + r * np.sin(phi), np.full(800, 7.0)], axis=1)
+    c = _slice_centre(wall, wall, e1, e2)
+    assert np.linalg.norm(c[:2] - [10.0, -4.0]) < 1.5 and c[2] == pytest.approx(7.0)  # Kasa: 0.8 here
+    assert np.linalg.norm(wall.mean(axis=0)[:2] - [10.0, -4.0]) > 8  # where the centroid would put it
+    strip = np.stack([np.linspace(0, 40, 50), np.zeros(50), np.zeros(50)], axis=1)  # no circle: the centroid
+    np.testing.assert_allclose(_slice_centre(strip, strip, e1, e2), strip.mean(axis=0))
+
+
+def test_a_tilted_base_does_not_lean_the_long_axis():
+    from meshrecon.lv.phantoms import realistic_case
+
+    # the basal slices of these stacks are crescents (15-30 degree bases); through centroids the
+    # axis leaned 6.7 and 6.2 degrees (seeds 0 and 5), through the circles' centres 2.8 and 1.2
+    for seed in (0, 5):
+        case = realistic_case(seed)
+        f = anatomical_frame([case["sax"]], 2, 1, 3)
+        cos = abs(f.long_axis @ case["phantom"].long_axis)
+        assert np.degrees(np.arccos(min(1.0, cos))) < 3.5

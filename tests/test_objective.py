@@ -137,12 +137,19 @@ def test_mesh_fit_objectives(template_small):
 # state the ghd-9 objective's derivative along the sixth test direction is 7.7e-6 (the data
 # term and the narrow shift prior nearly cancel there), so its rounding (5e-11 absolute, like
 # every other direction) reads as a relative error of 1.6e-6; the same move avoids that too.
+# "seed" (default 0) seeds that move. The signed distance has kinks on the medial surface of the
+# mesh (a point equidistant from two parts of it): with the incompressible case's start at the
+# axis through the slices' wall centres, the Taylor steps of the pose stage (up to 1e-3) crossed
+# one such point (one sample's occupancy kinks at 1.25e-5 along the test direction, with the
+# logistic profile too; the directional errors stay at 1e-8; seed 10 crossed one in ghd-fine): a
+# start whose steps cross none.
 CASES = {
     "ghd+shifts": dict(inputs=["ed_sax"], options=dict(shifts="inplane"), perturb=0.05),
     "ghd+lax+mma": dict(inputs=["ed_sax", "ed_lax_4ch"], options=dict(optimizer="mma", cavity_volume_ml=(90.0, 130.0)),
                         perturb=0.05),
     "coord": dict(inputs=["ed_sax"], options=dict(model="coord", shifts="none"), perturb=0.0),
-    "ghd+incompressible": dict(inputs=["ed_sax"], options=dict(myocardial_volume_ml=90.0, shifts="none"), perturb=0.0),
+    "ghd+incompressible": dict(inputs=["ed_sax"], options=dict(myocardial_volume_ml=90.0, shifts="none"), perturb=0.05,
+                               seed=1),
     "ghd+quadrature": dict(inputs=["ed_sax"], options=dict(occupancy="vertex", shifts="none"), perturb=0.0),
 }
 
@@ -158,7 +165,8 @@ def test_every_stage_objective_handed_to_the_optimiser(case):
     state = initial_state(setup)
     for k, st in enumerate(options.stages):
         prob = stage_problem(setup, k, st, state)
-        x0 = prob.objective.x0() + c["perturb"] * np.random.default_rng(k).standard_normal(prob.objective.size)
+        x0 = prob.objective.x0() + c["perturb"] * np.random.default_rng(k + c.get("seed", 0)).standard_normal(
+            prob.objective.size)
         # x is about 1 mm a unit; steps of 1e-6 mm (smaller ones drown in the rounding of a value of ~0.5)
         rep = check_gradient(prob.objective, x0, name=f"{case}/{st.name}", scale=1.0, **STAGE_FD)
         rep.raise_if_failed()

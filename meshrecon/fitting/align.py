@@ -3,8 +3,9 @@
 From the labels (paper section 3.1):
 
 * long axis: for a sparse stack (three or more planes with myocardium, slice spacing at
-  least twice the pixel size) the line through the per-slice centroids of myocardium and
-  cavity; otherwise the principal axis of the cavity (or myocardium) points;
+  least twice the pixel size) the line through the per-slice centres of the wall (a circle
+  fitted to each slice's myocardium pixels; see :func:`_slice_centre`); otherwise the
+  principal axis of the cavity (or myocardium) points;
 * apex/base sense: the cavity narrows and closes towards the apex, so the end where the
   cavity (or myocardium) is narrower and the myocardium reaches beyond the cavity is
   the apex;
@@ -41,8 +42,31 @@ def _points(volumes, value):
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
+def _slice_centre(P, wall, e1, e2):
+    """Centre of one short-axis slice: the centre of the circle fitted (algebraically, Kasa) to its
+    wall pixels ``wall``, or the centroid of its labelled pixels ``P`` when the wall is too small.
+
+    A slice that the tilted base cuts holds a crescent of wall, not a ring: its centroid lies
+    towards the wall that remains, so a line through centroids leans with the base (3-7 degrees
+    on the realistic phantoms with 15-30 degree bases); the circle through the crescent keeps
+    its centre (0.4-2.8 degrees). On a whole ring the two agree.
+    """
+    c0 = P.mean(axis=0)
+    if wall.shape[0] < 10:
+        return c0
+    u, v = (wall - c0) @ e1, (wall - c0) @ e2
+    A = np.stack([u, v, np.ones_like(u)], axis=1)
+    (a, b, c), *_ = np.linalg.lstsq(A, u * u + v * v, rcond=None)
+    r2 = c + 0.25 * (a * a + b * b)
+    spread = float(np.sqrt(np.mean(u * u + v * v)))
+    if not (np.isfinite(r2) and r2 > 0 and np.hypot(a, b) <= 4.0 * spread):
+        return c0  # a degenerate fit (a straight strip of wall): keep the centroid
+    return c0 + 0.5 * a * e1 + 0.5 * b * e2
+
+
 def _stack_axis(volumes, values):
-    """Line through per-slice centroids of the sparsest multi-slice stack, or None."""
+    """Line through the per-slice centres (:func:`_slice_centre`) of the sparsest multi-slice stack,
+    or None; ``values[0]`` is the myocardium."""
     best = None
     for v in volumes:
         ax = slice_axis(v)
@@ -52,12 +76,16 @@ def _stack_axis(volumes, values):
         inplane = np.delete(sp, ax).max()
         if sp[ax] < 2.0 * inplane:
             continue
+        e1, e2 = (_unit(v.affine[:3, (ax + i) % 3]) for i in (1, 2))
+        e2 = _unit(e2 - e1 * (e1 @ e2))
         cents, weights = [], []
         ijk = v.indices_of(values)
         W = v.voxel_to_world(ijk.astype(np.float64))
+        ijm = v.indices_of(values[0])
+        Wm = v.voxel_to_world(ijm.astype(np.float64))
         count = np.bincount(ijk[:, ax], minlength=v.shape[ax])
         for k in np.flatnonzero(count >= 10):
-            cents.append(W[ijk[:, ax] == k].mean(axis=0))
+            cents.append(_slice_centre(W[ijk[:, ax] == k], Wm[ijm[:, ax] == k], e1, e2))
             weights.append(count[k])
         if len(cents) >= 3 and (best is None or len(cents) > len(best[0])):
             best = (np.array(cents), np.array(weights, float))
@@ -90,7 +118,7 @@ def anatomical_frame(volumes, myo: int, cavity: int | None = None, rv: int | Non
         axis = _unit(Vt[0])
         notes.append("long axis from the principal axis of the labelled points")
     else:
-        notes.append("long axis through the per-slice centroids of the stack")
+        notes.append("long axis through the per-slice wall centres of the stack")
     mu = body.mean(axis=0)
     # sense: the apex is where the shape narrows
     t = (M - mu) @ axis

@@ -55,12 +55,14 @@ class Stage:
     pose: bool = False
 
 
+#: The last stage may take 150 evaluations: on the realistic phantoms it needs 38-114 (the
+#: 114 a short-axis stack alone whose base the stack cuts, still gaining 1e-6 an evaluation at 100).
 DEFAULT_STAGES = (
     Stage("pose", 0, 4.0, 3000, 60),
     Stage("ghd-9", 9, 3.0, 4000, 50),
     Stage("ghd-25", 25, 1.5, 6000, 60),
     Stage("ghd-all", -1, 0.75, 10000, 80),
-    Stage("ghd-fine", -1, 0.4, 14000, 100),
+    Stage("ghd-fine", -1, 0.4, 14000, 150),
 )
 
 
