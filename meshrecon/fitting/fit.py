@@ -83,7 +83,7 @@ QUADRATURE_BETA_MM = 12.0
 #: Core radius of the quadratures' kernel, as a fraction of the dipole spacing (see :func:`dipole_spacing`).
 CORE_FRACTION = 0.25
 #: Evaluation budget of a quadrature stage, in multiples of the stage's ``maxeval``.
-QUADRATURE_BUDGET = 3
+QUADRATURE_BUDGET = 4
 
 
 def dipole_spacing(V, F, kind: str) -> float:
