@@ -16,8 +16,12 @@ from meshrecon.fitting.base_plane import (
     rim_normal,
     rim_radius,
     rim_vertices,
+    tilt_range,
 )
+from meshrecon.fitting.options import Stage
 from meshrecon.lv.phantoms import realistic_case
+
+FAST = (Stage("pose", 0, 4.0, 2000, 20), Stage("ghd-9", 9, 2.0, 3000, 20))
 
 
 def _angle(u, v):
@@ -79,6 +83,39 @@ def test_what_each_kind_of_input_says_about_the_base(case):
     assert np.all(stack[:, 3] > 2 * case["geometry"]["pixel_mm"])  # to a slice step, not a pixel
     assert stack[:, 4].any() and not stack[:, 4].all()  # the stack starts below the tilted base
     assert pixel_count(np.vstack([lax, stack]), [sax] + case["lax"]) == 2
+
+
+def test_tilt_range_is_what_the_samples_allow():
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-30, 30, (2, 40))
+    t = np.tan(np.radians(20.0)) * x + 2.0  # a plane tilted 20 degrees
+    exact = np.stack([x, y, t, np.full(40, 1.5), np.zeros(40)], axis=1)  # to a pixel
+    lo, hi = tilt_range(exact, tolerance_mm=0.0)
+    assert lo <= 20.0 <= hi and hi - lo <= 3.0
+    censored = exact.copy()
+    censored[:, 4] = 1  # lower bounds only: any steeper plane and a flat one high enough fit too
+    assert tilt_range(censored, tolerance_mm=0.0) == (0.0, 60.0)
+    clash = exact.copy()
+    clash[:20, 2] += 40.0  # two parallel planes 40 mm apart: no plane meets both within 2 mm
+    assert tilt_range(clash, tolerance_mm=2.0) is None
+    assert tilt_range(exact[:2]) is None
+
+
+def test_a_short_axis_stack_alone_leaves_the_tilt_open_and_the_fit_says_so(case):
+    ph = case["phantom"]
+    alone = base_plane([case["sax"]], anatomical_frame([case["sax"]], 2, 1, 3), 2)
+    assert alone.tilt_range_deg[0] <= 5.0 and alone.tilt_range_deg[1] >= 45.0
+    vols = [case["sax"]] + case["lax"]
+    frame = anatomical_frame(vols, 2, 1, 3)
+    both = base_plane(vols, frame, 2)
+    lo, hi = both.tilt_range_deg
+    assert hi - lo < 12.0 and lo <= _angle(ph.base_normal, frame.long_axis) <= hi
+    fast = dict(stages=FAST, shifts="none")
+    r = fit_labels([case["sax"]], FitOptions(myo=2, cavity=1, rv=3, **fast))
+    assert any("do not determine the base plane's tilt" in w for w in r.warnings)
+    assert r.report()["base"]["estimate"]["tilt_range_deg"] == list(alone.tilt_range_deg)
+    r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, **fast))
+    assert not any("base plane's tilt" in w for w in r.warnings)
 
 
 def _shift(k):

@@ -20,6 +20,14 @@ A weighted least-squares plane ``t = h + alpha x + beta y`` (axial height over t
 septal and anterior coordinates) through those samples, each weighted by the inverse of its
 quantisation variance (pixel or slice spacing squared), is the base plane.
 
+How well the samples determine the tilt (:func:`tilt_range`): each sample bounds the base's
+height at its place (between the highest slice with wall and the next one up, above the top
+slice where censored, within a pixel for a long-axis plane); the planes that meet every bound
+(within ``TILT_TOLERANCE_MM``, for the outflow-tract notch) span a range of tilts. A short-axis
+stack that stops below the base leaves it wide: on the realistic phantoms every tilt from
+0-5 to 45 degrees fits the six stacks alone; with long-axis planes it shrinks to a few degrees.
+The fit warns when the rim is held at an estimate whose range is wider than ``TILT_RANGE_WARN_DEG``.
+
 Block (:class:`meshrecon.fitting.blocks.BaseBlock`, template frame, the fields from :func:`base_field`): the
 rim is lifted along the long axis by ``h + p x/R + q y/R`` (``R`` the rim's radius), the
 lift falling linearly to zero at the apex (by default; or over a fraction ``taper`` of the
@@ -43,7 +51,8 @@ import numpy as np
 from ..dvs.sampling import slice_axis
 from ..lv.template import REGION_BASE, AnatomicalFrame, Template
 
-__all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "on_base_plane", "base_field", "rim_vertices", "rim_radius", "initial_lift", "rim_normal", "base_summary", "BASE_MODES", "TAPER",
+__all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "tilt_range", "TILT_TOLERANCE_MM",
+           "TILT_RANGE_WARN_DEG", "on_base_plane", "base_field", "rim_vertices", "rim_radius", "initial_lift", "rim_normal", "base_summary", "BASE_MODES", "TAPER",
            "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT"]
 
 #: ``fit``: the base block is free in every GHD stage (started from :func:`base_plane`);
@@ -59,6 +68,10 @@ SLOPE_PRIOR = float(np.tan(np.radians(25.0)))
 #: from the base to the apex).
 TAPER = 1.0
 _SECTORS = 24
+#: Slack (mm) of the height bounds in :func:`tilt_range` (a real base is not a plane), and the width
+#: of its range (degrees) above which a fit whose rim is held at the estimate warns.
+TILT_TOLERANCE_MM = 2.0
+TILT_RANGE_WARN_DEG = 10.0
 
 
 @dataclass(frozen=True)
@@ -80,6 +93,9 @@ class BasePlane:
         than to a slice step.
     residual_mm : float
         RMS residual of the samples from the plane (weighted).
+    tilt_range_deg : tuple of float or None
+        The tilts (to the frame's long axis) of the planes the samples allow (:func:`tilt_range`);
+        None if no plane meets them all.
     """
 
     centre: np.ndarray
@@ -88,6 +104,7 @@ class BasePlane:
     n_samples: int
     pixel_samples: int
     residual_mm: float
+    tilt_range_deg: tuple | None = None
 
     def tilt_deg(self, axis) -> float:
         """Angle (degrees) between the plane's normal and ``axis``."""
@@ -193,6 +210,35 @@ def _plane_fit(A, C=None):
     return coef, float(np.sqrt(np.sum(sw**2 * res**2) / np.sum(sw**2)))
 
 
+def tilt_range(samples: np.ndarray, tolerance_mm: float = TILT_TOLERANCE_MM, max_tilt_deg: float = 60.0):
+    """``(lowest, highest)`` tilt in degrees of the planes that meet every sample's height bounds
+    (module notes), or None if none does; 5-degree azimuths by 0.5-degree tilts up to ``max_tilt_deg``.
+
+    Parameters
+    ----------
+    samples : (k, 5) ndarray
+        :func:`base_samples`: ``(x, y, t, sigma, censored)``; the base's height at ``(x, y)`` lies in
+        ``[t - sigma/2, t + sigma/2]``, or above ``t - sigma/2`` where censored.
+    tolerance_mm : float
+        Slack on every bound.
+    """
+    S = np.asarray(samples, float).reshape(-1, 5)
+    if S.shape[0] < 3:
+        return None
+    lo = S[:, 2] - 0.5 * S[:, 3] - tolerance_mm
+    hi = np.where(S[:, 4] == 1, np.inf, S[:, 2] + 0.5 * S[:, 3] + tolerance_mm)
+    az = np.radians(np.arange(0.0, 360.0, 5.0))
+    tilts = np.arange(0.0, max_tilt_deg + 0.25, 0.5)
+    s = np.tan(np.radians(tilts))
+    # the rise of each sample's place along each azimuth: (azimuths, samples)
+    rise = np.cos(az)[:, None] * S[None, :, 0] + np.sin(az)[:, None] * S[None, :, 1]
+    # a plane (h, tilt, azimuth) meets the bounds iff max(lo - s rise) <= min(hi - s rise): h exists
+    shifted = s[:, None, None] * rise[None]  # (tilts, azimuths, samples)
+    ok = np.max(lo - shifted, axis=2) <= np.min(hi - shifted, axis=2)
+    feasible = tilts[np.any(ok, axis=1)]
+    return (float(feasible.min()), float(feasible.max())) if feasible.size else None
+
+
 def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | None = None) -> BasePlane | None:
     """The base plane of the labels (see the module notes), or None when they do not show it.
 
@@ -229,7 +275,7 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
     normal = ez - alpha * ex - beta * ey
     return BasePlane(centre=frame.base_centre + h * ez, normal=normal / np.linalg.norm(normal),
                      slopes=np.array([alpha, beta]), n_samples=len(S) if len(A) < 4 or not _enough(A) else len(A),
-                     pixel_samples=pixel_count(S, volumes), residual_mm=rms)
+                     pixel_samples=pixel_count(S, volumes), residual_mm=rms, tilt_range_deg=tilt_range(S))
 
 
 def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
@@ -314,7 +360,9 @@ def base_summary(result) -> dict | None:
     out = {"lift_mm": np.round(result.base_lift, 3).tolist(), "rim_tilt_deg": round(tilt, 2), "estimate": None}
     p = result.base_plane
     if p is not None:
-        out["estimate"] = {"tilt_deg": round(p.tilt_deg(result.frame.long_axis), 2), "samples": p.n_samples,
+        out["estimate"] = {"tilt_deg": round(p.tilt_deg(result.frame.long_axis), 2),
+                           "tilt_range_deg": list(p.tilt_range_deg) if p.tilt_range_deg is not None else None,
+                           "samples": p.n_samples,
                            "pixel_samples": p.pixel_samples, "residual_mm": round(p.residual_mm, 2),
                            "centre_mm": np.round(p.centre, 3).tolist(), "normal": np.round(p.normal, 5).tolist()}
     return out

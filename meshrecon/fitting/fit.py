@@ -41,8 +41,8 @@ from ..dvs.sampling import sample_labels
 from ..ghd.model import GHDParams, similarity
 from ..lv.template import LVShape, Template, load_template, lv_template
 from .align import anatomical_frame, initial_pose
-from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, BasePlane, base_field, base_plane,
-                         base_samples, initial_lift, on_base_plane, pixel_count)
+from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, TILT_RANGE_WARN_DEG, BasePlane, base_field,
+                         base_plane, base_samples, initial_lift, on_base_plane, pixel_count)
 from .capacity import Capacity, choose_capacity, choose_faces
 from .blocks import BaseBlock, ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
@@ -267,6 +267,12 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
         shown = pixel_count(tops, volumes) > 0
         if plane is not None:
             frame = on_base_plane(frame, plane)
+            rng = plane.tilt_range_deg
+            if not shown and rng is not None and rng[1] - rng[0] > TILT_RANGE_WARN_DEG:
+                warnings.append(f"base: the inputs do not determine the base plane's tilt (planes tilted "
+                                f"{rng[0]:g}-{rng[1]:g} degrees to the long axis all fit them); the basal rim "
+                                f"is held at the estimate of {plane.tilt_deg(frame.long_axis):.1f} degrees: a "
+                                "long-axis plane would show it (report.json 'base')")
         prior = BasePriorTerm(initial_lift(template, plane), BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT)
     if pre is None or pre.template is not template or pre.basis.n_modes != min(options.modes, template.n_vertices - 1):
         pre = template_precompute(template, options.modes)
