@@ -178,3 +178,14 @@ def test_cli_batch_errors(tmp_path, capsys):
     assert main(["batch", "scan", str(tmp_path), "--layout", "ukbb", "--out", str(tmp_path / "m.csv")]) == 2
     assert "no subject in the ukbb layout" in one_line_error(capsys.readouterr().err, "batch")
     assert not (tmp_path / "o").exists() and not (tmp_path / "m.csv").exists()
+
+
+def test_a_subject_leaves_the_callers_thread_settings_alone(tmp_path, monkeypatch):
+    from meshrecon.batch.subject import SINGLE_THREAD_ENV, process_subject
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    row = process_subject({"subject": "s1", "ed_sax": str(tmp_path / "missing.nii.gz")}, str(tmp_path))
+    assert row["status"] == "failed"
+    assert os.environ["OMP_NUM_THREADS"] == "3" and "OPENBLAS_NUM_THREADS" not in os.environ
+    assert set(SINGLE_THREAD_ENV) >= {"OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"}

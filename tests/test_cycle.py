@@ -106,3 +106,27 @@ def test_fit_cycle_and_warm_start_arguments_are_checked(ed):
         fit_cycle(views, FitOptions(myo=2), frames=[0, 1], volume_band_pct=60.0)
     with pytest.raises(ValueError, match="smoothness_weight"):
         fit_cycle(views, FitOptions(myo=2), frames=[0, 1], smoothness_weight=-1.0)
+
+
+def test_a_warm_frame_starts_from_the_better_of_the_extrapolation_and_the_last_frame(ed):
+    from dataclasses import replace
+
+    from meshrecon.cycle.fit import WARM_STAGES, _predicted, _starts, _warm_state
+    from meshrecon.fitting.fit import fit_setup, initial_state
+    from meshrecon.fitting.terms import cavity_volume
+    from meshrecon.ghd import GHDParams
+    from meshrecon.lv.phantoms import sax_stack
+
+    setup = fit_setup([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=WARM_STAGES,
+                                                              shifts="none"))
+    s0 = initial_state(setup)
+    good = GHDParams(s0.modes.phi.copy(), s0.pose.q.copy(), s0.pose.s, s0.pose.t.copy())
+    bad = replace(good, s=1.4 * good.s)  # a start 40 % too large
+    history = [(bad, None), (good, None)]
+    assert len(_starts(history[:1])) == 1 and len(_starts(history)) == 2
+    assert _starts(history)[1][0] is good and _starts(history)[0][0].s == pytest.approx(_predicted(history)[0].s)
+    for candidates in ([(bad, None), (good, None)], [(good, None), (bad, None)]):
+        st = _warm_state(setup, candidates)
+        assert st.pose.s == pytest.approx(good.s)  # whatever the order
+        V = st.pose.forward(st.pose.x0(), setup.pre.basis.V0 + setup.pre.basis.U @ st.modes.phi)
+        assert cavity_volume(V, setup.template)[0] > 0

@@ -71,8 +71,24 @@ def process_subject(row: dict, out_dir: str, mode: str = "edes") -> dict:
 
     Any failure (unreadable file, missing label, a fit that does not converge) becomes a
     row with ``status="failed"`` and a one-line ``reason``; nothing is written for it.
+    The thread settings of :data:`SINGLE_THREAD_ENV` hold while it runs (also on clusters
+    not started by ``run_batch``, before libigl first runs) and are put back after: run in a
+    caller's own process it must not leave that process, and every program it starts later,
+    single-threaded (BLAS reads them when it loads, and its thread count changes rounding).
     """
-    os.environ.update(SINGLE_THREAD_ENV)  # also on clusters not started by run_batch (before libigl first runs)
+    saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
+    os.environ.update(SINGLE_THREAD_ENV)
+    try:
+        return _process_subject(row, out_dir, mode)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
     from .. import __version__
     from ..fitting import FitOptions, fit_labels
     from ..io.fit_outputs import replace_path, write_fit_outputs

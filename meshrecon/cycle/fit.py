@@ -57,6 +57,8 @@ ED_FIRST_FRAME_TOLERANCE = 0.02
 #: evaluations with the pose held) cost 4 times as much for 3.5 %. With the joint refinement
 #: after it: 22 evaluations (and 8 joint ones) 2.4 %, 25 (10) 2.2 %, 30 (15) 2.2 %.
 WARM_STAGES = (Stage("ghd-fine", -1, 0.4, 14000, 22, pose=True),)
+#: Points on which the candidate starts of a warm frame are compared (:func:`_warm_state`).
+PROBE_POINTS = 4000
 #: The joint refinement: all modes and the pose of every frame, from the frame-by-frame fits, at
 #: the same band and points; ``maxeval`` is the budget of the one joint run (its points scale with
 #: the fit's capacity like the stages').
@@ -179,6 +181,34 @@ def _predicted(history):
     return start, lift
 
 
+def _starts(history):
+    """Candidate starts of the next frame: the linear extrapolation (:func:`_predicted`) and, from the
+    third frame on, the last frame itself."""
+    out = [_predicted(history)]
+    if len(history) >= 2:
+        out.append(history[-1])
+    return out
+
+
+def _warm_state(setup, candidates):
+    """The state of the candidate start whose first warm stage objective is lowest (one evaluation each,
+    on :data:`PROBE_POINTS` of the stage's points).
+
+    The extrapolation is the better start when frames are close in time; when they are far apart
+    (e.g. 3 frames over a cycle) it overshoots: frame 2 of 3 started from it and, within its fixed
+    warm budget, ended with its cavity 8 % small where the last frame's start gives 0.1-0.3 %
+    """
+    best = None
+    probe = replace(setup.options.stages[0], max_points=PROBE_POINTS)  # the stage's objective on fewer points
+    for start, lift in candidates:
+        state = initial_state(setup, start, lift)
+        prob = stage_problem(setup, 0, probe, state)
+        value = float(prob.objective.evaluate(prob.objective.x0())[0])
+        if best is None or value < best[0]:
+            best = (value, initial_state(setup, start, lift))
+    return best[1]
+
+
 def _peak(x) -> float:
     x = np.asarray(x, float)
     if not np.isfinite(x).any():
@@ -294,19 +324,19 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
             raise ValueError(f"volume_band_pct: expected a band below 50 %, got {volume_band_pct}")
     t0 = time.perf_counter()
     warm = replace(options, stages=WARM_STAGES)
-    fits, start, lift, pre = [], None, None, None  # per frame: (setup, state, stage records, seconds)
+    fits, starts, pre = [], None, None  # per frame: (setup, state, stage records, seconds)
     history = []  # every fitted frame's parameters and rim lift
     for k, f in enumerate(frames):
         t_frame = time.perf_counter()
         # one template precompute for all frames (same template, same modes)
-        setup = fit_setup([v[f] for v in views], options if start is None else warm, pre=pre)
+        setup = fit_setup([v[f] for v in views], options if starts is None else warm, pre=pre)
         pre = setup.pre
-        state = initial_state(setup, start, lift)
+        state = initial_state(setup) if starts is None else _warm_state(setup, starts)
         stages = run_stages(setup, state, setup.options.stages)
         fits.append([setup, state, stages, time.perf_counter() - t_frame])
         history.append((GHDParams(state.modes.phi.copy(), state.pose.q.copy(), state.pose.s, state.pose.t.copy()),
                         state.base.lift.copy() if state.base is not None else None))
-        start, lift = _predicted(history)
+        starts = _starts(history)
         if k == 0 and incompressibility:
             warm = replace(warm, myocardial_volume_ml=enclosed_volume(state_vertices(setup, state), setup.template.F)
                            / 1000.0)
