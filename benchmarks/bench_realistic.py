@@ -15,7 +15,7 @@ alone and with the long-axis planes (default options: what a user gets).
   against the phantom's; ``base_free``: whether the rim's tilt was fitted (long-axis planes);
 * ``converged_all``: every stage ended by its tolerance; ``stages_at_budget`` the others.
 
-Run: ``python benchmarks/bench_realistic.py [--seeds 0 1 2 3 4 5] [--base fit|none]``.
+Run: ``python benchmarks/bench_realistic.py [--seeds 0 1 2 3 4 5] [--base fit|none] [--sax-above-mm 16]``.
 """
 
 from __future__ import annotations
@@ -43,9 +43,12 @@ def main(argv=None):
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4, 5])
     ap.add_argument("--base", choices=("fit", "none"), default="fit",
                     help="the basal rim's block (none: the rim perpendicular to the axis, the previous behaviour)")
+    ap.add_argument("--sax-above-mm", type=float, default=None,
+                    help="extend the short-axis stacks until a plane is this far above the base centre (default: "
+                         "the phantoms' stacks, whose top plane is 6 mm below it)")
     args = ap.parse_args(argv)
     for seed in args.seeds:
-        case = realistic_case(seed)
+        case = realistic_case(seed, sax_above_mm=args.sax_above_mm)
         ph = case["phantom"]
         truth = dense_stack(ph, spacing=(2.0, 2.0, 2.0))
         for name, vols in (("sax", [case["sax"]]), ("sax+lax", [case["sax"]] + case["lax"])):

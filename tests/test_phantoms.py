@@ -137,3 +137,17 @@ def test_realistic_cases_draw_realistic_geometry():
         views |= set(g["lax_views"])
     assert {"4ch", "2ch", "3ch"} <= views
     assert realistic_case(3)["geometry"] == realistic_case(3)["geometry"]  # seeded
+
+
+def test_a_realistic_stack_can_reach_above_the_base():
+    from meshrecon.lv.phantoms import realistic_case
+
+    plain, tall = realistic_case(2), realistic_case(2, sax_above_mm=16.0)
+    a, b = plain["sax"], tall["sax"]
+    extra = b.shape[2] - a.shape[2]
+    assert extra >= 1 and tall["geometry"]["sax_planes"] == b.shape[2]
+    np.testing.assert_array_equal(b.labels[:, :, :a.shape[2]], a.labels)  # the same planes below
+    ph = tall["phantom"]
+    top = b.voxel_to_world(np.array([[(b.shape[0] - 1) / 2, (b.shape[1] - 1) / 2, b.shape[2] - 1]]))[0]
+    assert (top - ph.centre) @ ph.long_axis >= 16.0 - 1.0  # the top plane's centre above the base centre
+    assert not (b.labels[:, :, -1] == 2).any()  # above the annulus: no myocardium

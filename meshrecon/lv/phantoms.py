@@ -421,6 +421,7 @@ def sax_stack(
     shift_mm: float = 0.0,
     noise: float = 0.0,
     seed: int = 0,
+    top_mm: float = -6.0,
 ) -> LabelVolume:
     """A sparse short-axis stack from near the apex to near the base (MRI-like).
 
@@ -441,10 +442,12 @@ def sax_stack(
         RMS in-plane breath-hold shift of each slice (the anatomy moves; the header does not).
     noise : float
         Fraction of boundary pixels given a neighbour's label.
+    top_mm : float
+        Axial position of the first (basal) plane's centre from the base centre (default 6 mm below).
     """
     n_slices = as_int_in_range(n_slices, "n_slices", 2, 60)
     u, v, w = _frame(phantom, tilt_deg)
-    top = -6.0
+    top = float(top_mm)
     step = as_positive_float(slice_spacing, "slice_spacing")
     n_in = int(round(fov / pixel))
     centre0 = phantom.centre + phantom.long_axis * (top - step * (n_slices - 1))
@@ -484,14 +487,16 @@ def lax_slice(phantom: Phantom, view: str = "4ch", pixel: float = 1.5, fov: floa
     return _radial_slice(phantom, LAX_VIEWS[view], pixel, fov, noise, seed)
 
 
-def realistic_case(seed: int, lax: int | None = None) -> dict:
+def realistic_case(seed: int, lax: int | None = None, sax_above_mm: float | None = None) -> dict:
     """A phantom and acquisition geometry like a real scan's, drawn from ``seed``.
 
     The base tilted 15-30 degrees from the short-axis planes towards a random azimuth, with
     an outflow-tract notch 3-8 mm deep; walls 6-12 mm thick; 6-12 short-axis planes 8-18 mm
     apart covering base to apex (the first 4-10 mm below the base centre), tilted 2-8
     degrees from the true long axis, 1.4-1.8 mm pixels; 2-5 long-axis planes (4-, 2- and
-    3-chamber, then planes at random angles), ``lax`` of them if given.
+    3-chamber, then planes at random angles), ``lax`` of them if given. ``sax_above_mm``: the
+    stack goes on with planes at the same spacing until one is at least that far above the base
+    centre (a stack planned to reach above the annulus; the planes below are the same).
 
     Returns
     -------
@@ -511,7 +516,9 @@ def realistic_case(seed: int, lax: int | None = None) -> dict:
     spacing = float(np.clip((length - 12.0) / (n - 1), 8.0, 18.0))
     pixel = float(rng.uniform(1.4, 1.8))
     tilt = float(rng.uniform(2.0, 8.0))
-    sax = sax_stack(ph, n_slices=n, slice_spacing=spacing, pixel=pixel, tilt_deg=tilt, fov=140.0)
+    extra = 0 if sax_above_mm is None else max(0, int(np.ceil((float(sax_above_mm) + 6.0) / spacing)))
+    sax = sax_stack(ph, n_slices=n + extra, slice_spacing=spacing, pixel=pixel, tilt_deg=tilt, fov=140.0,
+                    top_mm=-6.0 + extra * spacing)
     k = int(rng.integers(2, 6)) if lax is None else int(lax)
     views = ["4ch", "2ch", "3ch"][: min(k, 3)]
     lax_vols = [lax_slice(ph, v, pixel=pixel) for v in views]
@@ -519,7 +526,7 @@ def realistic_case(seed: int, lax: int | None = None) -> dict:
         ang = float(rng.uniform(0.0, 180.0))
         lax_vols.append(_radial_slice(ph, ang, pixel))
         views.append(f"radial{ang:.0f}")
-    geometry = {"sax_planes": n, "sax_spacing_mm": round(spacing, 2), "pixel_mm": round(pixel, 3),
+    geometry = {"sax_planes": n + extra, "sax_spacing_mm": round(spacing, 2), "pixel_mm": round(pixel, 3),
                 "stack_tilt_deg": round(tilt, 2), "lax_views": views, "wall_mm": round(wall, 2),
                 "base_tilt_deg": round(ph.base_tilt_deg, 2), "notch_mm": round(ph.notch_mm, 2)}
     return {"phantom": ph, "sax": sax, "lax": lax_vols, "geometry": geometry}
