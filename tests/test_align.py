@@ -86,3 +86,13 @@ def test_a_tilted_base_does_not_lean_the_long_axis():
         f = anatomical_frame([case["sax"]], 2, 1, 3)
         cos = abs(f.long_axis @ case["phantom"].long_axis)
         assert np.degrees(np.arccos(min(1.0, cos))) < 3.5
+
+
+def test_a_stack_reaching_above_a_tilted_base_keeps_the_apex_at_the_apex():
+    from meshrecon.lv.phantoms import realistic_case
+
+    # its top slices hold a little wall and no cavity: "the myocardium reaches beyond the cavity"
+    # there too, which alone took the base for the apex; the apical cap lies near the axis
+    case = realistic_case(3, sax_above_mm=16.0)
+    f = anatomical_frame([case["sax"]], 2, 1, 3)
+    assert f.long_axis @ case["phantom"].long_axis > 0.99

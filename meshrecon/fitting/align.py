@@ -6,9 +6,13 @@ From the labels (paper section 3.1):
   least twice the pixel size) the line through the per-slice centres of the wall (a circle
   fitted to each slice's myocardium pixels; see :func:`_slice_centre`); otherwise the
   principal axis of the cavity (or myocardium) points;
-* apex/base sense: the cavity narrows and closes towards the apex, so the end where the
-  cavity (or myocardium) is narrower and the myocardium reaches beyond the cavity is
-  the apex;
+* apex/base sense: the apex is the end whose myocardium lies near the axis (the apical cap),
+  the base the end where it lies on the wall (a ring, or the crescent a tilted base leaves);
+  where the two ends do not differ so (their mean distances from the axis, over the last 5 %
+  of the myocardium at each end, within 0.2 of its overall mean), the end where the cavity
+  (or myocardium) is narrower and the myocardium reaches beyond the cavity. The last rule
+  alone took the base for the apex on a stack that reaches above a tilted base (its top
+  slices hold a little wall and no cavity);
 * septal direction: towards the right-ventricle centroid, perpendicular to the long axis
   (this breaks the LV's near-symmetry); without an RV label, the second principal axis;
 * scale: mean distance of myocardium points from the long axis against the template's
@@ -29,6 +33,12 @@ from ..dvs.sampling import slice_axis
 from ..lv.template import AnatomicalFrame, Template
 
 __all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose"]
+
+
+#: How much nearer the axis (as a fraction of the myocardium's mean distance from it) one end's
+#: myocardium must lie than the other's to be taken for the apical cap (measured: 0.48-0.98 apart on
+#: the phantoms, sparse, dense and long-axis inputs alike).
+SENSE_MARGIN = 0.2
 
 
 def _unit(v):
@@ -130,7 +140,11 @@ def anatomical_frame(volumes, myo: int, cavity: int | None = None, rv: int | Non
     narrow_low = rr[tr <= lo].mean() < rr[tr >= hi].mean()
     gap_low = (tr.min() - t.min()) if C.shape[0] else 0.0
     gap_high = (t.max() - tr.max()) if C.shape[0] else 0.0
-    if abs(gap_low - gap_high) > 4.0:
+    t5, t95 = np.quantile(t, [0.05, 0.95])
+    cap_low, cap_high = radial[t <= t5].mean() / radial.mean(), radial[t >= t95].mean() / radial.mean()
+    if abs(cap_low - cap_high) > SENSE_MARGIN:
+        apex_low = cap_low < cap_high
+    elif abs(gap_low - gap_high) > 4.0:
         apex_low = gap_low > gap_high
     else:
         apex_low = narrow_low
