@@ -56,7 +56,7 @@ import weakref
 import numpy as np
 
 from .._validate import as_finite_array, as_points, as_positive_float
-from .dipoles import DEFAULT_THETA, _library, _soa
+from .dipoles import DEFAULT_THETA, _library, _soa, check_core
 
 __all__ = ["DipoleTree", "DEFAULT_THETA", "tree_error", "check_theta"]
 
@@ -190,8 +190,6 @@ class DipoleTree:
 
 
 def _core2(core) -> float:
-    from .dipoles import check_core
-
     return check_core(core) ** 2
 
 
