@@ -62,18 +62,42 @@ def test_too_few_voxels():
 
 
 def test_a_crescent_keeps_its_circle_centre():
-    from meshrecon.fitting.align import _slice_centre
+    from meshrecon.fitting.align import slice_centre
 
     e1, e2 = np.eye(3)[0], np.eye(3)[1]
     rng = np.random.default_rng(0)
     phi = rng.uniform(-0.6 * np.pi, 0.6 * np.pi, 800)  # 216 degrees of wall: what a tilted base leaves
     r = rng.uniform(25.0, 33.0, 800)
     wall = np.stack([10 + r * np.cos(phi), -4 + r * np.sin(phi), np.full(800, 7.0)], axis=1)
-    c = _slice_centre(wall, wall, e1, e2)
+    c = slice_centre(wall, wall, e1, e2)
     assert np.linalg.norm(c[:2] - [10.0, -4.0]) < 1.5 and c[2] == pytest.approx(7.0)  # Kasa: 0.8 here
     assert np.linalg.norm(wall.mean(axis=0)[:2] - [10.0, -4.0]) > 8  # where the centroid would put it
     strip = np.stack([np.linspace(0, 40, 50), np.zeros(50), np.zeros(50)], axis=1)  # no circle: the centroid
-    np.testing.assert_allclose(_slice_centre(strip, strip, e1, e2), strip.mean(axis=0))
+    np.testing.assert_allclose(slice_centre(strip, strip, e1, e2), strip.mean(axis=0))
+
+
+def test_ring_coverage_tells_rings_crescents_and_slivers_apart():
+    from meshrecon.fitting.align import RING_MIN_COVERAGE, slice_ring, trusted_rings
+
+    e1, e2 = np.eye(3)[0], np.eye(3)[1]
+    rng = np.random.default_rng(1)
+
+    def arc(lo, hi, n, r0=25.0, r1=33.0):
+        phi, r = rng.uniform(lo, hi, n), rng.uniform(r0, r1, n)
+        return np.stack([r * np.cos(phi), r * np.sin(phi), np.zeros(n)], axis=1)
+
+    ring, crescent = arc(-np.pi, np.pi, 1500), arc(-0.6 * np.pi, 0.6 * np.pi, 900)
+    c, cov = slice_ring(ring, ring, e1, e2)
+    assert cov == 1.0 and np.linalg.norm(c) < 0.5
+    c, cov = slice_ring(crescent, crescent, e1, e2)
+    assert 0.55 <= cov <= 0.7 and np.linalg.norm(c) < 1.5  # 216 degrees: 14-15 of 24 sectors
+    sliver = arc(0.0, 0.25, 40, 28.0, 31.0)  # the wall's last few pixels at the base's edge
+    _, cov_sliver = slice_ring(sliver, sliver, e1, e2)
+    assert slice_ring(sliver[:5], sliver[:5], e1, e2)[1] == 0.0  # too few pixels: no circle
+    ok = trusted_rings([1.0, 1.0, cov, cov_sliver], [1500, 1400, 900, 40])
+    assert ok.tolist() == [True, True, True, False]  # 40 pixels: under a quarter of the median
+    assert trusted_rings([RING_MIN_COVERAGE - 0.01], [1000]).tolist() == [False]
+    assert trusted_rings([], []).size == 0
 
 
 def test_a_tilted_base_does_not_lean_the_long_axis():

@@ -90,7 +90,10 @@ def test_cycle_objective_gradient_as_a_whole(cycle_views):
     _, views = cycle_views
     options = FitOptions(myo=2, cavity=1, rv=3, faces=800, modes=16, max_points=2000)
     objs = []
-    rng = np.random.default_rng(3)
+    # seed 3 (the circle-centre shift pre-step moved the start) put a kink of the signed distance (a
+    # closest-feature switch) within a step of x0 along one direction: its error grew with the step
+    # (4.9e-6 at 3x, 1.2e-6 at 1x, within rtol at 1/3 and 1/10), the other three 1e-8 to 1e-10
+    rng = np.random.default_rng(4)
     for f in range(3):
         setup = fit_setup([v[f] for v in views], options)
         state = initial_state(setup)

@@ -72,6 +72,31 @@ def test_prior_width_from_the_centroid_pre_step(ed):
         .startswith("data:")
 
 
+@pytest.mark.parametrize("seed", [0, 2])
+def test_a_tilted_base_is_not_taken_for_misregistration(seed):
+    """A stack cut by a tilted base holds crescents and, above it, slivers of wall: their centroids lean
+    (the centroid pre-step read 3.8 mm RMS of shifts into seed 2's aligned stack, and its prior then let
+    the slices wander: 3-D Dice 0.82). The pre-step uses the circles through the wall and ignores
+    slices whose wall does not go half round."""
+    from meshrecon.lv.phantoms import realistic_case
+
+    vol = realistic_case(seed, sax_above_mm=16.0)["sax"]
+    m = ShiftModel.build([vol], sample_labels([vol], 2), FitOptions(myo=2, cavity=1, shifts="inplane"))
+    pre = np.sqrt(np.mean(np.sum(m.initial[m.shifted] ** 2, axis=1)))
+    assert pre < 1.0 and m.sigma_mm < 2.0, (pre, m.sigma_mm)
+    assert np.abs(m.initial[m.shifted]).max() < 2.5
+
+
+@pytest.mark.slow
+def test_a_stack_above_a_tilted_base_fits_with_automatic_shifts():
+    from meshrecon.lv.phantoms import dense_stack, realistic_case
+
+    case = realistic_case(2, sax_above_mm=16.0)
+    r = fit_labels([case["sax"]], FitOptions(myo=2, cavity=1, rv=3))
+    assert r.report()["shifts"]["sigma_mm"] < 1.0
+    assert mesh_dice(r.V, r.F, dense_stack(case["phantom"], spacing=(2.0, 2.0, 2.0)), 2) > 0.95  # 0.969; 0.82 before
+
+
 @pytest.mark.slow
 def test_correction_does_no_harm_on_an_aligned_stack(ed, truth):
     vols = [sax_stack(ed, n_slices=9, slice_spacing=9.0), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]

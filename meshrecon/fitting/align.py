@@ -4,7 +4,7 @@ From the labels (paper section 3.1):
 
 * long axis: for a sparse stack (three or more planes with myocardium, slice spacing at
   least twice the pixel size) the line through the per-slice centres of the wall (a circle
-  fitted to each slice's myocardium pixels; see :func:`_slice_centre`); otherwise the
+  fitted to each slice's myocardium pixels; see :func:`slice_centre`); otherwise the
   principal axis of the cavity (or myocardium) points;
 * apex/base sense: the apex is the end whose myocardium lies near the axis (the apical cap),
   the base the end where it lies on the wall (a ring, or the crescent a tilted base leaves);
@@ -32,7 +32,8 @@ from ..ghd.rotation import quaternion_from_matrix
 from ..dvs.sampling import slice_axis
 from ..lv.template import AnatomicalFrame, Template
 
-__all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose"]
+__all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose", "slice_centre", "slice_ring", "trusted_rings", "RING_SECTORS",
+           "RING_MIN_COVERAGE", "RING_MIN_SHARE"]
 
 
 #: How much nearer the axis (as a fraction of the myocardium's mean distance from it) one end's
@@ -52,30 +53,70 @@ def _points(volumes, value):
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
-def _slice_centre(P, wall, e1, e2):
-    """Centre of one short-axis slice: the centre of the circle fitted (algebraically, Kasa) to its
-    wall pixels ``wall``, or the centroid of its labelled pixels ``P`` when the wall is too small.
+#: Angular sectors around a slice's circle centre that :func:`slice_ring` counts, and the share of
+#: them that must hold wall for the centre to be trusted (half the circle).
+RING_SECTORS = 24
+RING_MIN_COVERAGE = 0.5
+#: ... and the least wall a trusted slice holds, as a share of the median over its stack's slices
+#: with wall: a sliver of wall (the base's edge) fits a small circle of its own all round it.
+RING_MIN_SHARE = 0.25
+
+
+def slice_ring(P, wall, e1, e2):
+    """Centre of one short-axis slice and how far its wall goes round it.
+
+    The centre is that of the circle fitted (algebraically, Kasa) to the wall pixels ``wall``;
+    the coverage is the share of :data:`RING_SECTORS` equal angular sectors around it that hold
+    wall (1 for a ring or an apical cap, about 0.6 for the crescent a tilted base leaves,
+    0.1-0.3 for a sliver of wall above the base). When the wall is too small (< 10 pixels) or the
+    fit degenerate (a straight strip), the centre is the centroid of all the slice's labelled
+    pixels ``P`` and the coverage 0: nothing says where the circle is.
 
     A slice that the tilted base cuts holds a crescent of wall, not a ring: its centroid lies
     towards the wall that remains, so a line through centroids leans with the base (3-7 degrees
     on the realistic phantoms with 15-30 degree bases); the circle through the crescent keeps
-    its centre (0.4-2.8 degrees). On a whole ring the two agree.
+    its centre (0.4-2.8 degrees). On a whole ring the two agree. A short arc does not fix a
+    circle (a sliver of 39 pixels put it 27 mm off): callers trust a centre only from
+    :data:`RING_MIN_COVERAGE` on.
+
+    Returns
+    -------
+    centre : (3,) ndarray
+    coverage : float
     """
     c0 = P.mean(axis=0)
     if wall.shape[0] < 10:
-        return c0
+        return c0, 0.0
     u, v = (wall - c0) @ e1, (wall - c0) @ e2
     A = np.stack([u, v, np.ones_like(u)], axis=1)
     (a, b, c), *_ = np.linalg.lstsq(A, u * u + v * v, rcond=None)
     r2 = c + 0.25 * (a * a + b * b)
     spread = float(np.sqrt(np.mean(u * u + v * v)))
     if not (np.isfinite(r2) and r2 > 0 and np.hypot(a, b) <= 4.0 * spread):
-        return c0  # a degenerate fit (a straight strip of wall): keep the centroid
-    return c0 + 0.5 * a * e1 + 0.5 * b * e2
+        return c0, 0.0  # a degenerate fit (a straight strip of wall): keep the centroid
+    angle = np.arctan2(v - 0.5 * b, u - 0.5 * a)
+    sector = np.floor((angle + np.pi) / (2.0 * np.pi) * RING_SECTORS).astype(int) % RING_SECTORS
+    coverage = np.unique(sector).size / RING_SECTORS
+    return c0 + 0.5 * a * e1 + 0.5 * b * e2, float(coverage)
+
+
+def trusted_rings(coverage, wall_pixels) -> np.ndarray:
+    """Which slices of one stack have a centre to trust: wall half round it (:data:`RING_MIN_COVERAGE`)
+    and at least :data:`RING_MIN_SHARE` of the stack's median wall pixel count."""
+    coverage = np.asarray(coverage, float)
+    n = np.asarray(wall_pixels, float)
+    if n.size == 0:
+        return np.zeros(0, bool)
+    return (coverage >= RING_MIN_COVERAGE) & (n >= RING_MIN_SHARE * np.median(n))
+
+
+def slice_centre(P, wall, e1, e2):
+    """The centre of :func:`slice_ring` alone."""
+    return slice_ring(P, wall, e1, e2)[0]
 
 
 def _stack_axis(volumes, values):
-    """Line through the per-slice centres (:func:`_slice_centre`) of the sparsest multi-slice stack,
+    """Line through the per-slice centres (:func:`slice_centre`) of the sparsest multi-slice stack,
     or None; ``values[0]`` is the myocardium."""
     best = None
     for v in volumes:
@@ -94,9 +135,13 @@ def _stack_axis(volumes, values):
         ijm = v.indices_of(values[0])
         Wm = v.voxel_to_world(ijm.astype(np.float64))
         count = np.bincount(ijk[:, ax], minlength=v.shape[ax])
-        for k in np.flatnonzero(count >= 10):
-            cents.append(_slice_centre(W[ijk[:, ax] == k], Wm[ijm[:, ax] == k], e1, e2))
-            weights.append(count[k])
+        ks = np.flatnonzero(count >= 10)
+        rings = [slice_ring(W[ijk[:, ax] == k], Wm[ijm[:, ax] == k], e1, e2) for k in ks]
+        walls = np.bincount(ijm[:, ax], minlength=v.shape[ax])[ks]
+        for k, (centre, _), ok in zip(ks, rings, trusted_rings([c for _, c in rings], walls)):
+            if ok:
+                cents.append(centre)
+                weights.append(count[k])
         if len(cents) >= 3 and (best is None or len(cents) > len(best[0])):
             best = (np.array(cents), np.array(weights, float))
     if best is None:

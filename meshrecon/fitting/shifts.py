@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..dvs.sampling import SampleSet, slice_axis
+from .align import slice_ring, trusted_rings
 from .blocks import ShiftsBlock
 from .objective import ShiftPriorTerm
 
@@ -61,26 +62,32 @@ def slice_axes(volumes, slices) -> np.ndarray:
     return out
 
 
-def _centroid_line_shifts(C, h, axes):
-    """Initial shifts of a stack's slices: their centroids' in-plane offsets from a smooth curve.
+def _centroid_line_shifts(C, h, axes, trusted=None):
+    """Initial shifts of a stack's slices: their centres' in-plane offsets from a smooth curve.
 
-    ``C`` (k, 3) are the slices' centroids (world), ``h`` (k,) their heights along the stack,
-    ``axes`` (k, 2, 3) their in-plane directions.
+    ``C`` (k, 3) are the slices' centres (world), ``h`` (k,) their heights along the stack,
+    ``axes`` (k, 2, 3) their in-plane directions; ``trusted`` (k,) bool marks the centres the
+    curve is fitted to (default all). The others' initial shift is 0: their centre says nothing.
     """
     k = C.shape[0]
-    deg = 1 if k <= 5 else 2
-    if k <= deg + 1:
-        return np.zeros((k, 2))
-    X = np.vander(h - h.mean(), deg + 1)
-    w = np.ones(k)
+    trusted = np.ones(k, bool) if trusted is None else np.asarray(trusted, bool)
+    n = int(trusted.sum())
+    deg = 1 if n <= 5 else 2
+    out = np.zeros((k, 2))
+    if n <= deg + 1:
+        return out
+    Ct, ht = C[trusted], h[trusted]
+    X = np.vander(ht - ht.mean(), deg + 1)
+    w = np.ones(n)
     for _ in range(10):  # iteratively reweighted (Huber-like) least squares: one bad slice does not drag the curve
         sw = np.sqrt(w)[:, None]
-        coef, *_ = np.linalg.lstsq(X * sw, C * sw, rcond=None)
-        r = np.linalg.norm(C - X @ coef, axis=1)
+        coef, *_ = np.linalg.lstsq(X * sw, Ct * sw, rcond=None)
+        r = np.linalg.norm(Ct - X @ coef, axis=1)
         scale = max(np.median(r), 0.5)
         w = np.minimum(1.0, 1.5 * scale / np.maximum(r, 1e-12))
-    offset = C - X @ coef  # the content of a slice displaced by s puts its centroid s off the curve
-    return np.einsum("sk,sak->sa", offset, axes)
+    offset = Ct - X @ coef  # the content of a slice displaced by s puts its centre s off the curve
+    out[trusted] = np.einsum("sk,sak->sa", offset, axes[trusted])
+    return out
 
 
 def _sparse(volume) -> bool:
@@ -150,18 +157,25 @@ class ShiftModel:
             notes.append("shifts: no long-axis reference; each stack's slice shifts have zero mean and no linear "
                          "trend along the stack (those are the heart's position and tilt)")
         init = np.zeros((S, 2))
+        measured = np.zeros(S, bool)  # slices whose centre the pre-step trusted
         base = {i: next(s for s, sl in enumerate(samples.slices) if sl[0] == i) for i in stacks}
         for i in stacks:
             members = np.flatnonzero(movable & (slice_input == i))
             if members.size >= 3:
-                # centroid of the myocardium and cavity (a filled disc) of every slice, from all its voxels
+                # centre of every slice: the circle through its wall (the centroid of myocardium and
+                # cavity where the wall is too small), trusted where the wall goes half round it and is not a sliver (align.trusted_rings)
                 v = volumes[i]
                 ax = slice_axis(v)
                 ijk = v.indices_of([x for x in (options.myo, options.cavity) if x is not None])
                 W = v.voxel_to_world(ijk.astype(np.float64))
+                ijm = v.indices_of(options.myo)
+                Wm = v.voxel_to_world(ijm.astype(np.float64))
                 k = members - base[i]
-                C = np.array([W[ijk[:, ax] == kk].mean(axis=0) for kk in k])
-                init[members] = _centroid_line_shifts(C, heights[members], axes[members])
+                rings = [slice_ring(W[ijk[:, ax] == kk], Wm[ijm[:, ax] == kk], *axes[s]) for kk, s in zip(k, members)]
+                C = np.array([c for c, _ in rings])
+                trusted = trusted_rings([cov for _, cov in rings], [np.sum(ijm[:, ax] == kk) for kk in k])
+                init[members] = _centroid_line_shifts(C, heights[members], axes[members], trusted)
+                measured[members] = trusted
         if not reference.any():
             for grp in np.unique(groups[groups >= 0]):
                 m = groups == grp
@@ -170,7 +184,8 @@ class ShiftModel:
         if options.shift_sigma_mm is not None:
             sigma, source = float(options.shift_sigma_mm), "given"
         else:
-            rms = float(np.sqrt(np.mean(np.sum(init[movable] ** 2, axis=1))))
+            pool = measured if measured.any() else movable
+            rms = float(np.sqrt(np.mean(np.sum(init[pool] ** 2, axis=1))))
             sigma = float(np.clip(SIGMA_FACTOR * rms, *SIGMA_RANGE_MM))
             source = f"data: {SIGMA_FACTOR:g} x {rms:.3f} mm RMS of the centroid pre-step, clipped to " \
                      f"{SIGMA_RANGE_MM[0]:g}-{SIGMA_RANGE_MM[1]:g} mm"
