@@ -59,10 +59,11 @@ def test_a_short_axis_stack_alone_gives_the_base_by_a_censored_fit(case):
     frame = anatomical_frame([case["sax"]], 2, 1, 3)
     S = base_samples([case["sax"]], frame, 2)
     plane = base_plane([case["sax"]], frame, 2, S)
-    assert plane.pixel_samples == 0 and plane.n_samples == len(S)  # not to a pixel: the rim will keep it
+    tops = S[S[:, 5] == 0]  # the censored fit leaves out the ends of the top slice's arc of wall
+    assert plane.pixel_samples == 0 and plane.n_samples == len(tops)  # not to a pixel: the rim will keep it
     assert _angle(plane.normal, case["phantom"].base_normal) < 6.0
     # the censored sectors are lower bounds: the plane passes at or above every one it was bound by
-    A, C = S[S[:, 4] == 0], S[S[:, 4] == 1]
+    A, C = tops[tops[:, 4] == 0], tops[tops[:, 4] == 1]
     (h, a, b), _ = _plane_fit(A, C)
     below = C[:, 2] - (h + a * C[:, 0] + b * C[:, 1])
     free, _ = _plane_fit(A)
@@ -75,14 +76,40 @@ def test_what_each_kind_of_input_says_about_the_base(case):
     sax = case["sax"]
     frame = anatomical_frame([sax] + case["lax"], 2, 1, 3)
     one = LabelVolume(sax.labels[:, :, 2:3].copy(), sax.affine @ _shift(2))
-    assert base_samples([one], frame, 2).shape == (0, 5)  # one short-axis plane: nothing
+    assert base_samples([one], frame, 2).shape == (0, 6)  # one short-axis plane: nothing
     lax = base_samples(case["lax"][:1], frame, 2)
-    assert lax.shape == (2, 5) and np.allclose(lax[:, 3], case["geometry"]["pixel_mm"], rtol=1e-3)
-    assert not lax[:, 4].any()  # a long-axis plane shows where the wall ends: never censored
+    assert lax.shape == (2, 6) and np.allclose(lax[:, 3], case["geometry"]["pixel_mm"], rtol=1e-3)
+    assert not lax[:, 4].any() and not lax[:, 5].any()  # a long-axis plane shows where the wall ends: never censored
     stack = base_samples([sax], frame, 2)
-    assert np.all(stack[:, 3] > 2 * case["geometry"]["pixel_mm"])  # to a slice step, not a pixel
-    assert stack[:, 4].any() and not stack[:, 4].all()  # the stack starts below the tilted base
+    tops, ends = stack[stack[:, 5] == 0], stack[stack[:, 5] == 1]
+    assert np.all(tops[:, 3] > 2 * case["geometry"]["pixel_mm"])  # to a slice step, not a pixel
+    assert tops[:, 4].any() and not tops[:, 4].all()  # the stack starts below the tilted base
+    assert len(ends) == 2 and not ends[:, 4].any()  # so its top slice holds an arc of wall, with two ends
     assert pixel_count(np.vstack([lax, stack]), [sax] + case["lax"]) == 2
+
+
+def test_a_stack_above_the_base_shows_its_tilt_where_the_wall_ends():
+    """Continued above the base, a stack's slices that the base crosses end their wall on the base:
+    those ends fix the tilt from the short axis alone."""
+    tall = realistic_case(3, sax_above_mm=16.0)
+    ph, sax = tall["phantom"], tall["sax"]
+    frame = anatomical_frame([sax], 2, 1, 3)
+    S = base_samples([sax], frame, 2)
+    ends = S[S[:, 5] == 1]
+    assert len(ends) >= 4 and not S[:, 4].any()  # two or more slices cut; nothing censored
+    ex = frame.septal - frame.long_axis * (frame.septal @ frame.long_axis)
+    ex /= np.linalg.norm(ex)
+    ey = np.cross(frame.long_axis, ex)
+    P = frame.base_centre + ends[:, :1] * ex + ends[:, 1:2] * ey + ends[:, 2:3] * frame.long_axis
+    X = ph.to_local(P)
+    off = X[:, 2] - ph.base_height_at(X[:, 0], X[:, 1])  # the last wall pixel, just under the base
+    assert np.all(off <= 0.5) and np.all(off > -6.0), off
+    assert np.unique(np.round(ends[:, 2] / 4.0)).size >= 2  # at two heights or more
+    plane = base_plane([sax], frame, 2, S)
+    lo, hi = plane.tilt_range_deg
+    truth = _angle(ph.base_normal, frame.long_axis)
+    assert lo <= truth <= hi and hi - lo <= 10.0  # 15.5-21 here; 11.5-28 by the sector tops alone
+    assert _angle(plane.normal, ph.base_normal) < 5.0  # 3.9; 3.2 without them (by the sector tops alone)
 
 
 def test_tilt_range_is_what_the_samples_allow():

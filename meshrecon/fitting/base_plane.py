@@ -14,11 +14,22 @@ largest axial coordinate) is one sample of the base's height there:
   myocardium in that sector and the next one up (half a spacing is added; a sector whose
   top is the stack's last slice is censored: the base may be anywhere above);
 * a dense volume gives it to a voxel, per sector (censored in the same way);
-* a short-axis plane on its own gives nothing: its top is its own height.
+* a short-axis plane on its own gives nothing: its top is its own height;
+* where the base crosses a stack's slice (above the highest slice whose wall goes all round
+  the axis, a slice holds an arc of wall), the two ends of the arc lie on the base, at that
+  slice's height, to a few pixels (:func:`_crossings`, kind 1). A stack that reaches above
+  the base has one or more such slices at different heights: together they fix the tilt
+  (on the realistic stacks continued 16 mm above the base, the range of allowed tilts is
+  5.5-15 degrees wide, 9-22.5 by the sector tops alone; estimate errors 1.5-4.1 degrees, 0.8-5.7
+  by the sector tops).
+  One crossing slice (a stack that stops below the base) gives one level line, which does not.
 
 A weighted least-squares plane ``t = h + alpha x + beta y`` (axial height over the frame's
 septal and anterior coordinates) through those samples, each weighted by the inverse of its
-quantisation variance (pixel or slice spacing squared), is the base plane.
+quantisation variance (pixel or slice spacing squared), is the base plane. When the
+uncensored sector tops do not surround the axis (a short-axis stack alone that stops below
+the base), it is the censored fit of :func:`_plane_fit` through the sector tops, without the
+arcs' ends.
 
 How well the samples determine the tilt (:func:`tilt_range`): each sample bounds the base's
 height at its place (between the highest slice with wall and the next one up, above the top
@@ -68,6 +79,10 @@ SLOPE_PRIOR = float(np.tan(np.radians(25.0)))
 #: from the base to the apex).
 TAPER = 1.0
 _SECTORS = 24
+#: Angular bins (5 degrees) in which a stack's slices are searched for the ends of their wall, and
+#: the height uncertainty of such an end in pixels (:func:`_crossings`).
+_TIP_BINS = 72
+_TIP_SIGMA_PIXELS = 2.0
 #: Slack (mm) of the height bounds in :func:`tilt_range` (a real base is not a plane), and the width
 #: of its range (degrees) above which a fit whose rim is held at the estimate warns.
 TILT_TOLERANCE_MM = 2.0
@@ -121,7 +136,7 @@ def _frame_axes(frame: AnatomicalFrame):
 
 
 def _tops(volume, myo: int, frame: AnatomicalFrame):
-    """Samples ``(x, y, t, sigma, censored)`` of the wall's top in one volume (frame coordinates).
+    """Samples ``(x, y, t, sigma, censored, kind)`` of the wall's top in one volume (frame coordinates).
 
     Only wall points at least half the frame's radius from the axis count (near the axis a
     long-axis plane shows the apex, not the base). A long-axis plane (a single plane within
@@ -129,7 +144,8 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
     single short-axis plane gives nothing (its top is its own height); a stack or a volume
     gives its top per sector, half a slice step above its highest slice with wall there
     (to a pixel for a dense volume); where that is its last slice towards the base the sample
-    is censored (``censored`` 1: the wall may go on above, the height is a lower bound).
+    is censored (``censored`` 1: the wall may go on above, the height is a lower bound). A sparse
+    stack also gives the ends of its wall where the base crosses a slice (:func:`_crossings`).
     """
     ijk = volume.indices_of(int(myo))
     if ijk.shape[0] < 10:
@@ -163,15 +179,56 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
             continue
         top = m[np.argmax(t[m])]
         censored = censor is not None and ijk[top, ax] == censor
-        out.append((x[top], y[top], t[top] + lift, sigma, float(censored)))
+        out.append((x[top], y[top], t[top] + lift, sigma, float(censored), 0.0))
+    if volume.shape[ax] > 1 and step >= 2.0 * inplane:
+        out += _crossings(x, y, t, ijk[:, ax], inplane)
+    return out
+
+
+def _crossings(x, y, t, k, inplane):
+    """Samples of the base where it crosses the slices of a sparse stack: the ends of the wall.
+
+    Above the highest slice whose wall goes all round the axis, a slice the tilted base cuts
+    holds an arc of wall; where the arc ends, the base is at that slice's height, to a few pixels
+    (the angle of the end, on a 5-degree grid). Gaps of one bin are closed, arcs of one bin
+    dropped (pixelation).
+    """
+    bins = np.floor((np.arctan2(y, x) + np.pi) / (2 * np.pi) * _TIP_BINS).astype(np.int64) % _TIP_BINS
+    slices = np.unique(k)
+    height = np.array([t[k == j].mean() for j in slices])
+    order = slices[np.argsort(height)]
+    occupancy = {j: np.bincount(bins[k == j], minlength=_TIP_BINS) > 0 for j in order}
+    full = [i for i, j in enumerate(order) if occupancy[j].all()]
+    if not full:
+        return []
+    out = []
+    for j in order[full[-1] + 1:]:
+        occ = occupancy[j]
+        occ = occ | (np.roll(occ, 1) & np.roll(occ, -1))  # close one-bin gaps
+        occ = occ & (np.roll(occ, 1) | np.roll(occ, -1))  # drop one-bin arcs
+        if occ.all() or not occ.any():
+            continue
+        m = np.flatnonzero(k == j)
+        ang = np.arctan2(y[m], x[m])
+        for b in np.flatnonzero(occ & ~np.roll(occ, -1)):  # the arc ends at bin b, counter-clockwise
+            inb = m[bins[m] == b]
+            if inb.size:
+                e = inb[np.argmax(np.angle(np.exp(1j * (ang[bins[m] == b] - ang[bins[m] == b].mean()))))]
+                out.append((x[e], y[e], t[e], _TIP_SIGMA_PIXELS * inplane, 0.0, 1.0))
+        for b in np.flatnonzero(occ & ~np.roll(occ, 1)):  # ... and clockwise
+            inb = m[bins[m] == b]
+            if inb.size:
+                e = inb[np.argmin(np.angle(np.exp(1j * (ang[bins[m] == b] - ang[bins[m] == b].mean()))))]
+                out.append((x[e], y[e], t[e], _TIP_SIGMA_PIXELS * inplane, 0.0, 1.0))
     return out
 
 
 def base_samples(volumes, frame: AnatomicalFrame, myo: int) -> np.ndarray:
-    """``(k, 5)`` samples ``(x, y, t, sigma, censored)`` of the base's height in the frame's coordinates
-    (mm): the wall's top per sector of every volume, or per side of every long-axis plane (module notes)."""
+    """``(k, 6)`` samples ``(x, y, t, sigma, censored, kind)`` of the base's height in the frame's
+    coordinates (mm): the wall's top per sector of every volume, or per side of every long-axis plane
+    (kind 0), and the ends of the wall in a stack's slices that the base crosses (kind 1; module notes)."""
     rows = [row for v in volumes for row in _tops(v, myo, frame)]
-    return np.asarray(rows, float).reshape(-1, 5)
+    return np.asarray(rows, float).reshape(-1, 6)
 
 
 def pixel_count(samples: np.ndarray, volumes) -> int:
@@ -217,12 +274,13 @@ def tilt_range(samples: np.ndarray, tolerance_mm: float = TILT_TOLERANCE_MM, max
     Parameters
     ----------
     samples : (k, 5) ndarray
-        :func:`base_samples`: ``(x, y, t, sigma, censored)``; the base's height at ``(x, y)`` lies in
+        :func:`base_samples` (its first five columns ``(x, y, t, sigma, censored)``); the base's height at ``(x, y)`` lies in
         ``[t - sigma/2, t + sigma/2]``, or above ``t - sigma/2`` where censored.
     tolerance_mm : float
         Slack on every bound.
     """
-    S = np.asarray(samples, float).reshape(-1, 5)
+    S = np.asarray(samples, float)
+    S = S.reshape(-1, S.shape[-1] if S.ndim == 2 else 5)[:, :5]
     if S.shape[0] < 3:
         return None
     lo = S[:, 2] - 0.5 * S[:, 3] - tolerance_mm
@@ -262,20 +320,28 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
         censored fit of :func:`_plane_fit`; otherwise None (e.g. a single long-axis plane
         and a stack that reaches above the base nowhere).
     """
-    S = base_samples(volumes, frame, myo) if samples is None else samples
+    S = base_samples(volumes, frame, myo) if samples is None else np.asarray(samples, float)
+    if S.shape[1] == 5:  # samples without the kind column: all sector tops
+        S = np.hstack([S, np.zeros((S.shape[0], 1))])
     A, C = S[S[:, 4] == 0], S[S[:, 4] == 1]
-    if _enough(A):
+    tops = A[A[:, 5] == 0]
+    if _enough(tops):  # the wall's ends in a slice lie on one level line: they do not make it enough
+        used = A
         coef, rms = _plane_fit(A)
-    elif len(A) >= 3 and _enough(S) and pixel_count(S, volumes) == 0:
-        coef, rms = _plane_fit(A, C)
+    elif len(tops) >= 3 and _enough(S[S[:, 5] == 0]) and pixel_count(S, volumes) == 0:
+        # censored: without the wall's ends (with them the plane pivots on the top slice's level line
+        # and the midpoints of the sectors below flatten it: tilt errors 0-9.1 vs 1.1-6.8 degrees on the
+        # realistic stacks)
+        used = np.vstack([tops, C])
+        coef, rms = _plane_fit(tops, C)
     else:
         return None
     ex, ey, ez = _frame_axes(frame)
     h, alpha, beta = (float(c) for c in coef)
     normal = ez - alpha * ex - beta * ey
     return BasePlane(centre=frame.base_centre + h * ez, normal=normal / np.linalg.norm(normal),
-                     slopes=np.array([alpha, beta]), n_samples=len(S) if len(A) < 4 or not _enough(A) else len(A),
-                     pixel_samples=pixel_count(S, volumes), residual_mm=rms, tilt_range_deg=tilt_range(S))
+                     slopes=np.array([alpha, beta]), n_samples=len(used), pixel_samples=pixel_count(S, volumes),
+                     residual_mm=rms, tilt_range_deg=tilt_range(S))
 
 
 def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
