@@ -13,9 +13,14 @@ alone and with the long-axis planes (default options: what a user gets).
   ``base_normal_error_deg``: the angle between the two base normals;
 * ``base_estimate_error_deg``: the base plane estimated from the labels (the rim's start)
   against the phantom's; ``base_free``: whether the rim's tilt was fitted (long-axis planes);
-* ``converged_all``: every stage ended by its tolerance; ``stages_at_budget`` the others.
+* ``converged_all``: every stage ended by its tolerance; ``stages_at_budget`` the others;
+* with ``--shift-mm`` (breath-hold shifts of the short-axis slices, seeded by the case):
+  ``shift_error_mm``, the RMS of estimated minus true shift over the slices with wall (from the
+  short axis alone after removing the unobservable mean and trend from both, as in
+  ``bench_shifts.py``), and ``dice_3d_gauge_aligned`` (the mesh moved back by that part).
 
-Run: ``python benchmarks/bench_realistic.py [--seeds 0 1 2 3 4 5] [--base fit|none] [--sax-above-mm 16]``.
+Run: ``python benchmarks/bench_realistic.py [--seeds 0 1 2 3 4 5] [--base fit|none] [--sax-above-mm 16]
+[--shift-mm 2]``.
 """
 
 from __future__ import annotations
@@ -32,10 +37,33 @@ from meshrecon.fitting.base_plane import rim_normal
 from meshrecon.fitting.terms import cavity_volume
 from meshrecon.lv.phantoms import dense_stack, realistic_case
 
+from bench_shifts import gauge_part
+
 
 def _angle(u, v) -> float:
     c = abs(float(np.dot(u, v)) / (np.linalg.norm(u) * np.linalg.norm(v)))
     return float(np.degrees(np.arccos(min(1.0, c))))
+
+
+def _shift_scores(r, case, truth, lax: bool) -> dict:
+    """Shift error and gauge-aligned Dice of a fit of ``case`` (module notes)."""
+    if r.shifts is None:
+        return {"shift_error_mm": None, "dice_3d_gauge_aligned": None}
+    first = r.shifts["slices"][0]["input"]  # the short-axis stack is the first input
+    rows = [row for row in r.shifts["slices"] if row["input"] == first and row["shifted"]]
+    k = np.array([row["slice"] for row in rows])
+    est = np.array([row["shift_world_mm"] for row in rows])
+    true = case["shifts"][k]
+    err = est - true
+    V = r.V
+    if not lax:  # the unobservable mean and trend of the slices that moved
+        X = np.vander(k - k.mean(), 2)
+        err = err - X @ np.linalg.lstsq(X, err, rcond=None)[0]
+        V = r.V - gauge_part(case["sax"], true, k)(r.V)
+    return {"rms_true_mm": round(float(np.sqrt(np.mean(np.sum(true**2, axis=1)))), 3),
+            "shift_error_mm": round(float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), 3),
+            "shift_error_gauge": "none" if lax else "mean+trend",
+            "dice_3d_gauge_aligned": round(mesh_dice(V, r.F, truth, 2), 4)}
 
 
 def main(argv=None):
@@ -46,9 +74,11 @@ def main(argv=None):
     ap.add_argument("--sax-above-mm", type=float, default=None,
                     help="extend the short-axis stacks until a plane is this far above the base centre (default: "
                          "the phantoms' stacks, whose top plane is 6 mm below it)")
+    ap.add_argument("--shift-mm", type=float, default=0.0,
+                    help="RMS in-plane breath-hold shift of the short-axis slices (default 0: aligned)")
     args = ap.parse_args(argv)
     for seed in args.seeds:
-        case = realistic_case(seed, sax_above_mm=args.sax_above_mm)
+        case = realistic_case(seed, sax_above_mm=args.sax_above_mm, shift_mm=args.shift_mm)
         ph = case["phantom"]
         truth = dense_stack(ph, spacing=(2.0, 2.0, 2.0))
         for name, vols in (("sax", [case["sax"]]), ("sax+lax", [case["sax"]] + case["lax"])):
@@ -58,6 +88,7 @@ def main(argv=None):
             rep = r.report()
             cav = cavity_volume(r.V, r.template)[0] / 1000.0
             n_fit = rim_normal(r.V, r.template)
+            shifts = _shift_scores(r, case, truth, lax=name != "sax") if args.shift_mm > 0 else {}
             print(json.dumps({
                 "name": f"realistic/{seed}/{name}", **case["geometry"],
                 "seconds": round(sec, 2), "evaluations": rep["evaluations"],
@@ -70,7 +101,7 @@ def main(argv=None):
                 "base_normal_error_deg": round(_angle(n_fit, ph.base_normal), 2),
                 "base_estimate_error_deg": (round(_angle(r.base_plane.normal, ph.base_normal), 2)
                                             if r.base_plane is not None else None),
-                "base_free": bool(r.base_plane is not None and r.base_plane.pixel_samples > 0),
+                "base_free": bool(r.base_plane is not None and r.base_plane.pixel_samples > 0), **shifts,
             }), flush=True)
 
 

@@ -32,17 +32,19 @@ from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.lv.phantoms import breath_hold_shifts, dense_stack, end_diastole, lax_slice, sax_stack
 
 
-def _gauge_part(stack, true):
-    """The mean and linear trend of ``true`` (per-slice world shifts) along ``stack``, as a
-    function of world position: the part of the shifts a stack alone cannot reveal."""
-    n = true.shape[0]
+def gauge_part(stack, true, slices=None):
+    """The mean and linear trend of ``true`` (per-slice world shifts, one row per slice of ``slices``,
+    default every slice of ``stack``) along ``stack``, as a function of world position: the part of
+    the shifts a stack alone cannot reveal."""
     A = stack.affine
+    k = np.arange(true.shape[0]) if slices is None else np.asarray(slices, float)
+    mid = k.mean()
     step = np.linalg.norm(A[:3, 2])
-    coef = np.linalg.lstsq(np.vander(np.arange(n) - (n - 1) / 2.0, 2), true, rcond=None)[0]
+    coef = np.linalg.lstsq(np.vander(k - mid, 2), true, rcond=None)[0]
 
     def at(V):
-        k = (V - A[:3, 3]) @ (A[:3, 2] / step) / step
-        return np.vander(k - (n - 1) / 2.0, 2) @ coef
+        kv = (V - A[:3, 3]) @ (A[:3, 2] / step) / step
+        return np.vander(kv - mid, 2) @ coef
     return at
 
 
@@ -77,7 +79,7 @@ def main(argv=None):
                 if not lax:  # remove the unobservable mean and trend (see the module notes)
                     X = np.vander(np.arange(n) - (n - 1) / 2.0, 2)
                     err = err - X @ np.linalg.lstsq(X, err, rcond=None)[0]
-                    aligned = corr.V - _gauge_part(vols[0], true)(corr.V)
+                    aligned = corr.V - gauge_part(vols[0], true)(corr.V)
                 print(json.dumps({
                     "name": f"shifts/sax{n}" + ("+lax2" if lax else ""), "slices": n, "lax": lax,
                     "rms_true_mm": round(float(np.sqrt(np.mean(np.sum(true**2, axis=1)))), 3),

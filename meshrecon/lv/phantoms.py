@@ -487,7 +487,8 @@ def lax_slice(phantom: Phantom, view: str = "4ch", pixel: float = 1.5, fov: floa
     return _radial_slice(phantom, LAX_VIEWS[view], pixel, fov, noise, seed)
 
 
-def realistic_case(seed: int, lax: int | None = None, sax_above_mm: float | None = None) -> dict:
+def realistic_case(seed: int, lax: int | None = None, sax_above_mm: float | None = None,
+                   shift_mm: float = 0.0) -> dict:
     """A phantom and acquisition geometry like a real scan's, drawn from ``seed``.
 
     The base tilted 15-30 degrees from the short-axis planes towards a random azimuth, with
@@ -497,12 +498,15 @@ def realistic_case(seed: int, lax: int | None = None, sax_above_mm: float | None
     3-chamber, then planes at random angles), ``lax`` of them if given. ``sax_above_mm``: the
     stack goes on with planes at the same spacing until one is at least that far above the base
     centre (a stack planned to reach above the annulus; the planes below are the same).
+    ``shift_mm``: RMS in-plane breath-hold shift of the short-axis slices (:func:`sax_stack`,
+    seeded by ``seed``); the long-axis planes stay where their headers say.
 
     Returns
     -------
     dict
-        ``phantom``, ``sax`` (LabelVolume), ``lax`` (list of LabelVolume), and ``geometry``
-        (the drawn numbers, for reports).
+        ``phantom``, ``sax`` (LabelVolume), ``lax`` (list of LabelVolume), ``shifts`` (the
+        short-axis slices' true world shifts, :func:`breath_hold_shifts`) and ``geometry`` (the
+        drawn numbers, for reports).
     """
     rng = np.random.default_rng(int(seed) + 1000)
     ed = end_diastole()
@@ -518,7 +522,8 @@ def realistic_case(seed: int, lax: int | None = None, sax_above_mm: float | None
     tilt = float(rng.uniform(2.0, 8.0))
     extra = 0 if sax_above_mm is None else max(0, int(np.ceil((float(sax_above_mm) + 6.0) / spacing)))
     sax = sax_stack(ph, n_slices=n + extra, slice_spacing=spacing, pixel=pixel, tilt_deg=tilt, fov=140.0,
-                    top_mm=-6.0 + extra * spacing)
+                    top_mm=-6.0 + extra * spacing, shift_mm=shift_mm, seed=seed)
+    shifts = breath_hold_shifts(ph, n + extra, shift_mm, seed=seed, tilt_deg=tilt)
     k = int(rng.integers(2, 6)) if lax is None else int(lax)
     views = ["4ch", "2ch", "3ch"][: min(k, 3)]
     lax_vols = [lax_slice(ph, v, pixel=pixel) for v in views]
@@ -529,7 +534,7 @@ def realistic_case(seed: int, lax: int | None = None, sax_above_mm: float | None
     geometry = {"sax_planes": n + extra, "sax_spacing_mm": round(spacing, 2), "pixel_mm": round(pixel, 3),
                 "stack_tilt_deg": round(tilt, 2), "lax_views": views, "wall_mm": round(wall, 2),
                 "base_tilt_deg": round(ph.base_tilt_deg, 2), "notch_mm": round(ph.notch_mm, 2)}
-    return {"phantom": ph, "sax": sax, "lax": lax_vols, "geometry": geometry}
+    return {"phantom": ph, "sax": sax, "lax": lax_vols, "shifts": shifts, "geometry": geometry}
 
 
 def _radial_slice(phantom: Phantom, angle_deg: float, pixel: float, fov: float = 140.0, noise: float = 0.0,
