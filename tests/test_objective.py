@@ -126,7 +126,10 @@ def test_mesh_fit_objectives(template_small):
     for model in ("ghd", "coord"):
         obj = mesh_fit_objective(t, *target, n_modes=16, n_points=500, model=model)
         x = obj.x0() + 0.01 * np.random.default_rng(1).standard_normal(obj.size)
-        check_gradient(obj, x, name=f"fit_mesh/{model}", **FD).raise_if_failed()
+        # x is small (|x| 0.009 for ghd), so FD's relative step is 9e-10 mm: on an AVX2 machine the
+        # closest-point sums' rounding then reads as errors of 2e-6 to 8e-6 that grow as the step
+        # shrinks (1e-8: up to 5e-5), the mark of rounding, not of a wrong gradient; 1e-6 passes
+        check_gradient(obj, x, name=f"fit_mesh/{model}", **{**FD, "rel_step": 1e-6}).raise_if_failed()
 
 
 # "perturb": the start is moved by that many mm (random, seeded) before the check. At the exact
