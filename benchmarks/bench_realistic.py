@@ -11,6 +11,10 @@ alone and with the long-axis planes (default options: what a user gets).
 * ``base_tilt_true_deg`` / ``base_tilt_fit_deg``: the base plane's angle to the true long
   axis, of the phantom and of the plane through the fitted mesh's basal rim;
   ``base_normal_error_deg``: the angle between the two base normals;
+* ``rim_tilt_true_deg`` / ``rim_tilt_error_deg`` / ``rim_normal_error_deg``: the same measure
+  on both sides: the least-squares plane through the phantom's true rim (``Phantom.base_rim``,
+  the notch included, as the fitted rim's plane includes it: 2-4 degrees off the base plane by
+  itself), its tilt, and the fitted rim plane's tilt and normal against it;
 * ``base_estimate_error_deg``: the base plane estimated from the labels (the rim's start)
   against the phantom's; ``base_free``: whether the rim's tilt was fitted (long-axis planes);
 * ``converged_all``: every stage ended by its tolerance; ``stages_at_budget`` the others;
@@ -88,6 +92,8 @@ def main(argv=None):
             rep = r.report()
             cav = cavity_volume(r.V, r.template)[0] / 1000.0
             n_fit = rim_normal(r.V, r.template)
+            rim = ph.base_rim()
+            n_rim = np.linalg.svd(rim - rim.mean(axis=0))[2][-1]
             shifts = _shift_scores(r, case, truth, lax=name != "sax") if args.shift_mm > 0 else {}
             print(json.dumps({
                 "name": f"realistic/{seed}/{name}", **case["geometry"],
@@ -99,6 +105,9 @@ def main(argv=None):
                 "base_tilt_true_deg": round(_angle(ph.base_normal, ph.long_axis), 2),
                 "base_tilt_fit_deg": round(_angle(n_fit, ph.long_axis), 2),
                 "base_normal_error_deg": round(_angle(n_fit, ph.base_normal), 2),
+                "rim_tilt_true_deg": round(_angle(n_rim, ph.long_axis), 2),
+                "rim_tilt_error_deg": round(abs(_angle(n_fit, ph.long_axis) - _angle(n_rim, ph.long_axis)), 2),
+                "rim_normal_error_deg": round(_angle(n_fit, n_rim), 2),
                 "base_estimate_error_deg": (round(_angle(r.base_plane.normal, ph.base_normal), 2)
                                             if r.base_plane is not None else None),
                 "base_free": bool(r.base_plane is not None and r.base_plane.pixel_samples > 0), **shifts,

@@ -463,7 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="per-slice breath-hold shift correction (auto: on for slice stacks with 3 or more slices)")
     f.add_argument("--shift-sigma", type=float, default=None, metavar="MM",
                    help="standard deviation of the Gaussian prior on each slice shift (default: from the data, "
-                        "twice the RMS of the centroid pre-step's shifts, 0.1-5 mm)")
+                        "twice the RMS of the pre-step's shifts, 0.1-5 mm)")
     f.add_argument("--shift-lax", action="store_true", help="let long-axis slices shift too (default: the reference)")
     f.add_argument("--base", choices=BASE_MODES, default="fit",
                    help="the basal rim: fit (default; tilted and lifted to the base plane that long-axis images or "

@@ -151,3 +151,37 @@ def test_a_realistic_stack_can_reach_above_the_base():
     top = b.voxel_to_world(np.array([[(b.shape[0] - 1) / 2, (b.shape[1] - 1) / 2, b.shape[2] - 1]]))[0]
     assert (top - ph.centre) @ ph.long_axis >= 16.0 - 1.0  # the top plane's centre above the base centre
     assert not (b.labels[:, :, -1] == 2).any()  # above the annulus: no myocardium
+
+
+def test_a_realistic_stack_can_carry_breath_hold_shifts():
+    from meshrecon.lv.phantoms import realistic_case
+
+    plain, moved = realistic_case(4), realistic_case(4, shift_mm=2.0)
+    assert not plain["shifts"].any() and plain["shifts"].shape == (plain["sax"].shape[2], 3)
+    true = moved["shifts"]
+    assert np.sqrt(np.mean(np.sum(true**2, axis=1))) == pytest.approx(2.0, rel=0.6)
+    assert np.allclose(true @ moved["phantom"].long_axis, 0.0, atol=0.2 * np.abs(true).max())  # in-plane (stack tilt)
+    assert not np.array_equal(plain["sax"].labels, moved["sax"].labels)
+    assert all(np.array_equal(a.labels, b.labels) for a, b in zip(plain["lax"], moved["lax"]))  # the reference
+
+
+def test_the_true_rim_lies_on_the_base_and_its_plane_leans_with_the_notch(ed):
+    from dataclasses import replace
+
+    X = ed.to_local(ed.base_rim(90))
+    assert X.shape == (180, 3) and np.abs(X[:, 2]).max() < 1e-9  # a flat base: the rim is in its plane
+    t = replace(ed, base_tilt_deg=20.0, base_tilt_azimuth_deg=30.0)
+    rim = t.base_rim()
+    X = t.to_local(rim)
+    np.testing.assert_allclose(X[:, 2], t.base_height_at(X[:, 0], X[:, 1]), atol=1e-9)
+    for (a, b, c), part in zip((t.endo, t.epi), (X[:360], X[360:])):  # on the two spheroids
+        np.testing.assert_allclose((part[:, 0] / a) ** 2 + (part[:, 1] / b) ** 2 + ((part[:, 2] + t.base_height) / c) ** 2,
+                                   1.0, atol=1e-9)
+
+    def lean(ph):
+        P = ph.base_rim()
+        n = np.linalg.svd(P - P.mean(axis=0))[2][-1]
+        return np.degrees(np.arccos(min(1.0, abs(n @ ph.base_normal))))
+
+    assert lean(t) < 0.2  # without a notch the rim's plane is the base plane
+    assert 1.5 < lean(replace(t, notch_mm=6.0, notch_azimuth_deg=45.0)) < 6.0  # a notch leans it

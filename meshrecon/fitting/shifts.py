@@ -12,14 +12,21 @@ the slice's own in-plane axes):
   stack have mean zero (the pose carries the common translation).
 * **prior**: a Gaussian on every shift, ``sigma`` mm (:class:`~meshrecon.fitting.objective.ShiftPriorTerm`).
   Unless given, ``sigma`` comes from the data (empirical Bayes): twice the RMS of the
-  centroid pre-step's shifts, clipped to 0.1-5 mm. An aligned stack (pre-step shifts of a
-  few hundredths of a mm) then holds its slices in place, so that the shape's own
+  pre-step's shifts (of the slices it trusts), clipped to 0.1-5 mm. An aligned stack (pre-step
+  shifts of a few hundredths of a mm) then holds its slices in place, so that the shape's own
   residual is not absorbed by spurious shifts, while a misregistered one lets them move.
-* **initialisation** (before the joint optimisation): the per-slice myocardium
-  centroids of a stack are fitted by a smooth curve along the stack axis (a line, or a
-  parabola from six slices on) by iteratively reweighted least squares; a slice's
-  initial shift is its centroid's in-plane offset from the curve. This is the classical
-  centroid-alignment pre-step; the joint fit then refines it against the shape.
+* **initialisation** (before the joint optimisation): the per-slice centres of a stack are
+  fitted by a smooth curve along the stack axis (a line, or a parabola from six trusted slices
+  on) by iteratively reweighted least squares; a slice's initial shift is its centre's in-plane
+  offset from the curve. This is the classical centroid-alignment pre-step, with one change: a
+  slice's centre is that of the circle through its wall (:func:`~meshrecon.fitting.align.slice_ring`),
+  trusted only where the wall goes half round it and is not a sliver
+  (:func:`~meshrecon.fitting.align.trusted_rings`); other slices start at 0. A tilted base cuts
+  the basal slices into crescents and, above it, slivers of wall, whose centroids lean by
+  several mm with no shift at all: on the realistic phantoms' stacks continued above the base
+  the centroids read 3.8 mm RMS of shifts into an aligned stack, the prior widened to 5 mm and
+  the 3-D Dice fell to 0.82 (0.97 with the circles). The joint fit then refines the start
+  against the shape.
 * **schedule**: shifts are held at their initial values in the similarity stage and
   optimised with the shape in every later stage.
 """
@@ -41,7 +48,7 @@ __all__ = ["ShiftModel", "slice_axes", "SHIFT_PRIOR_WEIGHT", "SIGMA_RANGE_MM", "
 #: order 0.01-0.1 near a good fit): a shift of one sigma costs half of it.
 SHIFT_PRIOR_WEIGHT = 1e-4
 #: Range of the prior's standard deviation chosen from the data (mm), and its factor over
-#: the centroid pre-step's RMS shift (which underestimates the truth: the curve absorbs some).
+#: the pre-step's RMS shift (which underestimates the truth: the curve absorbs some).
 SIGMA_RANGE_MM = (0.1, 5.0)
 SIGMA_FACTOR = 2.0
 
@@ -187,7 +194,7 @@ class ShiftModel:
             pool = measured if measured.any() else movable
             rms = float(np.sqrt(np.mean(np.sum(init[pool] ** 2, axis=1))))
             sigma = float(np.clip(SIGMA_FACTOR * rms, *SIGMA_RANGE_MM))
-            source = f"data: {SIGMA_FACTOR:g} x {rms:.3f} mm RMS of the centroid pre-step, clipped to " \
+            source = f"data: {SIGMA_FACTOR:g} x {rms:.3f} mm RMS of the pre-step (circle centres), clipped to " \
                      f"{SIGMA_RANGE_MM[0]:g}-{SIGMA_RANGE_MM[1]:g} mm"
         return cls(axes=axes, shifted=movable, groups=groups, gauge=gauge, shifts=init.copy(), initial=init.copy(),
                    sigma_mm=sigma, sigma_source=source, slices=tuple(samples.slices), sources=tuple(samples.sources),

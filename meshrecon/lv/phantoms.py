@@ -105,6 +105,24 @@ class Phantom:
             z = z - self.notch_mm * np.exp(-0.5 * (d / self.notch_width_deg) ** 2)
         return z
 
+    def base_rim(self, n: int = 360) -> np.ndarray:
+        """World points ``(2 n, 3)`` of the wall's basal rim, notch included: where the endocardial and
+        epicardial spheroids meet the base surface, at ``n`` equal angles each.
+
+        The least-squares plane through them is what :func:`meshrecon.fitting.base_plane.rim_normal`
+        measures on a fitted mesh; with a notch it leans 2-4 degrees from :attr:`base_normal`.
+        """
+        phi = np.linspace(0.0, 2.0 * np.pi, int(n), endpoint=False)
+        out = []
+        for a, b, c in (self.endo, self.epi):
+            f = np.ones_like(phi)
+            for _ in range(20):  # the spheroid's section at the base's height there: a fixed point
+                z = self.base_height_at(f * a * np.cos(phi), f * b * np.sin(phi))
+                f = np.sqrt(np.clip(1.0 - ((z + self.base_height) / c) ** 2, 0.0, 1.0))
+            x, y = f * a * np.cos(phi), f * b * np.sin(phi)
+            out.append(np.stack([x, y, self.base_height_at(x, y)], axis=1))
+        return self.to_world(np.vstack(out))
+
     @property
     def base_normal(self) -> np.ndarray:
         """World unit normal of the tilted base plane (towards the base; the notch aside)."""
