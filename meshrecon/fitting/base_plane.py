@@ -20,8 +20,9 @@ largest axial coordinate) is one sample of the base's height there:
   slice's height, to a few pixels (:func:`_crossings`, kind 1). A stack that reaches above
   the base has one or more such slices at different heights: together they fix the tilt
   (on the realistic stacks continued 16 mm above the base, the range of allowed tilts is
-  5.5-15 degrees wide, 9-22.5 by the sector tops alone; estimate errors 1.5-4.1 degrees, 0.8-5.7
-  by the sector tops).
+  5.5-15 degrees wide, 9-22.5 by the sector tops alone; the estimate itself hardly changes: errors
+  1.5-4.1 degrees, mean 3.0, against 0.8-5.7, mean 3.0, by the sector tops; the same with 20 %
+  label noise on the boundary).
   One crossing slice (a stack that stops below the base) gives one level line, which does not.
 
 A weighted least-squares plane ``t = h + alpha x + beta y`` (axial height over the frame's
