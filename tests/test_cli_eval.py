@@ -55,15 +55,15 @@ def test_baselines_from_the_command_line(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_benchmark_writes_markdown_and_csv(tmp_path, capsys):
-    methods = ["Interp+MC", "Interp+MC+SM", "Coord+DVS", "GHD+DVS", "GHD+DVS (vertex)"]  # (face: as vertex, slower)
+    # the quadrature rows (36 and 30 s here with 4-wide vectors) are left out: their fits, with this
+    # schedule and on this case, are test_fit_quadratures' (converged, Dice against the signed distance)
+    methods = ["Interp+MC", "Interp+MC+SM", "Coord+DVS", "GHD+DVS"]
     assert main(["benchmark", "--cases", "sparse-5", "--quiet", "--out", str(tmp_path / "b"), "--methods", *methods]) == 0
     md = (tmp_path / "b" / "comparison.md").read_text()
     with (tmp_path / "b" / "comparison.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [r["method"] for r in rows] == methods
     assert [r["converged"] for r in rows[:2]] == ["", ""] and rows[3]["converged"] == "yes"
-    vertex = rows[4]  # the paper's vertex quadrature (eq. 3) fits too
-    assert float(vertex["dice_3d"]) >= 0.95 and vertex["converged"] in ("yes", "no")
     ghd = next(r for r in rows if r["method"] == "GHD+DVS")
     sm = next(r for r in rows if r["method"] == "Interp+MC+SM")
     assert float(ghd["dice_3d"]) >= float(sm["dice_3d"]) + 0.05 and float(ghd["gar"]) >= 0.9
