@@ -210,16 +210,13 @@ def _crossings(x, y, t, k, inplane):
         if occ.all() or not occ.any():
             continue
         m = np.flatnonzero(k == j)
-        ang = np.arctan2(y[m], x[m])
-        for b in np.flatnonzero(occ & ~np.roll(occ, -1)):  # the arc ends at bin b, counter-clockwise
-            inb = m[bins[m] == b]
-            if inb.size:
-                e = inb[np.argmax(np.angle(np.exp(1j * (ang[bins[m] == b] - ang[bins[m] == b].mean()))))]
-                out.append((x[e], y[e], t[e], _TIP_SIGMA_PIXELS * inplane, 0.0, 1.0))
-        for b in np.flatnonzero(occ & ~np.roll(occ, 1)):  # ... and clockwise
-            inb = m[bins[m] == b]
-            if inb.size:
-                e = inb[np.argmin(np.angle(np.exp(1j * (ang[bins[m] == b] - ang[bins[m] == b].mean()))))]
+        ends = [(b, 1.0) for b in np.flatnonzero(occ & ~np.roll(occ, -1))]  # the arc ends counter-clockwise at b
+        ends += [(b, -1.0) for b in np.flatnonzero(occ & ~np.roll(occ, 1))]  # ... or clockwise
+        for b, side in ends:
+            sel = m[bins[m] == b]
+            if sel.size:
+                a = np.arctan2(y[sel], x[sel])
+                e = sel[np.argmax(side * np.angle(np.exp(1j * (a - a.mean()))))]  # the last pixel that way
                 out.append((x[e], y[e], t[e], _TIP_SIGMA_PIXELS * inplane, 0.0, 1.0))
     return out
 
@@ -274,7 +271,7 @@ def tilt_range(samples: np.ndarray, tolerance_mm: float = TILT_TOLERANCE_MM, max
 
     Parameters
     ----------
-    samples : (k, 5) ndarray
+    samples : (k, 5) or (k, 6) ndarray
         :func:`base_samples` (its first five columns ``(x, y, t, sigma, censored)``); the base's height at ``(x, y)`` lies in
         ``[t - sigma/2, t + sigma/2]``, or above ``t - sigma/2`` where censored.
     tolerance_mm : float
