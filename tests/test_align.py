@@ -62,18 +62,18 @@ def test_too_few_voxels():
 
 
 def test_a_crescent_keeps_its_circle_centre():
-    from meshrecon.fitting.align import slice_centre
+    from meshrecon.fitting.align import slice_ring
 
     e1, e2 = np.eye(3)[0], np.eye(3)[1]
     rng = np.random.default_rng(0)
     phi = rng.uniform(-0.6 * np.pi, 0.6 * np.pi, 800)  # 216 degrees of wall: what a tilted base leaves
     r = rng.uniform(25.0, 33.0, 800)
     wall = np.stack([10 + r * np.cos(phi), -4 + r * np.sin(phi), np.full(800, 7.0)], axis=1)
-    c = slice_centre(wall, wall, e1, e2)
+    c = slice_ring(wall, wall, e1, e2)[0]
     assert np.linalg.norm(c[:2] - [10.0, -4.0]) < 1.5 and c[2] == pytest.approx(7.0)  # Kasa: 0.8 here
     assert np.linalg.norm(wall.mean(axis=0)[:2] - [10.0, -4.0]) > 8  # where the centroid would put it
     strip = np.stack([np.linspace(0, 40, 50), np.zeros(50), np.zeros(50)], axis=1)  # no circle: the centroid
-    np.testing.assert_allclose(slice_centre(strip, strip, e1, e2), strip.mean(axis=0))
+    np.testing.assert_allclose(slice_ring(strip, strip, e1, e2)[0], strip.mean(axis=0))
 
 
 def test_ring_coverage_tells_rings_crescents_and_slivers_apart():

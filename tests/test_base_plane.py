@@ -112,6 +112,16 @@ def test_a_stack_above_the_base_shows_its_tilt_where_the_wall_ends():
     assert _angle(plane.normal, ph.base_normal) < 5.0  # 3.9; 3.2 without them (by the sector tops alone)
 
 
+def test_samples_without_the_kind_column_are_sector_tops(case):
+    vols = [case["sax"]] + case["lax"]
+    frame = anatomical_frame(vols, 2, 1, 3)
+    S = base_samples(vols, frame, 2)
+    tops = S[S[:, 5] == 0]
+    old, new = base_plane(vols, frame, 2, tops[:, :5]), base_plane(vols, frame, 2, tops)
+    np.testing.assert_allclose(old.normal, new.normal, atol=1e-12)
+    assert old.n_samples == new.n_samples and old.tilt_range_deg == new.tilt_range_deg
+
+
 def test_tilt_range_is_what_the_samples_allow():
     rng = np.random.default_rng(3)
     x, y = rng.uniform(-30, 30, (2, 40))

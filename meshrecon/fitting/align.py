@@ -4,7 +4,7 @@ From the labels (paper section 3.1):
 
 * long axis: for a sparse stack (three or more planes with myocardium, slice spacing at
   least twice the pixel size) the line through the per-slice centres of the wall (a circle
-  fitted to each slice's myocardium pixels; see :func:`slice_centre`); otherwise the
+  fitted to each slice's myocardium pixels; see :func:`slice_ring`); otherwise the
   principal axis of the cavity (or myocardium) points;
 * apex/base sense: the apex is the end whose myocardium lies near the axis (the apical cap),
   the base the end where it lies on the wall (a ring, or the crescent a tilted base leaves);
@@ -32,8 +32,8 @@ from ..ghd.rotation import quaternion_from_matrix
 from ..dvs.sampling import slice_axis
 from ..lv.template import AnatomicalFrame, Template
 
-__all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose", "slice_centre", "slice_ring", "trusted_rings", "RING_SECTORS",
-           "RING_MIN_COVERAGE", "RING_MIN_SHARE"]
+__all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose", "slice_ring", "trusted_rings", "RING_SECTORS", "RING_MIN_COVERAGE",
+           "RING_MIN_SHARE"]
 
 
 #: How much nearer the axis (as a fraction of the myocardium's mean distance from it) one end's
@@ -110,13 +110,8 @@ def trusted_rings(coverage, wall_pixels) -> np.ndarray:
     return (coverage >= RING_MIN_COVERAGE) & (n >= RING_MIN_SHARE * np.median(n))
 
 
-def slice_centre(P, wall, e1, e2):
-    """The centre of :func:`slice_ring` alone."""
-    return slice_ring(P, wall, e1, e2)[0]
-
-
 def _stack_axis(volumes, values):
-    """Line through the per-slice centres (:func:`slice_centre`) of the sparsest multi-slice stack,
+    """Line through the per-slice centres (:func:`slice_ring`, trusted ones) of the sparsest multi-slice stack,
     or None; ``values[0]`` is the myocardium."""
     best = None
     for v in volumes:
