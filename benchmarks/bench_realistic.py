@@ -37,7 +37,7 @@ import numpy as np
 
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, fit_labels
-from meshrecon.fitting.base_plane import rim_normal
+from meshrecon.fitting.base_plane import plane_normal, rim_normal
 from meshrecon.fitting.terms import cavity_volume
 from meshrecon.lv.phantoms import dense_stack, realistic_case
 
@@ -92,8 +92,7 @@ def main(argv=None):
             rep = r.report()
             cav = cavity_volume(r.V, r.template)[0] / 1000.0
             n_fit = rim_normal(r.V, r.template)
-            rim = ph.base_rim()
-            n_rim = np.linalg.svd(rim - rim.mean(axis=0))[2][-1]
+            n_rim = plane_normal(ph.base_rim())
             shifts = _shift_scores(r, case, truth, lax=name != "sax") if args.shift_mm > 0 else {}
             print(json.dumps({
                 "name": f"realistic/{seed}/{name}", **case["geometry"],

@@ -178,9 +178,10 @@ def test_the_true_rim_lies_on_the_base_and_its_plane_leans_with_the_notch(ed):
         np.testing.assert_allclose((part[:, 0] / a) ** 2 + (part[:, 1] / b) ** 2 + ((part[:, 2] + t.base_height) / c) ** 2,
                                    1.0, atol=1e-9)
 
+    from meshrecon.fitting.base_plane import plane_normal
+
     def lean(ph):
-        P = ph.base_rim()
-        n = np.linalg.svd(P - P.mean(axis=0))[2][-1]
+        n = plane_normal(ph.base_rim())
         return np.degrees(np.arccos(min(1.0, abs(n @ ph.base_normal))))
 
     assert lean(t) < 0.2  # without a notch the rim's plane is the base plane

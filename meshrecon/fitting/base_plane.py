@@ -64,7 +64,7 @@ from ..dvs.sampling import slice_axis
 from ..lv.template import REGION_BASE, AnatomicalFrame, Template
 
 __all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "tilt_range", "TILT_TOLERANCE_MM",
-           "TILT_RANGE_WARN_DEG", "on_base_plane", "base_field", "rim_vertices", "rim_radius", "initial_lift", "rim_normal", "base_summary", "BASE_MODES", "TAPER",
+           "TILT_RANGE_WARN_DEG", "on_base_plane", "base_field", "rim_vertices", "rim_radius", "initial_lift", "plane_normal", "rim_normal", "base_summary", "BASE_MODES", "TAPER",
            "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT"]
 
 #: ``fit``: the base block is free in every GHD stage (started from :func:`base_plane`);
@@ -405,10 +405,15 @@ def initial_lift(template: Template, plane: BasePlane | None) -> np.ndarray:
     return np.array([0.0, plane.slopes[0] * R, plane.slopes[1] * R])
 
 
+def plane_normal(P) -> np.ndarray:
+    """Unit normal (sign arbitrary) of the least-squares plane through the points ``P`` ``(n, 3)``."""
+    P = np.asarray(P, float)
+    return np.linalg.svd(P - P.mean(axis=0))[2][-1]
+
+
 def rim_normal(V, template: Template) -> np.ndarray:
     """Unit normal (sign arbitrary) of the least-squares plane through the basal rim's vertices of ``V``."""
-    P = np.asarray(V, float)[rim_vertices(template)]
-    return np.linalg.svd(P - P.mean(axis=0))[2][-1]
+    return plane_normal(np.asarray(V, float)[rim_vertices(template)])
 
 
 def base_summary(result) -> dict | None:

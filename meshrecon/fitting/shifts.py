@@ -69,7 +69,7 @@ def slice_axes(volumes, slices) -> np.ndarray:
     return out
 
 
-def _centroid_line_shifts(C, h, axes, trusted=None):
+def _centre_curve_shifts(C, h, axes, trusted=None):
     """Initial shifts of a stack's slices: their centres' in-plane offsets from a smooth curve.
 
     ``C`` (k, 3) are the slices' centres (world), ``h`` (k,) their heights along the stack,
@@ -178,10 +178,11 @@ class ShiftModel:
                 ijm = v.indices_of(options.myo)
                 Wm = v.voxel_to_world(ijm.astype(np.float64))
                 k = members - base[i]
-                rings = [slice_ring(W[ijk[:, ax] == kk], Wm[ijm[:, ax] == kk], *axes[s]) for kk, s in zip(k, members)]
+                walls = [Wm[ijm[:, ax] == kk] for kk in k]
+                rings = [slice_ring(W[ijk[:, ax] == kk], wall, *axes[s]) for kk, wall, s in zip(k, walls, members)]
                 C = np.array([c for c, _ in rings])
-                trusted = trusted_rings([cov for _, cov in rings], [np.sum(ijm[:, ax] == kk) for kk in k])
-                init[members] = _centroid_line_shifts(C, heights[members], axes[members], trusted)
+                trusted = trusted_rings([cov for _, cov in rings], [len(wall) for wall in walls])
+                init[members] = _centre_curve_shifts(C, heights[members], axes[members], trusted)
                 measured[members] = trusted
         if not reference.any():
             for grp in np.unique(groups[groups >= 0]):
