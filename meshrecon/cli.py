@@ -367,6 +367,14 @@ def _fit_template(folder):
 def _cmd_benchmark(args) -> int:
     from .evaluation.comparison import comparison_rows, rows_to_markdown, write_table
 
+    if args.real is not None:
+        from .evaluation.real import run_real_benchmark
+
+        for row in run_real_benchmark(args.real, args.real_cases, ablations=not args.no_ablations,
+                                      shift_rms=tuple(args.shift_rms), seeds=tuple(args.seeds)):
+            print(json.dumps(row), flush=True)
+        return 0
+
     def show(r):
         if not args.quiet:
             conv = {"yes": "", "no": "  (a stage stopped at its budget)"}.get(r["converged"], "")
@@ -588,6 +596,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rows to run (default: all; the paper's quadratures are 'GHD+DVS (vertex)' and "
                         "'GHD+DVS (face)')")
     m.add_argument("--quiet", action="store_true")
+    m.add_argument("--real", metavar="DIR", default=None,
+                   help="instead, the real-anatomy benchmark of DIR/cases.json (as benchmarks/bench_real.py): one JSON "
+                        "line per fit, ablation, ED/ES pair and shifted stack")
+    m.add_argument("--real-cases", nargs="+", default=None, metavar="NAME", help="with --real: these cases only")
+    m.add_argument("--no-ablations", action="store_true", help="with --real: the defaults and --shifts none only")
+    m.add_argument("--shift-rms", nargs="*", type=float, default=[1.0, 2.0, 4.0], metavar="MM",
+                   help="with --real: RMS of the synthetic breath-hold shifts (none given: no shifted stacks)")
+    m.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="with --real: seeds of the shifts")
     m.set_defaults(func=_cmd_benchmark)
     return p
 

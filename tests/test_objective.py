@@ -112,6 +112,11 @@ def test_priors_and_smoothness(pre, template_small, rng):
     assert v == 0.0 and not cot["modes"].any()  # the constant mode carries no prior
     _check_term(ShiftPriorTerm(3.0, 0.01), {"shifts": rng.standard_normal(10)}, "shift_prior", key="shifts")
     assert ShiftPriorTerm(3.0, 1.0)({"shifts": np.array([3.0, 0.0])})[0] == pytest.approx(1.0)  # one sigma: weight
+    # about a measured centre, a width per entry (the plane crossings' slices)
+    centre, sig = rng.standard_normal(10), 0.5 + rng.random(10)
+    _check_term(ShiftPriorTerm(sig, 0.01, centre), {"shifts": rng.standard_normal(10)}, "shift_prior_centred", key="shifts")
+    assert ShiftPriorTerm(np.array([0.5, 2.0]), 1.0, np.array([1.0, 1.0]))(
+        {"shifts": np.array([1.5, 3.0])})[0] == pytest.approx(2.0)  # one sigma each
     _check_term(BasePriorTerm(np.array([1.0, -2.0, 0.5]), 10.0, 0.01), {"base": rng.standard_normal(3)}, "base_prior",
                 key="base")
     assert BasePriorTerm(np.zeros(3), 10.0, 0.01)({"base": np.array([0.0, 10.0, 0.0])})[0] == pytest.approx(0.01)

@@ -16,8 +16,9 @@ from meshrecon.lv.phantoms import breath_hold_shifts, lax_slice, sax_stack
 from _cli import entries, mk, one_line_error
 
 
-def _detrended(e):
-    X = np.vander(np.arange(e.shape[0]) - (e.shape[0] - 1) / 2.0, 2)
+def _detrended(e, deg=3):
+    """``e`` less its polynomial of degree ``deg`` along the stack (what a stack alone cannot show)."""
+    X = np.vander(np.arange(e.shape[0]) - (e.shape[0] - 1) / 2.0, deg + 1)
     return e - X @ np.linalg.lstsq(X, e, rcond=None)[0]
 
 
@@ -54,22 +55,43 @@ def test_initial_shifts_from_the_centroid_curve(ed):
     assert "no long-axis reference" in m.notes[0]
 
 
-def test_prior_width_from_the_centroid_pre_step(ed):
-    """An aligned stack holds its slices (a narrow prior); a misregistered one lets them move."""
-    from meshrecon.fitting.shifts import SIGMA_FACTOR, SIGMA_RANGE_MM
+def test_auto_on_a_stack_alone_only_where_the_centres_stray(ed):
+    """An aligned stack alone is left alone (its centres follow a smooth curve: anatomy); a misregistered
+    one is corrected, with the stack-alone prior; a given width is kept."""
+    from meshrecon.fitting.shifts import DETECT_MM, STACK_ALONE_SIGMA_MM
 
-    def model(rms, **kw):
+    def model(rms, mode="auto", **kw):
         vols = [sax_stack(ed, n_slices=9, slice_spacing=9.0, shift_mm=rms, seed=3)]
-        return ShiftModel.build(vols, sample_labels(vols, 2), FitOptions(myo=2, shifts="inplane", **kw))
+        notes = []
+        m = ShiftModel.build(vols, sample_labels(vols, 2), FitOptions(myo=2, shifts=mode, **kw), notes=notes)
+        return m, notes
 
-    aligned, moved = model(0.0), model(2.0)
-    assert aligned.sigma_mm < 0.3 and aligned.sigma_source.startswith("data:")
-    pre = np.sqrt(np.mean(np.sum(moved.initial[moved.shifted] ** 2, axis=1)))
-    assert moved.sigma_mm == pytest.approx(np.clip(SIGMA_FACTOR * pre, *SIGMA_RANGE_MM)) and moved.sigma_mm > 1.0
-    given = model(2.0, shift_sigma_mm=0.7)
+    aligned, notes = model(0.0)
+    assert aligned is None and "shifts: auto: off" in notes[0]
+    moved, _ = model(2.0)
+    assert moved is not None and moved.sigma_mm == STACK_ALONE_SIGMA_MM
+    assert moved.evidence["stray_mm"] > DETECT_MM
+    forced, _ = model(0.0, "inplane")
+    assert forced is not None and forced.evidence["stray_mm"] < DETECT_MM
+    given, _ = model(2.0, shift_sigma_mm=0.7)
     assert given.sigma_mm == 0.7 and given.sigma_source == "given"
-    assert model(0.0).report(sample_labels([sax_stack(ed, n_slices=9, slice_spacing=9.0)], 2))["sigma_source"] \
-        .startswith("data:")
+
+
+def test_with_long_axis_planes_the_crossings_start_and_hold_the_shifts(ed):
+    from meshrecon.fitting.shifts import CROSSING_SIGMA_MM
+
+    n, rms = 9, 2.0
+    vols = [sax_stack(ed, n_slices=n, slice_spacing=9.0, shift_mm=rms, seed=3), lax_slice(ed, "4ch"),
+            lax_slice(ed, "2ch")]
+    m = ShiftModel.build(vols, sample_labels(vols, 2), FitOptions(myo=2, cavity=1))
+    true = breath_hold_shifts(ed, n, rms, seed=3)
+    start = (m.initial[:, :1] * m.axes[:, 0] + m.initial[:, 1:] * m.axes[:, 1])[:n]
+    crossed = m.slice_sigma[:n] == CROSSING_SIGMA_MM
+    assert crossed.sum() >= 5 and m.evidence["method"] == "plane crossings"
+    err = np.sqrt(np.mean(np.sum((start - true)[crossed] ** 2, axis=1)))
+    assert err < 0.6, err  # from the images alone, before any fit
+    np.testing.assert_allclose(m.centre, m.initial)
+    assert m.sigma_source.startswith("plane crossings")
 
 
 @pytest.mark.parametrize("seed", [0, 2])
@@ -83,7 +105,7 @@ def test_a_tilted_base_is_not_taken_for_misregistration(seed):
     vol = realistic_case(seed, sax_above_mm=16.0)["sax"]
     m = ShiftModel.build([vol], sample_labels([vol], 2), FitOptions(myo=2, cavity=1, shifts="inplane"))
     pre = np.sqrt(np.mean(np.sum(m.initial[m.shifted] ** 2, axis=1)))
-    assert pre < 1.0 and m.sigma_mm < 2.0, (pre, m.sigma_mm)
+    assert pre < 1.0 and m.sigma_mm <= 1.0, (pre, m.sigma_mm)
     assert np.abs(m.initial[m.shifted]).max() < 2.5
 
 
@@ -93,7 +115,7 @@ def test_a_stack_above_a_tilted_base_fits_with_automatic_shifts():
 
     case = realistic_case(2, sax_above_mm=16.0)
     r = fit_labels([case["sax"]], FitOptions(myo=2, cavity=1, rv=3))
-    assert r.report()["shifts"]["sigma_mm"] < 1.0
+    assert r.shifts is None or r.shifts["sigma_mm"] <= 1.0
     assert mesh_dice(r.V, r.F, dense_stack(case["phantom"], spacing=(2.0, 2.0, 2.0)), 2) > 0.95  # 0.969; 0.82 before
 
 
@@ -102,7 +124,7 @@ def test_correction_does_no_harm_on_an_aligned_stack(ed, truth):
     vols = [sax_stack(ed, n_slices=9, slice_spacing=9.0), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
     plain = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts="none"))
     corr = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts="inplane"))
-    assert corr.shifts["rms_mm"] < 0.1, corr.shifts["rms_mm"]
+    assert corr.shifts["rms_mm"] < 0.15, corr.shifts["rms_mm"]  # 0.118: the crossings read a twelfth of a pixel
     assert mesh_dice(corr.V, corr.F, truth, 2) > mesh_dice(plain.V, plain.F, truth, 2) - 0.003
 
 

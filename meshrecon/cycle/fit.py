@@ -40,7 +40,7 @@ from .joint import CycleIncompressibilityTerm, CycleObjective, CycleVolumeBand, 
 from .segments import segmental_analysis
 from .strain import global_strains, wall_lengths
 
-__all__ = ["WARM_STAGES", "JOINT_STAGE", "JOINT_SMOOTHNESS", "ED_FIRST_FRAME_TOLERANCE",
+__all__ = ["WARM_STAGES", "JOINT_STAGE", "JOINT_SMOOTHNESS", "ED_FIRST_FRAME_TOLERANCE", "FAR_FRAME_LOSS_RATIO",
            "CycleResult", "fit_cycle"]
 
 #: ECG-gated cine starts at the R wave, so frame 0 is end-diastole unless another frame's fitted
@@ -65,6 +65,12 @@ PROBE_POINTS = 4000
 JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 8, pose=True)
 #: Default weight of the temporal smoothness in the joint refinement.
 JOINT_SMOOTHNESS = 3e-3
+#: A warm-started frame whose loss ends above this multiple of the previous frame's final loss did not reach
+#: its labels (its start was too far: frames far apart in the motion, e.g. a file with ED and ES only): it is
+#: fitted again cold, the whole continuation from the template, and the better of the two kept. Neighbouring
+#: frames of a cine end within 0.8-1.25 times each other's loss; a warm start a third of a cycle away
+#: (ED to ES) ended at 2-3 times.
+FAR_FRAME_LOSS_RATIO = 1.5
 
 
 @dataclass
@@ -209,6 +215,33 @@ def _warm_state(setup, candidates):
     return best[1]
 
 
+def _reach_far_frame(setup, state, stages, previous, volumes, options, frame, previous_frame):
+    """A warm frame that ended far above the previous frame's loss (:data:`FAR_FRAME_LOSS_RATIO`) is fitted
+    again cold; the better of the two on the warm stage's objective is kept, with a warning."""
+    ref, mine = previous[2][-1]["loss_end"], stages[-1]["loss_end"]
+    if not (ref and mine > FAR_FRAME_LOSS_RATIO * ref):
+        return setup, state, stages
+    cold_setup = fit_setup(volumes, options, pre=setup.pre)
+    cold_state = initial_state(cold_setup)
+    cold_stages = run_stages(cold_setup, cold_state, cold_setup.options.stages)
+    # both on the warm stage's objective (same points, band and incompressibility)
+    lift = None if cold_state.base is None else cold_state.base.lift
+    params = GHDParams(cold_state.modes.phi, cold_state.pose.q, cold_state.pose.s, cold_state.pose.t)
+    values = []
+    for st in (state, initial_state(setup, params, lift)):
+        prob = stage_problem(setup, 0, setup.options.stages[-1], st)
+        values.append(float(prob.objective.evaluate(prob.objective.x0())[0]))
+    why = (f"its warm start from frame {previous_frame} ended at {mine / ref:.1f} times that frame's "
+           f"loss (frames far apart in the motion); fitted again from the template")
+    if values[1] < values[0]:
+        cold_setup.warnings.append(why + f": kept (objective {values[1]:.4f} against {values[0]:.4f} warm)")
+        for rec in cold_stages:
+            rec["cold_refit"] = True
+        return cold_setup, cold_state, cold_stages
+    setup.warnings.append(why + f": the warm fit kept (objective {values[0]:.4f} against {values[1]:.4f} cold)")
+    return setup, state, stages
+
+
 def _peak(x) -> float:
     x = np.asarray(x, float)
     if not np.isfinite(x).any():
@@ -333,6 +366,9 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
         pre = setup.pre
         state = initial_state(setup) if starts is None else _warm_state(setup, starts)
         stages = run_stages(setup, state, setup.options.stages)
+        if starts is not None:
+            setup, state, stages = _reach_far_frame(setup, state, stages, fits[-1], [v[f] for v in views], options,
+                                                    f, frames[k - 1])
         fits.append([setup, state, stages, time.perf_counter() - t_frame])
         history.append((GHDParams(state.modes.phi.copy(), state.pose.q.copy(), state.pose.s, state.pose.t.copy()),
                         state.base.lift.copy() if state.base is not None else None))

@@ -279,9 +279,9 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
     if pre.basis.n_modes < options.modes:
         warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
                         f"supports {pre.basis.n_modes}; using {pre.basis.n_modes}")
-    shift_model = ShiftModel.build(volumes, samples, options)
-    if shift_model is not None:
-        warnings += shift_model.notes
+    shift_notes = []
+    shift_model = ShiftModel.build(volumes, samples, options, notes=shift_notes)
+    warnings += shift_notes
     return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model, plane, field, prior, shown,
                     capacity)
 

@@ -164,20 +164,24 @@ class ModePriorTerm:
 
 @dataclass(frozen=True)
 class ShiftPriorTerm:
-    """Gaussian prior on the slice shifts: ``weight * sum_s |d_s|^2 / sigma^2`` (``d_s`` in mm).
+    """Gaussian prior on the slice shifts: ``weight * sum_j (x_j - c_j)^2 / sigma_j^2`` (mm).
 
-    The negative log of independent normal shifts of standard deviation ``sigma``, up to the
-    factor ``2 weight`` that puts it on the scale of the (dimensionless) Dice loss.
+    The negative log of independent normal shifts of standard deviation ``sigma`` about
+    ``centre`` (default 0: the header's position), up to the factor ``2 weight`` that puts it
+    on the scale of the (dimensionless) Dice loss. ``sigma_mm`` and ``centre`` are scalars or
+    one value per entry of the shifts block (two per shifted slice): a slice whose shift the
+    plane crossings measured is held near that measurement (:mod:`meshrecon.fitting.crossings`).
     """
 
-    sigma_mm: float
+    sigma_mm: object
     weight: float
+    centre: object = 0.0
     reads = ("shifts",)
 
     def __call__(self, state):
-        x = state["shifts"]
-        k = self.weight / self.sigma_mm**2
-        return k * float(x @ x), {"shifts": 2.0 * k * x}
+        d = state["shifts"] - np.asarray(self.centre, float)
+        k = self.weight / np.asarray(self.sigma_mm, float) ** 2
+        return float(np.sum(k * d * d)), {"shifts": 2.0 * k * d}
 
 
 @dataclass(frozen=True)

@@ -8,25 +8,25 @@ the slice's own in-plane axes):
 * **which slices move**: the slices with myocardium of every stack (an input with two or
   more planes); single-slice inputs (long-axis images) are the reference and stay where
   their headers say, unless ``shift_lax``. Slices without myocardium get no shift.
-* **gauge**: with a reference, nothing more is needed; without one, the shifts of each
-  stack have mean zero (the pose carries the common translation).
-* **prior**: a Gaussian on every shift, ``sigma`` mm (:class:`~meshrecon.fitting.objective.ShiftPriorTerm`).
-  Unless given, ``sigma`` comes from the data (empirical Bayes): twice the RMS of the
-  pre-step's shifts (of the slices it trusts), clipped to 0.1-5 mm. An aligned stack (pre-step
-  shifts of a few hundredths of a mm) then holds its slices in place, so that the shape's own
-  residual is not absorbed by spurious shifts, while a misregistered one lets them move.
-* **initialisation** (before the joint optimisation): the per-slice centres of a stack are
-  fitted by a smooth curve along the stack axis (a line, or a parabola from six trusted slices
-  on) by iteratively reweighted least squares; a slice's initial shift is its centre's in-plane
-  offset from the curve. This is the classical centroid-alignment pre-step, with one change: a
-  slice's centre is that of the circle through its wall (:func:`~meshrecon.fitting.align.slice_ring`),
-  trusted only where the wall goes half round it and is not a sliver
-  (:func:`~meshrecon.fitting.align.trusted_rings`); other slices start at 0. A tilted base cuts
-  the basal slices into crescents and, above it, slivers of wall, whose centroids lean by
-  several mm with no shift at all: on the realistic phantoms' stacks continued above the base
-  the centroids read 3.8 mm RMS of shifts into an aligned stack, the prior widened to 5 mm and
-  the 3-D Dice fell to 0.82 (0.97 with the circles). The joint fit then refines the start
-  against the shape.
+* **evidence, with a reference** (long-axis planes): where a long-axis plane crosses a
+  short-axis slice both show one line of tissue; the offset between their label profiles along
+  it is the slice's shift along the line (:mod:`meshrecon.fitting.crossings`), measured from the
+  images alone. A slice crossed at two angles starts at that measurement and is held within
+  :data:`CROSSING_SIGMA_MM` of it (a Gaussian prior about it,
+  :class:`~meshrecon.fitting.objective.ShiftPriorTerm`); the others start at 0 with the prior of a
+  real breath-hold (:data:`BREATH_HOLD_SIGMA_MM`). The joint fit refines them against the shape.
+  On the real patient's own planes (no misregistration) the crossings read 0.31 mm RMS of
+  shifts (a quarter pixel) where the joint fit alone, with a prior widened by a pre-step that
+  measured anatomy, had moved the slices 0.67 mm to suit the template.
+* **evidence, a stack alone**: only the shape. The slices' centres (the circle through each
+  slice's wall, :func:`~meshrecon.fitting.align.slice_ring`, trusted where the wall goes half
+  round and is not a sliver) are fitted by a smooth curve of degree up to :data:`CURVE_DEGREE`
+  along the stack: a real LV's centreline leans and bends by ~10 mm over a stack, which is
+  anatomy; the shifts are made orthogonal to that curve's terms (the gauge) and start at the
+  centres' offsets from it. Under ``auto`` the correction is on only if those offsets stray by
+  more than :data:`DETECT_MM` RMS (degrees of freedom corrected): the real stacks with no
+  misregistration stray 0.25-1.29 mm, with 2 mm RMS synthetic shifts 1.41-3.0 mm. Otherwise
+  it is off, and the report says why. The prior is :data:`STACK_ALONE_SIGMA_MM`.
 * **schedule**: shifts are held at their initial values in the similarity stage and
   optimised with the shape in every later stage.
 """
@@ -40,17 +40,29 @@ import numpy as np
 from ..dvs.sampling import SampleSet, slice_axis
 from .align import slice_ring, trusted_rings
 from .blocks import ShiftsBlock
+from .crossings import crossing_shifts
 from .objective import ShiftPriorTerm
 
-__all__ = ["ShiftModel", "slice_axes", "SHIFT_PRIOR_WEIGHT", "SIGMA_RANGE_MM", "SIGMA_FACTOR"]
+__all__ = ["ShiftModel", "slice_axes", "SHIFT_PRIOR_WEIGHT", "BREATH_HOLD_SIGMA_MM", "STACK_ALONE_SIGMA_MM",
+           "CROSSING_SIGMA_MM", "CURVE_DEGREE", "DETECT_MM"]
 
 #: Weight of the Gaussian prior per slice against the soft Dice data term (which is of
 #: order 0.01-0.1 near a good fit): a shift of one sigma costs half of it.
 SHIFT_PRIOR_WEIGHT = 1e-4
-#: Range of the prior's standard deviation chosen from the data (mm), and its factor over
-#: the pre-step's RMS shift (which underestimates the truth: the curve absorbs some).
-SIGMA_RANGE_MM = (0.1, 5.0)
-SIGMA_FACTOR = 2.0
+#: Prior width of a real breath-hold's in-plane misregistration (mm): 1-3 mm is typical of cine
+#: stacks (published corrections start from 1.8 +- 1.6 mm).
+BREATH_HOLD_SIGMA_MM = 2.0
+#: The prior's width for a stack alone (mm): its shifts have no evidence but the shape, so they are held
+#: tighter than a breath-hold's spread (on the real stacks with 2 mm RMS synthetic shifts, 1 mm recovered
+#: 21 % of the Dice lost on average, 2 mm 18 %, with fewer fits ending below the uncorrected one).
+STACK_ALONE_SIGMA_MM = 1.0
+#: How far a slice measured by its plane crossings may move from that measurement (mm, one sigma).
+CROSSING_SIGMA_MM = 0.5
+#: Degree of the smooth curve along a stack alone that is the heart's own (its position, lean, bend).
+CURVE_DEGREE = 3
+#: A stack alone is corrected under "auto" only if its slices' centres stray from that curve by more
+#: than this (mm RMS): the real stacks without misregistration stray 0.25-1.29 mm (a bent LV, crescents).
+DETECT_MM = 1.35
 
 
 def slice_axes(volumes, slices) -> np.ndarray:
@@ -69,22 +81,23 @@ def slice_axes(volumes, slices) -> np.ndarray:
     return out
 
 
-def _centre_curve_shifts(C, h, axes, trusted=None):
-    """Initial shifts of a stack's slices: their centres' in-plane offsets from a smooth curve.
+def _centre_curve_shifts(C, h, axes, trusted=None, deg: int = 1):
+    """Initial shifts of a stack's slices: their centres' in-plane offsets from a smooth curve of degree ``deg``.
 
     ``C`` (k, 3) are the slices' centres (world), ``h`` (k,) their heights along the stack,
     ``axes`` (k, 2, 3) their in-plane directions; ``trusted`` (k,) bool marks the centres the
     curve is fitted to (default all). The others' initial shift is 0: their centre says nothing.
+    Returns the shifts (k, 2), the RMS offset of the trusted centres corrected for the curve's
+    unknowns (``sqrt(sum |r|^2 / dof)``, mm) and those degrees of freedom.
     """
     k = C.shape[0]
     trusted = np.ones(k, bool) if trusted is None else np.asarray(trusted, bool)
     n = int(trusted.sum())
-    deg = 1 if n <= 5 else 2
     out = np.zeros((k, 2))
     if n <= deg + 1:
-        return out
+        return out, 0.0, 0
     Ct, ht = C[trusted], h[trusted]
-    X = np.vander(ht - ht.mean(), deg + 1)
+    X = np.vander((ht - ht.mean()) / 10.0, deg + 1)
     w = np.ones(n)
     for _ in range(10):  # iteratively reweighted (Huber-like) least squares: one bad slice does not drag the curve
         sw = np.sqrt(w)[:, None]
@@ -94,7 +107,8 @@ def _centre_curve_shifts(C, h, axes, trusted=None):
         w = np.minimum(1.0, 1.5 * scale / np.maximum(r, 1e-12))
     offset = Ct - X @ coef  # the content of a slice displaced by s puts its centre s off the curve
     out[trusted] = np.einsum("sk,sak->sa", offset, axes[trusted])
-    return out
+    dof = n - deg - 1
+    return out, float(np.sqrt(np.sum(out[trusted] ** 2) / dof)), dof
 
 
 def _sparse(volume) -> bool:
@@ -107,10 +121,14 @@ def _sparse(volume) -> bool:
 @dataclass
 class _StageShifts:
     block: ShiftsBlock
-    sigma_mm: float
+    sigma_mm: np.ndarray
+    centre: np.ndarray
 
     def terms(self):
-        return [ShiftPriorTerm(self.sigma_mm, SHIFT_PRIOR_WEIGHT)] if self.block.free else []
+        if not self.block.free:
+            return []
+        i = self.block.index
+        return [ShiftPriorTerm(np.repeat(self.sigma_mm[i], 2), SHIFT_PRIOR_WEIGHT, self.centre[i].ravel())]
 
 
 @dataclass
@@ -128,11 +146,15 @@ class ShiftModel:
     slices: tuple
     sources: tuple
     notes: list = field(default_factory=list)
+    centre: np.ndarray | None = None
+    slice_sigma: np.ndarray | None = None
+    evidence: dict | None = None
 
     @classmethod
-    def build(cls, volumes, samples: SampleSet, options):
-        """The shift model of a fit, or None when ``options.shifts`` is off (or "auto" finds no stack
-        of three or more slices of myocardium at least twice the pixel size apart)."""
+    def build(cls, volumes, samples: SampleSet, options, notes: list | None = None):
+        """The shift model of a fit, or None when ``options.shifts`` is off, or "auto" finds no stack of three
+        or more slices of myocardium at least twice the pixel size apart, or (a stack alone) finds no evidence
+        of misregistration beyond the heart's own bend (the reason is appended to ``notes``)."""
         mode = options.shifts
         if mode == "none":
             return None
@@ -152,60 +174,106 @@ class ShiftModel:
                 f"found {int(movable.sum())} (single-slice inputs are the reference). Use shifts='none' "
                 "(CLI --shifts none)")
         reference = has_myo & ~movable
-        groups = np.full(S, -1)
-        notes = []
         axes = slice_axes(volumes, samples.slices)
         heights = np.zeros(S)
         for s, (i, ax, k) in enumerate(samples.slices):
             heights[s] = float(k) * np.linalg.norm(volumes[i].affine[:3, ax])
+        values = [x for x in (options.myo, options.cavity) if x is not None]
+        if reference.any():
+            return cls._from_crossings(volumes, samples, options, movable, reference, axes, heights, values)
+        return cls._from_stack(volumes, samples, options, movable, axes, heights, values, slice_input, stacks,
+                               notes if notes is not None else [])
+
+    @classmethod
+    def _from_crossings(cls, volumes, samples, options, movable, reference, axes, heights, values):
+        """With a reference (long-axis planes): every crossed slice starts at, and is held near, the offset its
+        plane crossings measure (:mod:`meshrecon.fitting.crossings`); the others at 0, with the prior of a
+        real breath-hold."""
+        S = samples.n_slices
+        cs = crossing_shifts(volumes, samples.slices, axes, movable, reference, values)
+        obs = cs.observed & movable
+        init = np.where(obs[:, None], cs.shifts, 0.0)
+        given = options.shift_sigma_mm is not None
+        sig_obs = float(options.shift_sigma_mm) if given else CROSSING_SIGMA_MM
+        sig_un = float(options.shift_sigma_mm) if given else BREATH_HOLD_SIGMA_MM
+        source = "given" if given else (
+            f"plane crossings: {int(obs.sum())} of {int(movable.sum())} slices measured by "
+            f"{len(cs.all_lines)} lines (offsets agree to {cs.noise_mm:.2f} mm RMS), held within "
+            f"{CROSSING_SIGMA_MM:g} mm of their measurement; the others {BREATH_HOLD_SIGMA_MM:g} mm about 0")
+        evidence = {"method": "plane crossings", "measured_slices": int(obs.sum()), "lines": len(cs.all_lines),
+                    "offset_noise_mm": None if not np.isfinite(cs.noise_mm) else round(cs.noise_mm, 3)}
         gauge = np.stack([np.ones(S), heights], axis=1)
-        if not reference.any():  # no reference: the common shift and its linear trend are unobservable
-            groups = np.where(movable, slice_input, -1)
-            notes.append("shifts: no long-axis reference; each stack's slice shifts have zero mean and no linear "
-                         "trend along the stack (those are the heart's position and tilt)")
+        return cls(axes=axes, shifted=movable, groups=np.full(S, -1), gauge=gauge, shifts=init.copy(),
+                   initial=init.copy(), sigma_mm=sig_obs, sigma_source=source, slices=tuple(samples.slices),
+                   sources=tuple(samples.sources), notes=[], centre=init.copy(),
+                   slice_sigma=np.where(obs, sig_obs, sig_un), evidence=evidence)
+
+    @classmethod
+    def _from_stack(cls, volumes, samples, options, movable, axes, heights, values, slice_input, stacks, notes):
+        """A stack alone: the slices' circle centres against a smooth (up to cubic) curve along the stack; the
+        shifts are orthogonal to that curve's terms (a bent, leaning heart is anatomy) and, under "auto", on
+        only where the centres stray from the curve by more than the heart's own shape does."""
+        S = samples.n_slices
         init = np.zeros((S, 2))
-        measured = np.zeros(S, bool)  # slices whose centre the pre-step trusted
+        groups = np.where(movable, slice_input, -1)
+        deg = np.ones(S, int)
+        residuals, dofs = [], []
         base = {i: next(s for s, sl in enumerate(samples.slices) if sl[0] == i) for i in stacks}
         for i in stacks:
             members = np.flatnonzero(movable & (slice_input == i))
-            if members.size >= 3:
-                # centre of every slice: the circle through its wall (the centroid of myocardium and
-                # cavity where the wall is too small), trusted where the wall goes half round it and is not a sliver (align.trusted_rings)
-                v = volumes[i]
-                ax = slice_axis(v)
-                ijk = v.indices_of([x for x in (options.myo, options.cavity) if x is not None])
-                W = v.voxel_to_world(ijk.astype(np.float64))
-                ijm = v.indices_of(options.myo)
-                Wm = v.voxel_to_world(ijm.astype(np.float64))
-                k = members - base[i]
-                walls = [Wm[ijm[:, ax] == kk] for kk in k]
-                rings = [slice_ring(W[ijk[:, ax] == kk], wall, *axes[s]) for kk, wall, s in zip(k, walls, members)]
-                C = np.array([c for c, _ in rings])
-                trusted = trusted_rings([cov for _, cov in rings], [len(wall) for wall in walls])
-                init[members] = _centre_curve_shifts(C, heights[members], axes[members], trusted)
-                measured[members] = trusted
-        if not reference.any():
-            for grp in np.unique(groups[groups >= 0]):
-                m = groups == grp
-                Q, _ = np.linalg.qr(gauge[m])
-                init[m] -= Q @ (Q.T @ init[m])
+            if members.size < 3:
+                continue
+            v = volumes[i]
+            ax = slice_axis(v)
+            ijk = v.indices_of(values)
+            W = v.voxel_to_world(ijk.astype(np.float64))
+            ijm = v.indices_of(options.myo)
+            Wm = v.voxel_to_world(ijm.astype(np.float64))
+            k = members - base[i]
+            walls = [Wm[ijm[:, ax] == kk] for kk in k]
+            rings = [slice_ring(W[ijk[:, ax] == kk], wall, *axes[s]) for kk, wall, s in zip(k, walls, members)]
+            C = np.array([c for c, _ in rings])
+            trusted = trusted_rings([cov for _, cov in rings], [len(wall) for wall in walls])
+            d = int(np.clip(int(trusted.sum()) - 2, 1, CURVE_DEGREE))
+            deg[members] = d
+            off, rms, dof = _centre_curve_shifts(C, heights[members], axes[members], trusted, d)
+            init[members] = off
+            if dof > 0:
+                residuals.append(rms)
+                dofs.append(dof)
+        stray = float(np.sqrt(np.sum(np.square(residuals) * dofs) / np.sum(dofs))) if dofs else 0.0
+        if options.shifts == "auto" and stray <= DETECT_MM:
+            notes.append(f"shifts: auto: off: the slices' centres stray {stray:.2f} mm RMS from a smooth curve along "
+                         f"the stack (at most {DETECT_MM:g} mm is the heart's own shape); with no long-axis reference "
+                         "misregistration that small cannot be told from anatomy (--shifts inplane forces it)")
+            return None
+        d = int(deg[movable].min())  # one degree for every stack (the gauge has one set of columns)
+        gauge = np.vander((heights - heights[movable].mean()) / 10.0, d + 1)
+        for grp in np.unique(groups[groups >= 0]):
+            m = groups == grp
+            Q, _ = np.linalg.qr(gauge[m])
+            init[m] -= Q @ (Q.T @ init[m])
         if options.shift_sigma_mm is not None:
             sigma, source = float(options.shift_sigma_mm), "given"
         else:
-            pool = measured if measured.any() else movable
-            rms = float(np.sqrt(np.mean(np.sum(init[pool] ** 2, axis=1))))
-            sigma = float(np.clip(SIGMA_FACTOR * rms, *SIGMA_RANGE_MM))
-            source = f"data: {SIGMA_FACTOR:g} x {rms:.3f} mm RMS of the pre-step (circle centres), clipped to " \
-                     f"{SIGMA_RANGE_MM[0]:g}-{SIGMA_RANGE_MM[1]:g} mm"
+            sigma, source = STACK_ALONE_SIGMA_MM, (f"a stack alone: {STACK_ALONE_SIGMA_MM:g} mm (the shape is its only "
+                                                   f"evidence); the centres stray {stray:.2f} mm RMS from its smooth curve")
+        notes.append(f"shifts: no long-axis reference; each stack's slice shifts are orthogonal to a polynomial of "
+                     f"degree {d} along the stack (the heart's position, lean and bend)")
+        evidence = {"method": "circle centres against a smooth curve", "stray_mm": round(stray, 3),
+                    "detect_mm": DETECT_MM, "curve_degree": d}
         return cls(axes=axes, shifted=movable, groups=groups, gauge=gauge, shifts=init.copy(), initial=init.copy(),
                    sigma_mm=sigma, sigma_source=source, slices=tuple(samples.slices), sources=tuple(samples.sources),
-                   notes=notes)
+                   notes=notes[-1:], evidence=evidence)
 
     def for_stage(self, stage, samples: SampleSet) -> _StageShifts:
         """The shifts block of a stage's sample subset: held in the similarity stage, free after it."""
         block = ShiftsBlock(samples.points, samples.slice_ids, self.axes, self.shifted, self.shifts, self.groups,
                             self.gauge, free=stage.modes != 0)
-        return _StageShifts(block, self.sigma_mm)
+        S = self.shifts.shape[0]
+        sig = np.full(S, self.sigma_mm) if self.slice_sigma is None else self.slice_sigma
+        centre = np.zeros((S, 2)) if self.centre is None else self.centre
+        return _StageShifts(block, sig, centre)
 
     def keep(self, stage_shifts: _StageShifts) -> None:
         """Carry a stage's estimates to the next stage."""
@@ -244,4 +312,4 @@ class ShiftModel:
         moved = self.shifted
         rms = float(np.sqrt(np.mean(np.sum(W[moved] ** 2, axis=1)))) if moved.any() else 0.0
         return {"sigma_mm": round(self.sigma_mm, 4), "sigma_source": self.sigma_source, "rms_mm": round(rms, 3), "n_shifted": int(moved.sum()), "slices": rows,
-                "notes": list(self.notes)}
+                "notes": list(self.notes), "evidence": self.evidence}

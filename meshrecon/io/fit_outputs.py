@@ -31,26 +31,14 @@ def _slice_shifts(result) -> dict:
 
 def _write_corrected(volumes, shifts: dict, folder: str) -> list:
     """Each input with its slices moved back by their shifts (nearest neighbour), as NIfTI in ``folder``."""
-    from scipy.ndimage import shift as nd_shift
-
-    from ..dvs.sampling import slice_axis
+    from ..fitting.misregistration import shift_slices
     from .volumes import write_labels
 
     names = []
     for i, vol in enumerate(volumes):
-        ax = slice_axis(vol)
-        lab = vol.labels.copy()
-        for k in range(vol.shape[ax]):
-            d = shifts.get((i, k))
-            if d is None:
-                continue
-            inplane = [a for a in range(3) if a != ax]
-            # the slice's content sits d away from where it belongs: sample it at x + d
-            pix = np.linalg.lstsq(vol.affine[:3, inplane], d, rcond=None)[0]
-            idx = [slice(None)] * 3
-            idx[ax] = k
-            plane = lab[tuple(idx)]
-            lab[tuple(idx)] = nd_shift(plane, -pix, order=0, mode="constant", cval=0)
+        # the slice's content sits d away from where it belongs: move it by -d
+        back = {k: -d for (j, k), d in shifts.items() if j == i}
+        lab = shift_slices(vol, back).labels if back else vol.labels
         base = vol.name if vol.name.endswith((".nii", ".nii.gz")) else f"{vol.name}.nii.gz"
         name = base if base not in names else f"{i}_{base}"
         write_labels(os.path.join(folder, name), lab, vol.affine)

@@ -1,0 +1,41 @@
+"""Real anatomy: every case of ``shared/real/cases.json`` fitted with the defaults, each default-on feature
+ablated, and every sparse stack with seeded synthetic breath-hold shifts.
+
+One JSON line per fit (``real/CASE``: setting, 3-D Dice, HD95, GAR, cavity error, seconds, stages
+at budget), per case the ablation summary (``real/CASE/ablation``: ``no_harm`` is False when an
+ablation beats the default by more than 0.003 Dice), per ED/ES pair the EF error
+(``real/KIND/ef``) and per shifted stack the Dice lost and recovered and the shift error
+(``real/CASE/shifted``). The logic is :mod:`meshrecon.evaluation.real` (``meshrecon benchmark
+--real DIR`` runs the same).
+
+Run: ``python benchmarks/bench_real.py [--root ../shared/real] [--cases NAME ...] [--no-ablations]
+[--shift-rms 1 2 4] [--seeds 0 1 2]`` (``--shift-rms`` with no value skips the shifted stacks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+from meshrecon.evaluation.real import run_real_benchmark
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "real")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", default=os.environ.get("MESHRECON_REAL", ROOT),
+                    help="folder with cases.json (default ../shared/real beside the checkout, or $MESHRECON_REAL)")
+    ap.add_argument("--cases", nargs="+", default=None, help="case names (default: all)")
+    ap.add_argument("--no-ablations", action="store_true", help="the defaults and --shifts none only")
+    ap.add_argument("--shift-rms", nargs="*", type=float, default=[1.0, 2.0, 4.0])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    a = ap.parse_args(argv)
+    for row in run_real_benchmark(a.root, a.cases, ablations=not a.no_ablations, shift_rms=tuple(a.shift_rms),
+                                  seeds=tuple(a.seeds)):
+        print(json.dumps(row), flush=True)
+
+
+if __name__ == "__main__":
+    main()

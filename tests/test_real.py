@@ -1,0 +1,92 @@
+"""The defaults on real hearts (the shipped ``data_samples/real`` cases): no default-on feature may cost Dice,
+and a cycle of two frames far apart reaches both."""
+
+import json
+
+import numpy as np
+import pytest
+
+from meshrecon.cli import main
+from meshrecon.evaluation.real import NO_HARM_TOLERANCE, read_cases, run_real_benchmark
+from meshrecon.io.cine import write_cine
+from meshrecon.io.volumes import LabelVolume, read_labels
+
+from _real import REAL
+
+
+def _rows(names, **kw):
+    return list(run_real_benchmark(REAL, names, **kw))
+
+
+def test_shift_correction_does_no_harm_with_long_axis_planes():
+    """The real patient's 6 short-axis + 5 long-axis planes: the crossings hold the slices where they are
+    (before: the shape fit moved them 0.67 mm RMS to suit the template, -0.005 Dice)."""
+    rows = _rows(["bivme_patient1_ED_sax6_lax5"], ablations=False, shift_rms=())
+    fit = {r["setting"]: r for r in rows if r["name"].endswith("lax5")}
+    summary = next(r for r in rows if r["name"].endswith("/ablation"))
+    assert fit["default"]["dice_3d"] >= fit["shifts_none"]["dice_3d"] - NO_HARM_TOLERANCE, fit
+    assert summary["no_harm"]
+    assert fit["default"]["dice_3d"] > 0.911, fit["default"]  # 0.9163 measured
+    assert fit["default"]["shift_rms_mm"] < 0.45  # 0.34: the crossings' pixel noise, not anatomy
+
+
+def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
+    """The UK Biobank-style 10 mm stack: its centreline bends ~10 mm, which a stack alone cannot tell from
+    misregistration; "auto" reads no stray beyond a smooth curve and leaves the correction off (before:
+    1.97 mm RMS of shifts read into an aligned stack, 0.889 Dice)."""
+    assert main(["benchmark", "--real", str(REAL), "--real-cases", "ukbb_ED_10mm", "--no-ablations",
+                 "--shift-rms"]) == 0
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    fit = {r["setting"]: r for r in rows if r["name"] == "real/ukbb_ED_10mm"}
+    assert fit["default"]["dice_3d"] == fit["shifts_none"]["dice_3d"] and fit["default"]["shift_rms_mm"] is None
+    assert fit["default"]["dice_3d"] > 0.952, fit  # 0.9567
+    assert fit["default"]["gar"] > 0.99 and fit["default"]["hd95_mm"] < 1.5
+
+
+@pytest.mark.slow
+def test_a_real_stack_with_breath_hold_shifts_is_corrected_through_the_long_axis_planes():
+    rows = _rows(["bivme_patient1_ED_sax6_lax5"], ablations=False, shift_rms=(2.0,), seeds=(2,))
+    row = next(r for r in rows if r["name"].endswith("/shifted"))
+    assert row["dice_uncorrected"] < row["dice_clean"] - 0.05  # 0.841 against 0.916
+    assert row["recovered_pct"] > 90 and row["shift_error_mm"] < 0.45, row  # 99.9 %, 0.33 mm
+
+
+def _two_frames(tmp_path):
+    """The UKBB-style ED and ES labels as one 4-D file of 11 slices 10 mm apart (what users have whose files
+    hold ED and ES only)."""
+    frames = []
+    for phase in ("ED", "ES"):
+        v = read_labels(REAL / "ukbb" / f"truth_{phase}.nii.gz")
+        A = v.affine.copy()
+        A[:3, 3] += 4 * A[:3, 2]
+        A[:3, 2] *= 5
+        frames.append(LabelVolume(np.ascontiguousarray(v.labels[:, :, 4::5]), A))
+    path = tmp_path / "edes.nii.gz"
+    write_cine(path, frames)
+    return path
+
+
+@pytest.mark.slow
+def test_a_cycle_of_two_frames_far_apart_reaches_both(tmp_path, capsys):
+    """Before: the ES frame, warm-started from ED, stayed near it (ESV 78 ml for 56, EF 47.6 for 64.1)."""
+    out = tmp_path / "cyc"
+    assert main(["cycle", str(_two_frames(tmp_path)), "--myo", "2", "--cavity", "1", "--rv", "4", "--no-animation",
+                 "--quiet", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "frames far apart in the motion); fitted again from the template: kept" in err
+    rep = json.loads((out / "report.json").read_text())
+    truth_ef = 100 * (1 - 56.1 / 156.29)
+    assert abs(rep["ef_pct"] - truth_ef) < 2.0, rep["ef_pct"]  # 64.3
+    assert abs(rep["esv_ml"] - 56.1) / 56.1 < 0.06, rep["esv_ml"]  # 53.8
+
+
+def test_cases_are_checked_before_any_fit(tmp_path):
+    with pytest.raises(FileNotFoundError, match="expected a folder with cases.json"):
+        read_cases(tmp_path)
+    (tmp_path / "cases.json").write_text(json.dumps({"cases": [{"name": "x", "inputs": ["missing.nii.gz"],
+                                                                "labels": {"myo": 2}}]}))
+    with pytest.raises(FileNotFoundError, match="case 'x' names .*missing.nii.gz, which does not exist"):
+        read_cases(tmp_path)
+    with pytest.raises(ValueError, match="cases: nope not in"):
+        list(run_real_benchmark(REAL, ["nope"]))
+    assert {c["name"] for c in read_cases(REAL)} >= {"ukbb_ED_10mm", "bivme_patient1_ED_sax6_lax5"}
