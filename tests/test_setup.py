@@ -66,7 +66,9 @@ def test_version_floors_admit_the_apis_used():
 def test_dev_extras_cover_the_tests():
     dev = _requirements("options.extras_require", "dev")
     declared = set(_requirements()) | set(dev)
-    for name in sorted(_imports("tests") - {"_cli", "_meshes", "conftest"}):
+    here = os.path.dirname(os.path.abspath(__file__))
+    local = {f[:-3] for f in os.listdir(here) if f.startswith("_") and f.endswith(".py")} | {"conftest"}
+    for name in sorted(_imports("tests") - local):
         dist = DIST.get(name, name).lower()
         assert dist in declared, f"the tests import {name!r}; declare {dist!r} in the dev extras"
 
