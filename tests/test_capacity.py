@@ -46,6 +46,18 @@ def test_a_dense_volume_gets_more_modes_and_given_values_are_kept(inputs):
     assert given.reasons["modes"] == given.reasons["points"] == "given" and given.stages == DEFAULT_STAGES
 
 
+def test_many_sparse_planes_get_the_dense_modes(ed):
+    """9 short-axis planes of myocardium: the data pin 81 modes; 5 do not."""
+    from meshrecon.fitting.capacity import MANY_PLANES, myocardial_planes
+    from meshrecon.lv.phantoms import sax_stack
+
+    nine, five = sax_stack(ed, n_slices=9, slice_spacing=9.0), sax_stack(ed, n_slices=5)
+    assert myocardial_planes(nine, 2) == 9 >= MANY_PLANES > myocardial_planes(five, 2) == 5
+    cap = choose_capacity([nine], FitOptions(myo=2), 5000)
+    assert cap.modes == DENSE_MODES and not cap.dense and "9 image planes with myocardium" in cap.reasons["modes"]
+    assert choose_capacity([five], FitOptions(myo=2), 3000).modes == SPARSE_MODES
+
+
 def test_the_vertex_quadrature_gets_a_finer_template_and_given_faces_are_kept(inputs):
     assert choose_faces(FitOptions(myo=2)) == (DEFAULT_FACES, f"{DEFAULT_FACES}: the default "
                                                               f"({VERTEX_QUADRATURE_FACES} with the vertex quadrature)")

@@ -60,6 +60,28 @@ def test_data_term_to_vertices_and_points(pre, template_small, occupancy):
     _check_term(term, {"V": V, "P": P}, "data/P", key="P")
 
 
+def test_cavity_data_term_to_vertices_and_points(pre, template_small):
+    """The closed cavity (endocardium + cap centre) against cavity-labelled points: both cotangents."""
+    from meshrecon.dvs.sampling import SampleSet
+    from meshrecon.fitting.objective import CavityDataTerm, cavity_labels
+    from meshrecon.lv.template import cavity_precompute
+
+    cav = cavity_precompute(template_small)
+    V = _meshes.deformed_template(template_small, amplitude=0.5)[0]
+    Vc = cav.vertices(V)
+    P = _meshes.band_points(Vc, cav.faces, n=200, width=3.0)
+    values = np.where(np.random.default_rng(4).random(P.shape[0]) < 0.5, 1, 0)
+    n = P.shape[0]
+    samples = SampleSet(P, np.zeros(n), np.ones(n), np.zeros(n, np.int64), np.zeros(n, np.int64), values=values)
+    yc = cavity_labels(samples, 1)
+    assert yc.sum() == (values == 1).sum()
+    term = CavityDataTerm(samples, yc, SignedDistance(tau=1.0), cav, 0.7)
+    _check_term(term, {"V": V}, "cavity_data/V")
+    _check_term(term, {"V": V, "P": P}, "cavity_data/P", key="P")
+    with pytest.raises(ValueError, match="the cavity term needs every point's label value"):
+        cavity_labels(SampleSet(P, np.zeros(n), np.ones(n), np.zeros(n, np.int64), np.zeros(n, np.int64)), 1)
+
+
 def test_thickness_term_is_smooth_at_the_template_and_its_similarity_copies(pre, template_small):
     from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
 

@@ -4,6 +4,7 @@ import pytest
 import _meshes
 from meshrecon.geometry import edge_lengths, enclosed_volume
 from meshrecon.fitting.terms import (
+    angle_quality_penalty,
     cavity_volume,
     chamfer_term,
     edge_term,
@@ -49,6 +50,8 @@ def test_term_gradients(deformed, template_small, scale):
         "chamfer": lambda x: chamfer_term(x, F, scale * (t.V[::3] + 0.3), scale * t.V, t.F),
         "laplacian": lambda x: laplacian_term(x, F, scale * t.V),
         "edges": lambda x: edge_term(x, F, scale * edge_lengths(t.V, t.F)),
+        # a narrow range, so that many corners of the deformed template are outside it
+        "angle_quality": lambda x: angle_quality_penalty(x, F, (55.0, 65.0), weight=3.0),
     }
     for name, fn in terms.items():
         rep = check_gradient(fn, Vs, name=name, **FD)
@@ -159,3 +162,17 @@ def test_scatter_barycentric_is_the_adjoint_of_barycentric_interpolation(templat
 
     check_vjp(interpolate, lambda V, G: scatter_barycentric(cp, G, V.shape[0]), t.V, name="scatter_barycentric",
               full=False).raise_if_failed()
+
+
+def test_angle_quality_is_zero_on_good_triangles_and_pushes_bad_ones_back(template_small):
+    t = template_small
+    assert angle_quality_penalty(t.V, t.F, (20.0, 140.0)) == (0.0, pytest.approx(np.zeros_like(t.V)))
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0.5, 0.05, 0]])  # a needle: two ~6 degree corners, one ~168
+    F = np.array([[0, 1, 2]])
+    v, g = angle_quality_penalty(V, F)
+    lo, hi = np.radians([35.0, 110.0])
+    theta = np.array([np.arctan2(0.05, 0.5)] * 2 + [np.pi - 2 * np.arctan2(0.05, 0.5)])
+    assert v == pytest.approx(2 * (lo - theta[0]) ** 2 + (theta[2] - hi) ** 2)
+    assert g[2, 1] < 0  # raising the apex opens the needle: the value falls along -g
+    v2, _ = angle_quality_penalty(V - 1e-3 * g, F)
+    assert v2 < v

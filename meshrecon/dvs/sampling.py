@@ -74,6 +74,8 @@ class SampleSet:
     near : (N,) bool ndarray or None
         Negatives within :data:`NEAR_MM` of a positive of the full set (the band where the
         labels change), found once before any subsampling; None: not known.
+    values : (N,) int ndarray or None
+        Every point's label value in its input (e.g. which negatives are cavity), None: not known.
     """
 
     points: np.ndarray
@@ -85,6 +87,7 @@ class SampleSet:
     sources: tuple = ()
     options: dict = field(default_factory=dict)
     near: np.ndarray | None = None
+    values: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
@@ -110,7 +113,8 @@ class SampleSet:
     def _take(self, index, weights) -> "SampleSet":
         return SampleSet(self.points[index], self.labels[index], weights, self.slice_ids[index], self.source_ids[index],
                          self.slices, self.sources, dict(self.options),
-                         None if self.near is None else self.near[index])
+                         None if self.near is None else self.near[index],
+                         None if self.values is None else self.values[index])
 
     def subsample(self, max_points: int | None, seed: int = 0, positive_fraction: float | None = None) -> "SampleSet":
         """A seeded random subset of at most ``max_points`` points, reweighted to estimate the whole.
@@ -302,7 +306,7 @@ def sample_labels(
     allpos = np.concatenate([v.voxel_to_world(p.astype(np.float64)) for v, p in zip(volumes, pos_ijk) if p.size])
     lo, hi = allpos.min(axis=0) - margin, allpos.max(axis=0) + margin
 
-    pts, lab, sid, src, slices = [], [], [], [], []
+    pts, lab, sid, src, val, slices = [], [], [], [], [], []
     for i, v in enumerate(volumes):
         ax = slice_axis(v)
         base = len(slices)
@@ -322,6 +326,7 @@ def sample_labels(
         keep = is_pos | is_neg
         pts.append(world[keep])
         lab.append(is_pos[keep].astype(np.float64))
+        val.append(flat[keep].astype(np.int64))
         sid.append(base + ijk[keep, ax])
         src.append(np.full(int(keep.sum()), i))
     P, Y = np.concatenate(pts), np.concatenate(lab)
@@ -330,5 +335,6 @@ def sample_labels(
     opts = {"margin_mm": margin, "target": tvals, "ignore": ivals, "seed": seed, "max_points": max_points}
     names = [v.name for v in volumes]
     names = [f"{n}[{i}]" if names.count(n) > 1 else n for i, n in enumerate(names)]
-    full = SampleSet(P, Y, W, S, I, tuple(slices), tuple(names), opts, near_positives(P, Y, NEAR_MM))
+    full = SampleSet(P, Y, W, S, I, tuple(slices), tuple(names), opts, near_positives(P, Y, NEAR_MM),
+                     np.concatenate(val))
     return full.subsample(max_points, seed, positive_fraction)

@@ -71,7 +71,8 @@ __all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "tilt_range
 #: ``none``: no base block (the template's rim stays perpendicular to its axis, up to the modes).
 BASE_MODES = ("fit", "none")
 #: Gaussian prior of the rim's lift about the labels' base plane (mm), and its weight against the
-#: soft Dice data term: a lift 10 mm off the estimate costs 0.01 (a Dice point).
+#: soft Dice data term: a lift 10 mm off the estimate costs 0.01 (a Dice point). (30 mm gained up to
+#: 0.003 Dice on the real cases and cost the 5-slice phantom 0.007.)
 BASE_PRIOR_SIGMA_MM = 10.0
 BASE_PRIOR_WEIGHT = 1e-2
 #: Prior width of the base's slopes (tan 25 degrees) in the censored fit of a short-axis stack alone.

@@ -18,7 +18,9 @@ The rule (:func:`choose_capacity`):
   by ``clip(positives / POSITIVES_PER_SCALE, 1, MAX_POINT_SCALE)``: a fit of ``n`` labelled
   myocardial voxels uses about ``n`` positives in its last stage, up to three times the default;
 * modes: :data:`DENSE_MODES` for a dense input (a volume of at least :data:`DENSE_MIN_SLICES`
-  slices whose step is under twice its pixel), :data:`SPARSE_MODES` otherwise;
+  slices whose step is under twice its pixel) or :data:`MANY_PLANES` or more sparse planes with
+  myocardium (over all inputs: a 10 mm stack, a stack with long-axis planes), :data:`SPARSE_MODES`
+  otherwise (5-7 planes: more modes than the planes pin lost 0.01-0.03 Dice on the real stacks);
 * faces (:func:`choose_faces`): :data:`DEFAULT_FACES` (2 000; 4 000 gave the same Dice on the
   dense phantom with the signed distance, 0.984, in 1.5 x the time), and
   :data:`VERTEX_QUADRATURE_FACES` for the paper's vertex quadrature: its dipoles sit at the
@@ -42,7 +44,7 @@ from ..dvs.sampling import slice_axis
 
 __all__ = ["Capacity", "choose_capacity", "choose_faces", "is_dense", "DEFAULT_MAX_POINTS", "SPARSE_MODES",
            "DENSE_MODES", "POSITIVES_PER_SCALE", "MAX_POINT_SCALE", "DENSE_MIN_SLICES", "DEFAULT_FACES",
-           "VERTEX_QUADRATURE_FACES"]
+           "VERTEX_QUADRATURE_FACES", "MANY_PLANES", "myocardial_planes"]
 
 #: The point budget of a fit before scaling (the stages' own budgets scale with it).
 DEFAULT_MAX_POINTS = 16000
@@ -53,6 +55,10 @@ POSITIVES_PER_SCALE = 10000
 MAX_POINT_SCALE = 3.0
 #: Slices (with a step under twice the pixel) that make a volume dense.
 DENSE_MIN_SLICES = 10
+#: Sparse planes with myocardium (all inputs) from which a fit uses :data:`DENSE_MODES`: on the real
+#: cases (``bench_real.py``) 81 modes gained 0.006-0.016 Dice with 8-11 planes (a 10 mm stack, 6
+#: short-axis + 5 long-axis planes) and lost 0.01-0.03 with 5-6 (the data no longer pin the extra modes).
+MANY_PLANES = 8
 #: Faces of the canonical template, and with the vertex quadrature.
 DEFAULT_FACES, VERTEX_QUADRATURE_FACES = 2000, 4000
 
@@ -112,6 +118,14 @@ def _scaled(stage, scale: float):
     return replace(stage, max_points=int(round(stage.max_points * scale)))
 
 
+def myocardial_planes(volume, myo: int) -> int:
+    """How many image planes of ``volume`` hold the label ``myo``."""
+    from ..dvs.sampling import slice_axis as _axis
+
+    ijk = volume.indices_of(myo)
+    return int(np.unique(ijk[:, _axis(volume)]).size) if ijk.size else 0
+
+
 def is_dense(volume) -> bool:
     """A volume of at least :data:`DENSE_MIN_SLICES` slices whose step is under twice its pixel."""
     ax = slice_axis(volume)
@@ -132,11 +146,13 @@ def choose_capacity(volumes, options, positives: int) -> Capacity:
     """
     dense = any(is_dense(v) for v in volumes)
     reasons = {"faces": choose_faces(options)[1] if options.template == "lv" else "the template file's"}
+    planes = sum(myocardial_planes(v, options.myo) for v in volumes)
     if options.modes is None:
-        modes = DENSE_MODES if dense else SPARSE_MODES
-        reasons["modes"] = (f"{modes}: {'a dense volume' if dense else 'sparse planes'} "
-                            f"({DENSE_MODES} for a volume of {DENSE_MIN_SLICES}+ slices under twice the pixel apart, "
-                            f"{SPARSE_MODES} otherwise)")
+        many = planes >= MANY_PLANES
+        modes = DENSE_MODES if dense or many else SPARSE_MODES
+        what = "a dense volume" if dense else f"{planes} image planes with myocardium"
+        reasons["modes"] = (f"{modes}: {what} ({DENSE_MODES} for a volume of {DENSE_MIN_SLICES}+ slices under twice "
+                            f"the pixel apart or {MANY_PLANES}+ planes, {SPARSE_MODES} otherwise)")
     else:
         modes, reasons["modes"] = int(options.modes), "given"
     if options.max_points is None:

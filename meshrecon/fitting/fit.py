@@ -51,9 +51,12 @@ from .objective import (
     CavityBoundConstraint,
     CavityVolumeTerm,
     IncompressibilityTerm,
+    CavityDataTerm,
     DataTerm,
     MinThicknessConstraint,
+    cavity_labels,
     ModePriorTerm,
+    AngleQualityTerm,
     Objective,
     SmoothnessTerm,
     ThicknessTerm,
@@ -153,6 +156,12 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
         start = Objective(shape, pose if isinstance(shape, ModesBlock) else None, [], base=base)
         spacing = dipole_spacing(start.state(start.x0())["V"], pre.F, options.occupancy)
     terms = [DataTerm(samples, occupancy_model(options.occupancy, stage.softness, spacing), pre.F)]
+    if (has_modes and options.cavity is not None and options.cavity_weight > 0 and pre.cavity is not None
+            and samples.values is not None):
+        yc = cavity_labels(samples, options.cavity)
+        if yc.any():
+            terms.append(CavityDataTerm(samples, yc, occupancy_model(options.occupancy, stage.softness, spacing),
+                                        pre.cavity, options.cavity_weight))
     cons = []
     thick = pre.thickness is not None and options.thickness_mm > 0
     bounds = options.cavity_volume_ml if pre.cavity is not None else None
@@ -181,6 +190,8 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
         terms.append(IncompressibilityTerm(pre, float(options.myocardial_volume_ml), options.incompressibility_weight))
     if has_modes and options.shape_prior:
         terms.append(ModePriorTerm(options.shape_prior))
+    if has_modes and options.quality_weight > 0:
+        terms.append(AngleQualityTerm(pre.F, options.quality_weight))
     if isinstance(shape, VerticesBlock):
         terms.append(SmoothnessTerm(pre, shape.V.copy(), options.smooth_weight))
     if shifts is not None:
@@ -327,7 +338,8 @@ def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> Sta
     base = None
     if state.base is not None and isinstance(shape, ModesBlock):
         # free where the labels image the base to a pixel (long-axis planes, dense volumes); a sparse
-        # short-axis stack alone does not show the rim's tilt: the rim then keeps its start
+        # short-axis stack alone does not show the rim's tilt: the rim then keeps its start (free, the real
+        # stacks alone gained up to 0.004 Dice, and the vertex quadrature's 5-slice phantom fit lost 0.005)
         base = state.base = BaseBlock(state.base.B, state.base.lift, free=setup.base_shown)
     objective, constraints, method = stage_objective(setup.pre, sub, options, stage, state.pose, shape, shifts, base,
                                                      setup.base_prior)

@@ -32,6 +32,7 @@ from ..dvs.sampling import SampleSet
 from ..geometry.vertices import largest_displacement
 from .precompute import TemplatePre
 from .terms import (
+    angle_quality_penalty,
     cavity_volume,
     cavity_volume_penalty,
     closest_thickness,
@@ -47,10 +48,12 @@ THICKNESS_SOFTNESS_MM = 0.5
 __all__ = [
     "THICKNESS_SOFTNESS_MM",
     "DataTerm",
+    "CavityDataTerm",
     "ThicknessTerm",
     "CavityVolumeTerm",
     "IncompressibilityTerm",
     "ModePriorTerm",
+    "AngleQualityTerm",
     "ShiftPriorTerm",
     "BasePriorTerm",
     "SmoothnessTerm",
@@ -82,6 +85,49 @@ class DataTerm:
             dV, dP = vjp(g, points=True)
             return value, {"V": dV, "P": dP}
         return value, {"V": vjp(g)}
+
+
+@dataclass(frozen=True)
+class CavityDataTerm:
+    """``weight *`` soft Dice of the closed cavity (endocardium and its basal cap) against the cavity label.
+
+    The same sample points as the myocardium's :class:`DataTerm` (moved by the same slice
+    shifts), labelled 1 where their label value is ``labels`` (:func:`cavity_labels`). The
+    myocardium's labels alone leave the cavity's basal cap free to sit below the valve plane
+    (the wall's top) and the endocardium free to move within the wall's band; the cavity label
+    fixes both.
+
+    Notes
+    -----
+    ``V_c = C(V)`` (:meth:`meshrecon.lv.template.CavityPre.vertices`: the endocardial vertices
+    and the cap centre, the mean of the basal ring), so ``dV = C^T dV_c``
+    (:meth:`~meshrecon.lv.template.CavityPre.vertices_vjp`).
+    """
+
+    samples: SampleSet
+    labels: np.ndarray
+    occupancy: object
+    cavity: object
+    weight: float
+    reads = ("V", "P")
+
+    def __call__(self, state):
+        V, P = state["V"], state.get("P")
+        Vc = self.cavity.vertices(V)
+        o, vjp = self.occupancy._forward(Vc, self.cavity.faces, self.samples.points if P is None else P)
+        value, g = soft_dice_loss(o, self.labels, self.samples.weights)
+        w = self.weight
+        if P is not None and "P" in state.get("varying", ("P",)):
+            dVc, dP = vjp(g, points=True)
+            return w * value, {"V": w * self.cavity.vertices_vjp(dVc, V.shape[0]), "P": w * dP}
+        return w * value, {"V": w * self.cavity.vertices_vjp(vjp(g), V.shape[0])}
+
+
+def cavity_labels(samples: SampleSet, value: int) -> np.ndarray:
+    """1.0 where a sample point's label value is the cavity's ``value``, else 0.0 (needs ``samples.values``)."""
+    if samples.values is None:
+        raise ValueError("samples: the cavity term needs every point's label value (sample_labels records it)")
+    return (samples.values == int(value)).astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -160,6 +206,19 @@ class ModePriorTerm:
         mask = np.ones_like(x)
         mask[:3] = 0.0  # mode 0 (the constant vector) is a translation: no prior
         return self.weight * float(np.sum(mask * x * x)), {"modes": 2.0 * self.weight * mask * x}
+
+
+@dataclass(frozen=True)
+class AngleQualityTerm:
+    """``weight *`` :func:`meshrecon.fitting.terms.angle_quality_penalty`: corner angles kept good."""
+
+    F: np.ndarray
+    weight: float
+    reads = ("V",)
+
+    def __call__(self, state):
+        v, g = angle_quality_penalty(state["V"], self.F, weight=self.weight)
+        return v, {"V": g}
 
 
 @dataclass(frozen=True)

@@ -89,6 +89,8 @@ class FitOptions:
     thickness_mm: float = 4.0
     thickness_weight: float = 0.05
     shape_prior: float = 3e-4
+    quality_weight: float = 1.0
+    cavity_weight: float = 0.0
     cavity_volume_ml: tuple | None = None
     volume_weight: float = 1.0
     myocardial_volume_ml: float | None = None
@@ -123,6 +125,8 @@ class FitOptions:
             raise ValueError(f"shift_sigma_mm: the prior's standard deviation must be a positive number of mm "
                              f"(or None: from the data), got {self.shift_sigma_mm!r}")
         as_positive_float(self.thickness_mm, "thickness_mm", allow_zero=True)
+        as_positive_float(self.quality_weight, "quality_weight", allow_zero=True)
+        as_positive_float(self.cavity_weight, "cavity_weight", allow_zero=True)
         as_positive_float(self.margin_mm, "margin_mm", allow_zero=True)
         for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv")):
             if v is not None and (isinstance(v, bool) or not float(v).is_integer()):

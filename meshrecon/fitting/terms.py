@@ -14,6 +14,7 @@ import numpy as np
 from .._validate import as_finite_array, as_mesh, as_positive_float
 from ..dvs.closest import closest_on_triangles, closest_points, scatter_barycentric
 from ..geometry import edge_lengths, edge_lengths_vjp, enclosed_volume, enclosed_volume_vjp, mesh_edges
+from ..geometry.angles import triangle_angles, triangle_angles_vjp
 from ..ghd.laplacian import unweighted_laplacian
 from ..lv.template import REGION_ENDO, REGION_EPI, CavityPre, Template, cavity_precompute
 
@@ -31,7 +32,13 @@ __all__ = [
     "chamfer_term",
     "laplacian_term",
     "edge_term",
+    "QUALITY_RANGE_DEG",
+    "angle_quality_penalty",
 ]
+
+#: Corner angles a fit keeps its triangles within (degrees), a little inside the good-angle
+#: ratio's [30, 120] so that the penalty acts before a triangle turns bad.
+QUALITY_RANGE_DEG = (35.0, 110.0)
 
 
 def _softplus(x):
@@ -275,3 +282,25 @@ def edge_term(V, F, rest_lengths, weight: float = 1.0):
     r = (ell - l0) / l0
     k = ell.size
     return float(weight * np.mean(r * r)), edge_lengths_vjp(V, F, 2.0 * weight * r / (l0 * k))
+
+
+def angle_quality_penalty(V, F, range_deg=QUALITY_RANGE_DEG, weight: float = 1.0):
+    """Triangle quality: ``weight / m * sum over corners of hinge(lo - theta)^2 + hinge(theta - hi)^2``.
+
+    Zero while every corner angle ``theta`` (radians) of the ``m`` triangles lies in ``range_deg``;
+    a smooth (C1) push back inside otherwise. More GHD modes follow real anatomy further but let
+    some triangles shear (on a real patient's base the good-angle ratio fell to 0.89 with 100
+    modes): this term keeps them good without holding the shape.
+
+    Notes
+    -----
+    ``d value / d theta = weight / m * (2 hinge(theta - hi) - 2 hinge(lo - theta))``, pulled back
+    to the vertices by :func:`meshrecon.geometry.angles.triangle_angles_vjp`.
+    """
+    lo, hi = np.radians(np.asarray(range_deg, float))
+    theta = triangle_angles(V, F)
+    a = np.maximum(lo - theta, 0.0)
+    b = np.maximum(theta - hi, 0.0)
+    m = max(1, np.shape(F)[0])
+    value = weight * float(np.sum(a * a) + np.sum(b * b)) / m
+    return value, triangle_angles_vjp(V, F, weight * (2.0 * b - 2.0 * a) / m)
