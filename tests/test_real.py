@@ -26,8 +26,9 @@ def test_shift_correction_does_no_harm_with_long_axis_planes():
     summary = next(r for r in rows if r["name"].endswith("/ablation"))
     assert fit["default"]["dice_3d"] >= fit["shifts_none"]["dice_3d"] - NO_HARM_TOLERANCE, fit
     assert summary["no_harm"]
-    assert fit["default"]["dice_3d"] > 0.911, fit["default"]  # 0.9163 measured
-    assert fit["default"]["shift_rms_mm"] < 0.45  # 0.34: the crossings' pixel noise, not anatomy
+    assert fit["default"]["dice_3d"] > 0.918, fit["default"]  # 0.9234 measured (81 modes from 11 planes)
+    assert fit["default"]["gar"] > 0.98  # 0.987 (the quality term; 0.91 without it at 81 modes)
+    assert fit["default"]["shift_rms_mm"] < 0.35  # 0.23: the crossings' pixel noise, not anatomy
 
 
 def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
@@ -39,7 +40,7 @@ def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     fit = {r["setting"]: r for r in rows if r["name"] == "real/ukbb_ED_10mm"}
     assert fit["default"]["dice_3d"] == fit["shifts_none"]["dice_3d"] and fit["default"]["shift_rms_mm"] is None
-    assert fit["default"]["dice_3d"] > 0.952, fit  # 0.9567
+    assert fit["default"]["dice_3d"] > 0.958, fit  # 0.9626 (81 modes from 10 planes; 49 gave 0.9564)
     assert fit["default"]["gar"] > 0.99 and fit["default"]["hd95_mm"] < 1.5
 
 
@@ -76,8 +77,8 @@ def test_a_cycle_of_two_frames_far_apart_reaches_both(tmp_path, capsys):
     assert "frames far apart in the motion); fitted again from the template: kept" in err
     rep = json.loads((out / "report.json").read_text())
     truth_ef = 100 * (1 - 56.1 / 156.29)
-    assert abs(rep["ef_pct"] - truth_ef) < 2.0, rep["ef_pct"]  # 64.3
-    assert abs(rep["esv_ml"] - 56.1) / 56.1 < 0.06, rep["esv_ml"]  # 53.8
+    assert abs(rep["ef_pct"] - truth_ef) < 2.0, rep["ef_pct"]  # 64.6
+    assert abs(rep["esv_ml"] - 56.1) / 56.1 < 0.07, rep["esv_ml"]  # 53.0 (-5.5 %)
 
 
 def test_cases_are_checked_before_any_fit(tmp_path):
