@@ -91,3 +91,26 @@ def test_cases_are_checked_before_any_fit(tmp_path):
     with pytest.raises(ValueError, match="cases: nope not in"):
         list(run_real_benchmark(REAL, ["nope"]))
     assert {c["name"] for c in read_cases(REAL)} >= {"ukbb_ED_10mm", "bivme_patient1_ED_sax6_lax5"}
+
+
+def test_a_cases_file_without_a_list_and_a_folder_without_one_are_refused(tmp_path, capsys):
+    from _cli import one_line_error
+
+    (tmp_path / "cases.json").write_text(json.dumps({"cases": {}}))
+    with pytest.raises(ValueError, match="expected a 'cases' list, found dict"):
+        read_cases(tmp_path)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["benchmark", "--real", str(empty), "--shift-rms"]) == 2
+    assert "expected a folder with cases.json" in one_line_error(capsys.readouterr().err, "benchmark")
+
+
+@pytest.mark.parametrize("name", ["quality_weight", "cavity_weight"])
+def test_the_new_weights_are_checked(name):
+    from meshrecon.fitting import FitOptions
+
+    with pytest.raises(ValueError, match=name):
+        FitOptions(myo=2, **{name: -1.0})
+    with pytest.raises(TypeError, match=name):
+        FitOptions(myo=2, **{name: "1"})
+    assert getattr(FitOptions(myo=2, **{name: 0.0}), name) == 0.0

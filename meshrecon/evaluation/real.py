@@ -161,9 +161,9 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
         if missing:
             raise ValueError(f"cases: {', '.join(missing)} not in {root}/cases.json")
     settings = {"default": {}, **(ABLATIONS if ablations else {"shifts_none": ABLATIONS["shifts_none"]})}
-    results = {}
+    results, inputs = {}, {}
     for case in cases:
-        vols = [read_labels(p) for p in case["inputs"]]
+        vols = inputs[case["name"]] = [read_labels(p) for p in case["inputs"]]
         for setting, over in settings.items():
             r, sec = fit_case(vols, case, **over)
             row = {"name": f"real/{case['name']}", "case": case["name"], "setting": setting,
@@ -178,10 +178,10 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
                "no_harm": bool(default["dice_3d"] >= best["dice_3d"] - NO_HARM_TOLERANCE)}
     yield from _ef_rows(cases, results, settings)
     for case in cases:
-        stack = next((i for i, v in enumerate(read_labels(p) for p in case["inputs"]) if _is_sparse_stack(v)), None)
+        vols = inputs[case["name"]]
+        stack = next((i for i, v in enumerate(vols) if _is_sparse_stack(v)), None)
         if stack is None or not shift_rms:
             continue
-        vols = [read_labels(p) for p in case["inputs"]]
         lax = len(vols) > 1
         clean = results[(case["name"], "default")]["dice_3d"]
         for rms in shift_rms:

@@ -120,10 +120,8 @@ def _scaled(stage, scale: float):
 
 def myocardial_planes(volume, myo: int) -> int:
     """How many image planes of ``volume`` hold the label ``myo``."""
-    from ..dvs.sampling import slice_axis as _axis
-
     ijk = volume.indices_of(myo)
-    return int(np.unique(ijk[:, _axis(volume)]).size) if ijk.size else 0
+    return int(np.unique(ijk[:, slice_axis(volume)]).size) if ijk.size else 0
 
 
 def is_dense(volume) -> bool:
@@ -148,8 +146,7 @@ def choose_capacity(volumes, options, positives: int) -> Capacity:
     reasons = {"faces": choose_faces(options)[1] if options.template == "lv" else "the template file's"}
     planes = sum(myocardial_planes(v, options.myo) for v in volumes)
     if options.modes is None:
-        many = planes >= MANY_PLANES
-        modes = DENSE_MODES if dense or many else SPARSE_MODES
+        modes = DENSE_MODES if dense or planes >= MANY_PLANES else SPARSE_MODES
         what = "a dense volume" if dense else f"{planes} image planes with myocardium"
         reasons["modes"] = (f"{modes}: {what} ({DENSE_MODES} for a volume of {DENSE_MIN_SLICES}+ slices under twice "
                             f"the pixel apart or {MANY_PLANES}+ planes, {SPARSE_MODES} otherwise)")

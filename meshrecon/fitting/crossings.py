@@ -75,6 +75,8 @@ class CrossingShifts:
         Lines per slice.
     noise_mm : float
         Pooled robust RMS of the offsets' residuals (mm): how well the lines agree.
+    all_lines : tuple of CrossingLine
+        Every line measured.
     """
 
     shifts: np.ndarray
@@ -85,15 +87,14 @@ class CrossingShifts:
 
 
 def _plane(volume, k):
-    """Origin, unit normal, in-plane axes and spacing of plane ``k`` of ``volume``."""
+    """Origin and unit normal of plane ``k`` of ``volume``."""
     ax = slice_axis(volume)
     A = volume.affine[:3, :3]
     others = [a for a in range(3) if a != ax]
     ijk = np.zeros(3)
     ijk[ax] = k
-    o = A @ ijk + volume.affine[:3, 3]
     n = np.cross(A[:, others[0]], A[:, others[1]])
-    return o, n / np.linalg.norm(n), ax, others
+    return A @ ijk + volume.affine[:3, 3], n / np.linalg.norm(n)
 
 
 def _profiles(volume, k, P, classes):
@@ -107,7 +108,7 @@ def _profiles(volume, k, P, classes):
                      for c in classes])
 
 
-def _edges(profile, step):
+def _edges(profile):
     """Number of label edges along a profile (crossings of 0.5 by any class)."""
     return float(sum(np.count_nonzero(np.diff(np.sign(p - 0.5)) != 0) for p in profile))
 
@@ -148,15 +149,18 @@ def crossing_lines(volumes, slices, movable, reference, classes) -> list:
     """
     myo = classes[0]
     out = []
-    refs = [r for r in np.flatnonzero(reference)]
+    refs = np.flatnonzero(reference)
     geo = {s: _plane(volumes[slices[s][0]], slices[s][2]) for s in set(np.flatnonzero(movable)) | set(refs)}
+    # each reference plane's myocardium in world mm, once
+    walls = {r: volumes[slices[r][0]].voxel_to_world(volumes[slices[r][0]].indices_of(myo).astype(float))
+             for r in refs}
     step = PROFILE_STEP_MM
     for s in np.flatnonzero(movable):
         vs = volumes[slices[s][0]]
-        o_s, n_s, _, _ = geo[s]
+        o_s, n_s = geo[s]
         for r in refs:
             vr = volumes[slices[r][0]]
-            o_r, n_r, _, _ = geo[r]
+            o_r, n_r = geo[r]
             u = np.cross(n_s, n_r)
             sin = np.linalg.norm(u)
             if sin < np.sin(np.radians(MIN_CROSSING_ANGLE_DEG)):
@@ -166,7 +170,7 @@ def crossing_lines(volumes, slices, movable, reference, classes) -> list:
             N = np.stack([n_s, n_r])
             p0 = np.linalg.lstsq(N, np.array([n_s @ o_s, n_r @ o_r]), rcond=None)[0]
             # the stretch of the line inside the reference image's field of view, around its myocardium
-            wall = vr.voxel_to_world(vr.indices_of(myo).astype(float))
+            wall = walls[r]
             if wall.shape[0] == 0:
                 continue
             t_wall = (wall - p0) @ u
@@ -184,7 +188,7 @@ def crossing_lines(volumes, slices, movable, reference, classes) -> list:
             delta, err = _best_offset(f_sl, f_ref, step, SEARCH_MM)
             if abs(delta) >= SEARCH_MM - step:
                 continue  # at the end of the search: no match inside it
-            w = min(_edges(f_ref, step), _edges(f_sl[:, m: m + t.size], step))
+            w = min(_edges(f_ref), _edges(f_sl[:, m: m + t.size]))
             if w <= 0:
                 continue
             out.append(CrossingLine(int(s), int(r), u, float(delta), err, w))

@@ -47,19 +47,19 @@ from .capacity import Capacity, choose_capacity, choose_faces
 from .blocks import BaseBlock, ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
 from .objective import (
+    AngleQualityTerm,
     BasePriorTerm,
     CavityBoundConstraint,
-    CavityVolumeTerm,
-    IncompressibilityTerm,
     CavityDataTerm,
+    CavityVolumeTerm,
     DataTerm,
+    IncompressibilityTerm,
     MinThicknessConstraint,
-    cavity_labels,
     ModePriorTerm,
-    AngleQualityTerm,
     Objective,
     SmoothnessTerm,
     ThicknessTerm,
+    cavity_labels,
 )
 from .optimize import Constraint, minimize
 from .options import FTOL_REL, FitOptions, Stage
@@ -156,8 +156,7 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
         start = Objective(shape, pose if isinstance(shape, ModesBlock) else None, [], base=base)
         spacing = dipole_spacing(start.state(start.x0())["V"], pre.F, options.occupancy)
     terms = [DataTerm(samples, occupancy_model(options.occupancy, stage.softness, spacing), pre.F)]
-    if (has_modes and options.cavity is not None and options.cavity_weight > 0 and pre.cavity is not None
-            and samples.values is not None):
+    if has_modes and options.cavity is not None and options.cavity_weight > 0 and pre.cavity is not None:
         yc = cavity_labels(samples, options.cavity)
         if yc.any():
             terms.append(CavityDataTerm(samples, yc, occupancy_model(options.occupancy, stage.softness, spacing),
@@ -290,9 +289,9 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
     if pre.basis.n_modes < options.modes:
         warnings.append(f"modes: {options.modes} requested, but the template ({template.n_vertices} vertices) "
                         f"supports {pre.basis.n_modes}; using {pre.basis.n_modes}")
-    shift_notes = []
+    shift_notes = []  # why "auto" left the correction off, if it did
     shift_model = ShiftModel.build(volumes, samples, options, notes=shift_notes)
-    warnings += shift_notes
+    warnings += shift_notes + (shift_model.notes if shift_model is not None else [])
     return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model, plane, field, prior, shown,
                     capacity)
 

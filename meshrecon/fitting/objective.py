@@ -78,13 +78,20 @@ class DataTerm:
     reads = ("V", "P")
 
     def __call__(self, state):
-        P = state.get("P")
-        o, vjp = self.occupancy._forward(state["V"], self.F, self.samples.points if P is None else P)
-        value, g = soft_dice_loss(o, self.samples.labels, self.samples.weights)
-        if P is not None and "P" in state.get("varying", ("P",)):
-            dV, dP = vjp(g, points=True)
-            return value, {"V": dV, "P": dP}
-        return value, {"V": vjp(g)}
+        value, dV, dP = _soft_dice(self.occupancy, state["V"], self.F, self.samples, self.samples.labels, state)
+        return value, ({"V": dV} if dP is None else {"V": dV, "P": dP})
+
+
+def _soft_dice(occupancy, V, F, samples: SampleSet, labels, state):
+    """Soft Dice of ``occupancy`` of the mesh ``(V, F)`` at the state's points (``state["P"]``, else the
+    samples') against ``labels``, and its cotangents ``dV`` and ``dP`` (None unless the points vary)."""
+    P = state.get("P")
+    o, vjp = occupancy._forward(V, F, samples.points if P is None else P)
+    value, g = soft_dice_loss(o, labels, samples.weights)
+    if P is not None and "P" in state.get("varying", ("P",)):
+        dV, dP = vjp(g, points=True)
+        return value, dV, dP
+    return value, vjp(g), None
 
 
 @dataclass(frozen=True)
@@ -112,15 +119,13 @@ class CavityDataTerm:
     reads = ("V", "P")
 
     def __call__(self, state):
-        V, P = state["V"], state.get("P")
-        Vc = self.cavity.vertices(V)
-        o, vjp = self.occupancy._forward(Vc, self.cavity.faces, self.samples.points if P is None else P)
-        value, g = soft_dice_loss(o, self.labels, self.samples.weights)
-        w = self.weight
-        if P is not None and "P" in state.get("varying", ("P",)):
-            dVc, dP = vjp(g, points=True)
-            return w * value, {"V": w * self.cavity.vertices_vjp(dVc, V.shape[0]), "P": w * dP}
-        return w * value, {"V": w * self.cavity.vertices_vjp(vjp(g), V.shape[0])}
+        V, w = state["V"], self.weight
+        value, dVc, dP = _soft_dice(self.occupancy, self.cavity.vertices(V), self.cavity.faces, self.samples,
+                                    self.labels, state)
+        cot = {"V": w * self.cavity.vertices_vjp(dVc, V.shape[0])}
+        if dP is not None:
+            cot["P"] = w * dP
+        return w * value, cot
 
 
 def cavity_labels(samples: SampleSet, value: int) -> np.ndarray:

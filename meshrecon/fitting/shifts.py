@@ -133,7 +133,11 @@ class _StageShifts:
 
 @dataclass
 class ShiftModel:
-    """The shift unknowns of a fit, carried from stage to stage (see the module notes)."""
+    """The shift unknowns of a fit, carried from stage to stage (see the module notes).
+
+    ``centre`` (S, 2) and ``slice_sigma`` (S,) are every slice's prior (mm, in its own axes);
+    ``sigma_mm`` the width reported; ``evidence`` what set the start (crossings or centres).
+    """
 
     axes: np.ndarray
     shifted: np.ndarray
@@ -145,10 +149,10 @@ class ShiftModel:
     sigma_source: str
     slices: tuple
     sources: tuple
+    centre: np.ndarray
+    slice_sigma: np.ndarray
+    evidence: dict
     notes: list = field(default_factory=list)
-    centre: np.ndarray | None = None
-    slice_sigma: np.ndarray | None = None
-    evidence: dict | None = None
 
     @classmethod
     def build(cls, volumes, samples: SampleSet, options, notes: list | None = None):
@@ -258,22 +262,19 @@ class ShiftModel:
         else:
             sigma, source = STACK_ALONE_SIGMA_MM, (f"a stack alone: {STACK_ALONE_SIGMA_MM:g} mm (the shape is its only "
                                                    f"evidence); the centres stray {stray:.2f} mm RMS from its smooth curve")
-        notes.append(f"shifts: no long-axis reference; each stack's slice shifts are orthogonal to a polynomial of "
-                     f"degree {d} along the stack (the heart's position, lean and bend)")
+        note = (f"shifts: no long-axis reference; each stack's slice shifts are orthogonal to a polynomial of "
+                f"degree {d} along the stack (the heart's position, lean and bend)")
         evidence = {"method": "circle centres against a smooth curve", "stray_mm": round(stray, 3),
                     "detect_mm": DETECT_MM, "curve_degree": d}
         return cls(axes=axes, shifted=movable, groups=groups, gauge=gauge, shifts=init.copy(), initial=init.copy(),
                    sigma_mm=sigma, sigma_source=source, slices=tuple(samples.slices), sources=tuple(samples.sources),
-                   notes=notes[-1:], evidence=evidence)
+                   notes=[note], centre=np.zeros((S, 2)), slice_sigma=np.full(S, sigma), evidence=evidence)
 
     def for_stage(self, stage, samples: SampleSet) -> _StageShifts:
         """The shifts block of a stage's sample subset: held in the similarity stage, free after it."""
         block = ShiftsBlock(samples.points, samples.slice_ids, self.axes, self.shifted, self.shifts, self.groups,
                             self.gauge, free=stage.modes != 0)
-        S = self.shifts.shape[0]
-        sig = np.full(S, self.sigma_mm) if self.slice_sigma is None else self.slice_sigma
-        centre = np.zeros((S, 2)) if self.centre is None else self.centre
-        return _StageShifts(block, sig, centre)
+        return _StageShifts(block, self.slice_sigma, self.centre)
 
     def keep(self, stage_shifts: _StageShifts) -> None:
         """Carry a stage's estimates to the next stage."""
