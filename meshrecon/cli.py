@@ -131,17 +131,41 @@ def _nifti_inputs(paths, option="INPUT"):
     return paths
 
 
-def _cmd_fit(args) -> int:
+#: FitOptions fields and the command-line options that set them: a refused value is reported
+#: under the option's name, not the Python field's.
+_OPTION_OF_FIELD = {"faces": "--faces", "modes": "--modes", "max_points": "--points", "seed": "--seed",
+                    "spacing_range_mm": "--spacing-range", "shift_sigma_mm": "--shift-sigma", "template": "--template",
+                    "optimizer": "--optimizer", "occupancy": "--occupancy", "model": "--model", "shifts": "--shifts",
+                    "base": "--base", "smoothness_weight": "--smoothness", "volume_band_pct": "--volume-band",
+                    "ed": "--ed", "es": "--es", "ed and es": "--ed and --es", "labels": "--myo, --cavity and --rv"}
+
+
+def _named_for_the_command_line(exc):
+    """``exc`` (a ValueError) re-raised with its leading Python field name replaced by the CLI option."""
+    text = str(exc)
+    head, sep, rest = text.partition(": ")
+    if sep and head in _OPTION_OF_FIELD:
+        return type(exc)(f"{_OPTION_OF_FIELD[head]}: {rest}")
+    return exc
+
+
+def _fit_options(**kw):
     from .fitting import FitOptions
 
+    try:
+        return FitOptions(**kw)
+    except ValueError as exc:
+        raise _named_for_the_command_line(exc) from None
+
+
+def _cmd_fit(args) -> int:
     myo, cavity, rv = _labels(args)
-    options = FitOptions(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces, modes=args.modes,
-                         max_points=args.points,
-                         optimizer=args.optimizer, occupancy=args.occupancy, seed=args.seed,
-                         allow_border=args.allow_border, progress=not args.quiet, model=args.model,
-                         check=not args.skip_checks, spacing_range_mm=tuple(args.spacing_range),
-                         shifts=args.shifts, shift_sigma_mm=args.shift_sigma, shift_lax=args.shift_lax,
-                         base=args.base)
+    options = _fit_options(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces,
+                           modes=args.modes, max_points=args.points, optimizer=args.optimizer,
+                           occupancy=args.occupancy, seed=args.seed, allow_border=args.allow_border,
+                           progress=not args.quiet, model=args.model, check=not args.skip_checks,
+                           spacing_range_mm=tuple(args.spacing_range), shifts=args.shifts,
+                           shift_sigma_mm=args.shift_sigma, shift_lax=args.shift_lax, base=args.base)
     return _run_fit(args.inputs, options, args.out, args.force, render=args.render, corrected=args.write_corrected)
 
 
@@ -150,24 +174,29 @@ def _cmd_cycle(args) -> int:
 
     from .cycle import fit_cycle
     from .cycle.outputs import write_cycle_outputs
-    from .fitting import FitOptions
-    from .io.cine import read_cine_inputs, select_frames
+    from .io.cine import frames_text, read_cine_inputs, select_frames
 
     t0 = time.perf_counter()
     myo, cavity, rv = _labels(args)
-    options = FitOptions(myo=myo, cavity=cavity, rv=rv, faces=args.faces, modes=args.modes, seed=args.seed,
-                         shifts=args.shifts, check=not args.skip_checks)
+    options = _fit_options(myo=myo, cavity=cavity, rv=rv, faces=args.faces, modes=args.modes, seed=args.seed,
+                           shifts=args.shifts, check=not args.skip_checks)
+    if not (np.isfinite(args.smoothness) and args.smoothness >= 0):
+        raise ValueError(f"--smoothness: expected a weight >= 0 (0: no temporal smoothness), got {args.smoothness:g}")
+    if args.volume_band is not None and not (np.isfinite(args.volume_band) and 0 < args.volume_band < 50):
+        raise ValueError(f"--volume-band: expected a band in per cent, above 0 and below 50, got {args.volume_band:g}")
+    if args.ed is not None and args.ed == args.es:
+        raise ValueError(f"--ed and --es: both are frame {args.ed}; end-diastole and end-systole are two frames")
     out = _check_out(args.out, "folder", args.force)
     views = read_cine_inputs(_nifti_inputs(args.inputs))
     frames = select_frames(len(views[0]), args.frames)
     for name in ("ed", "es"):
         v = getattr(args, name)
         if v is not None and v not in frames:
-            raise ValueError(f"--{name}: frame {v} is not among the selected frames ({frames[0]}..{frames[-1]})")
+            raise ValueError(f"--{name}: frame {v} is not among the selected frames ({frames_text(frames)})")
     step = next((v.time_step_ms for v in views if v.time_step_ms), None)
     if not args.quiet:
-        print(f"meshrecon cycle: {len(frames)} frames of {len(views)} view(s): "
-              + ", ".join(os.path.basename(v.source) for v in views), file=sys.stderr)
+        print(f"meshrecon cycle: {len(frames)} of {len(views[0])} frames ({frames_text(frames)}) of {len(views)} "
+              "view(s): " + ", ".join(os.path.basename(v.source) for v in views), file=sys.stderr)
 
     def progress(k, n, r):
         if not args.quiet:  # the full report (Open3D's self-intersection test included) is made once, at the end
@@ -177,9 +206,12 @@ def _cmd_cycle(args) -> int:
             if not w.startswith("shifts: no long-axis reference"):
                 print(f"meshrecon: warning: frame {frames[k]}: {w}", file=sys.stderr)
 
-    result = fit_cycle(views, options, frames=frames, ed=args.ed, es=args.es, time_step_ms=step, progress=progress,
-                       joint=not args.no_joint, periodic=args.periodic, smoothness_weight=args.smoothness,
-                       volume_band_pct=args.volume_band)
+    try:
+        result = fit_cycle(views, options, frames=frames, ed=args.ed, es=args.es, time_step_ms=step,
+                           progress=progress, joint=not args.no_joint, periodic=args.periodic,
+                           smoothness_weight=args.smoothness, volume_band_pct=args.volume_band)
+    except ValueError as exc:
+        raise _named_for_the_command_line(exc) from None
     if not args.quiet:
         for note in result.notes:
             if note.startswith("joint refinement"):
@@ -290,7 +322,7 @@ def _cmd_baseline(args) -> int:
         from .fitting import FitOptions
 
         myo, cavity, rv = _labels(args)
-        options = FitOptions(myo=myo, cavity=cavity, rv=rv, model="coord", progress=not args.quiet)
+        options = _fit_options(myo=myo, cavity=cavity, rv=rv, model="coord", progress=not args.quiet)
         return _run_fit(args.inputs, options, args.out, args.force)
     myo, _, _ = _labels(args)
     _check_out(args.out, "file", args.force)
@@ -408,8 +440,11 @@ def _cmd_batch_run(args) -> int:
         if link:
             print(f"meshrecon batch: Dask dashboard at {link}", flush=True)
 
+    def note(line):
+        print(f"meshrecon batch: {line}", file=sys.stderr, flush=True)
+
     res = run_batch(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers, mode=args.mode,
-                    force=args.force, retries=args.retries, progress=not args.quiet, on_start=started)
+                    force=args.force, retries=args.retries, progress=not args.quiet, on_start=started, on_note=note)
     t = res.summary
     bad = t[t["status"] != "ok"]
     for _, r in bad.iterrows():
@@ -584,7 +619,10 @@ def build_parser() -> argparse.ArgumentParser:
     br.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster (default 2)")
     br.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://host:8786) instead")
     br.add_argument("--mode", choices=["edes"], default="edes", help="edes: fit the ED and ES phases")
-    br.add_argument("--retries", type=int, default=2, help="retries of a task whose worker died (default 2)")
+    br.add_argument("--retries", type=int, default=2,
+                    help="how many times a subject whose worker process died (killed, out of memory) is given to "
+                         "another worker (default 2; a local cluster's allowed-failures). A fit that fails by itself "
+                         "is not retried")
     br.add_argument("--force", action="store_true", help="recompute subjects already done")
     br.add_argument("--quiet", action="store_true", help="no progress bar")
     br.set_defaults(func=_cmd_batch_run)
@@ -634,8 +672,8 @@ def main(argv=None) -> int:
         return 2
     except KeyboardInterrupt as exc:
         signum = getattr(exc, "signum", signal.SIGINT)
-        print(f"meshrecon {args.command}: interrupted ({signal.Signals(signum).name}); nothing was written",
-              file=sys.stderr)
+        written = getattr(exc, "written", None) or "nothing was written"
+        print(f"meshrecon {args.command}: interrupted ({signal.Signals(signum).name}); {written}", file=sys.stderr)
         if _RECEIVED:
             # a real signal: everything is cleaned up; leave now, before the interpreter's shutdown
             # runs the exit handlers of half-initialised extensions (Open3D's sets exit code 1)

@@ -36,7 +36,7 @@ def test_spacing_range_overrides_and_the_heart_size_check_follows(tmp_path, caps
 def test_bad_spacing_range_is_refused(tmp_path, capsys):
     rc, out, err = run(["fit", SAMPLES["ed_sax"], *LABELS, "--spacing-range", "5", "1", "--out", tmp_path / "o"],
                        capsys)
-    assert rc == 2 and "spacing_range_mm: expected 0 < low < high" in one_line_error(err, "fit")
+    assert rc == 2 and "--spacing-range: expected 0 < low < high" in one_line_error(err, "fit")
 
 
 def test_input_without_orientation_is_refused_when_combined(tmp_path, capsys):

@@ -125,7 +125,12 @@ def _run_and_act(argv, act, seconds=180):
 
 
 @pytest.mark.slow
-def test_a_killed_worker_is_survived(cohort, tmp_path):
+@pytest.mark.parametrize("retries", [0, 1])
+def test_retries_is_how_often_a_subject_survives_its_worker_dying(cohort, tmp_path, retries):
+    """--retries used to reach Dask's task retries, which never fire (a subject turns its own
+    failures into rows); a dead worker fell to the scheduler's default allowed-failures (3)
+    whatever --retries said. Now --retries 0: the subject whose worker is killed fails, saying
+    so; --retries 1: it is given to another worker and succeeds."""
     import psutil
 
     manifest, out = _two_subjects(cohort, tmp_path)
@@ -139,35 +144,45 @@ def test_a_killed_worker_is_survived(cohort, tmp_path):
                 return True
         return False
 
-    killed, rc, err = _run_and_act(["batch", "run", manifest, "--out", out, "--workers", "2", "--quiet"],
-                                   kill_a_worker)
+    killed, rc, err = _run_and_act(["batch", "run", manifest, "--out", out, "--workers", "2", "--quiet",
+                                    "--retries", str(retries)], kill_a_worker)
     assert killed, "no worker process was found to kill"
-    assert rc == 0, err
-    t = pd.read_csv(out / "summary.csv")
-    assert list(t["status"]) == ["ok", "ok"]
+    t = pd.read_csv(out / "summary.csv", keep_default_na=False)
+    if retries:
+        assert rc == 0, err
+        assert list(t["status"]) == ["ok", "ok"]
+    else:
+        assert rc == 1, err
+        assert sorted(t["status"]) == ["failed", "ok"]
+        reason = t["reason"][t["status"] == "failed"].iloc[0]
+        assert reason == "its worker process died once while fitting it (--retries 0)"
+        assert f"failed: {reason}" in err
     assert not any(n.startswith(".") for n in os.listdir(out))
 
 
 @pytest.mark.slow
-def test_interrupt_and_resume(cohort, tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupt_and_resume(cohort, tmp_path, signum):
     manifest, out = _two_subjects(cohort, tmp_path)
 
     def interrupt_after_one(proc):
         if (out / "ID0001" / "done.json").exists():
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signum)
             return True
         return False
 
     acted, rc, err = _run_and_act(["batch", "run", manifest, "--out", out, "--workers", "1", "--quiet"],
                                   interrupt_after_one)
     assert acted, err
-    assert rc == 130, err
-    assert "interrupted (SIGINT)" in err
+    assert rc == 128 + signum, err
     # no half-written subject, no hidden folder, no summary; the second subject is there only if it
     # finished before the signal was handled (a fit of this size takes well under a second)
     names = sorted(os.listdir(out))
     assert names in (["ID0001"], ["ID0001", "ID0002"]), names
     assert all((out / n / "done.json").exists() for n in names)
+    # it said "nothing was written" while the finished subjects were (rightly) kept
+    assert (f"interrupted ({signal.Signals(signum).name}); {len(names)} complete subject(s) kept in {out}, "
+            "nothing half-written; run again to resume") in err
     res = run_batch(manifest, out, workers=1, progress=False)
     assert (res.computed, res.reused) == (2 - len(names), len(names)) and res.all_ok
 

@@ -68,7 +68,14 @@ def test_frame_selection():
     assert select_frames(50, "0:50:2") == list(range(0, 50, 2))
     assert select_frames(10, None) == list(range(10)) and select_frames(10, "1,4,9") == [1, 4, 9]
     assert select_frames(10, "::3") == [0, 3, 6, 9]
-    for spec, msg in (("0:20", None), ("a:b", "expected start:stop:step"), ("3", "selects 1 frame"),
+    assert select_frames(10, "0:10") == list(range(10)) and select_frames(10, " 2: ") == list(range(2, 10))
+    # a stop beyond the last frame is refused like a listed frame beyond it (it was clamped), an
+    # empty spec is refused (it meant "all")
+    for spec, msg in (("0:99", "stop 99 is beyond the last frame; the inputs have frames 0..9"),
+                      ("99", "frame 99 does not exist"),
+                      ("12:", "frame 12 does not exist"), ("", "--frames: empty"), ("  ", "--frames: empty"),
+                      ("-3:", "negative start -3"), ("0:8:0", "the step must be positive"),
+                      ("a:b", "expected start:stop:step"), ("3", "selects 1 frame"),
                       ("4,2", "increasing time order"), ("1:2:3:4", "expected start:stop:step"),
                       ("12,13", "frame 12 does not exist; the inputs have frames 0..9")):
         if msg is None:

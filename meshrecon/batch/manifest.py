@@ -66,13 +66,19 @@ def read_manifest(manifest):
             df[col] = ""
     if df.empty:
         raise ValueError("manifest: has no subjects")
+    df = df.apply(lambda col: col.str.strip())  # " A " is subject "A": strip before any check
     dup = df["subject"][df["subject"].duplicated()].tolist()
     if dup:
-        raise ValueError(f"manifest: subject(s) listed twice: {sorted(set(dup))}")
+        raise ValueError(f"manifest: subject(s) listed twice (after removing surrounding spaces): {sorted(set(dup))}")
+    from .subject import RESERVED_NAMES
+
     for _, row in df.iterrows():
-        s = str(row["subject"]).strip()
+        s = row["subject"]
         if not s or s.startswith(".") or os.sep in s or (os.altsep and os.altsep in s):
             raise ValueError(f"manifest: subject {s!r} is not usable as a folder name")
+        if s.lower() in RESERVED_NAMES:
+            raise ValueError(f"manifest: subject {s!r} has the name of a file the batch writes itself "
+                             f"({', '.join(RESERVED_NAMES)}); rename the subject")
         if _blank(row["preset"]) and _blank(row["myo"]):
             raise ValueError(f"manifest: subject {s}: give a preset ({', '.join(PRESETS)}) or a myo label value")
         if not _blank(row["preset"]) and row["preset"] not in PRESETS:
@@ -80,7 +86,6 @@ def read_manifest(manifest):
         subject_options(row)  # the labels and the per-subject options parse
     for col in ("ed_sax", "es_sax", "ed_lax", "es_lax", "sax_4d"):
         df[col] = [";".join(_resolve(p, base) for p in str(v).split(";") if p.strip()) for v in df[col]]
-    df["subject"] = df["subject"].str.strip()
     return df.reset_index(drop=True)
 
 
@@ -122,9 +127,21 @@ def subject_files(row, phase: str) -> list:
 
 
 def write_manifest(df, path, force: bool = False) -> str:
-    """Write a manifest DataFrame as CSV, atomically."""
+    """Write a manifest DataFrame as CSV, atomically, its file paths relative to the manifest.
+
+    Paths in ``df`` are absolute or relative to the current folder (as :func:`scan_folder`
+    returns them); they are written relative to the manifest's own folder, which is how
+    :func:`read_manifest` reads them, wherever either is run from.
+    """
     from ..io.atomic import atomic_path
 
+    path = os.fspath(path)
+    base = os.path.dirname(os.path.abspath(path))
+    df = df.copy()
+    for col in ("ed_sax", "es_sax", "ed_lax", "es_lax", "sax_4d"):
+        if col in df.columns:
+            df[col] = [";".join(os.path.relpath(os.path.abspath(p.strip()), base) for p in str(v).split(";")
+                                if p.strip()) for v in df[col].fillna("")]
     with atomic_path(path, force=force) as tmp:
         df.to_csv(tmp, index=False)
-    return os.fspath(path)
+    return path

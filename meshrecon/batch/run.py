@@ -5,8 +5,9 @@
 ``LocalCluster`` of ``workers`` single-threaded processes it starts itself, or an existing
 cluster given by its scheduler address (``dask scheduler`` on one machine, ``dask worker
 tcp://HOST:8786`` on each node). A task lost with its worker (a killed process, a node
-gone) is retried (``retries``); a subject that fails becomes a ``status="failed"`` row with
-its reason, and the batch goes on. At the end ``DIR/summary.csv`` (and ``summary.parquet``
+gone) is given to another worker up to ``retries`` times; a subject that fails becomes a
+``status="failed"`` row with its reason, and the batch goes on. The output folder is locked
+while a batch writes to it. At the end ``DIR/summary.csv`` (and ``summary.parquet``
 when pyarrow is installed) and ``DIR/summary.png`` are written atomically.
 """
 
@@ -16,10 +17,12 @@ import os
 import shutil
 import time
 
-from .manifest import read_manifest
-from .subject import SINGLE_THREAD_ENV, SUMMARY_COLUMNS, completed_row, process_subject
+import numpy as np
 
-__all__ = ["run_batch", "summary_figure", "BatchResult"]
+from .manifest import read_manifest
+from .subject import DONE, SINGLE_THREAD_ENV, SUMMARY_COLUMNS, completed_row, process_subject, temporaries
+
+__all__ = ["run_batch", "summary_figure", "BatchResult", "local_workers", "probe_scheduler"]
 
 
 class BatchResult:
@@ -33,30 +36,182 @@ class BatchResult:
         return bool((self.summary["status"] == "ok").all())
 
 
-def _client(client, scheduler, workers):
-    """``(client, cluster or None)``: the given client, one connected to ``scheduler``, or a new LocalCluster."""
+#: Memory a worker may need for one subject (a 4 000-face fit of a dense volume peaks near it).
+WORKER_MEMORY_BYTES = 1 << 30
+LOCK = ".meshrecon-batch.lock"
+#: How long a scheduler address is given to answer before the batch gives up.
+SCHEDULER_TIMEOUT_S = 30.0
+
+
+def local_workers(requested) -> tuple[int, str | None]:
+    """``(workers, note)``: the worker processes of a local cluster, capped at the machine.
+
+    More workers than cores only slow every fit down, and each needs about
+    :data:`WORKER_MEMORY_BYTES`; the request is capped at the usable cores and at the
+    available memory, with a note saying so.
+    """
+    import psutil
+
+    if isinstance(requested, bool) or not isinstance(requested, (int, np.integer)) or requested < 1:
+        raise ValueError(f"--workers: expected a positive number of worker processes, got {requested!r}")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    by_memory = max(1, int(psutil.virtual_memory().available // WORKER_MEMORY_BYTES))
+    n = min(int(requested), cores, by_memory)
+    if n == requested:
+        return n, None
+    why = (f"the {cores} usable core(s)" if n == cores else
+           f"the memory available ({psutil.virtual_memory().available / 2**30:.1f} GB, about 1 GB per worker)")
+    return n, f"--workers {requested}: capped at {n}, {why}"
+
+
+def probe_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT_S) -> None:
+    """Raise ``ConnectionError("no Dask scheduler at ADDRESS ...")`` unless ``address`` answers as one.
+
+    A Dask scheduler speaks first: on a new TCP connection it sends its handshake, a message
+    framed by two little-endian 64-bit counts (bytes, then frames). A port that answers
+    nothing (an HTTP server waits for a request), answers something else, refuses or is
+    unreachable is reported within ``timeout`` seconds, instead of the hang or the
+    misread frame length ("Unable to allocate 3 EiB") that ``distributed`` gives.
+    """
+    import socket
+    import struct
+    from urllib.parse import urlsplit
+
+    text = str(address).strip()
+    parts = urlsplit(text if "://" in text else f"tcp://{text}")
+    if parts.scheme not in ("tcp", "tls"):
+        raise ValueError(f"--scheduler {address}: expected a Dask scheduler address tcp://HOST:PORT (or tls://), "
+                         f"got the scheme {parts.scheme!r}")
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    if not host or not port:
+        raise ValueError(f"--scheduler {address}: expected a Dask scheduler address tcp://HOST:PORT")
+    if parts.scheme == "tls":
+        return  # the handshake is behind TLS: leave it to distributed (with its timeout)
+    where = f"no Dask scheduler at {text}"
+    try:
+        conn = socket.create_connection((host, port), timeout=timeout)
+    except socket.timeout:
+        raise ConnectionError(f"{where}: no answer within {timeout:g} s") from None
+    except OSError as exc:
+        raise ConnectionError(f"{where}: {exc.strerror or exc}") from None
+    try:
+        conn.settimeout(timeout)
+        head = b""
+        while len(head) < 16:
+            chunk = conn.recv(16 - len(head))
+            if not chunk:
+                break
+            head += chunk
+    except socket.timeout:
+        raise ConnectionError(f"{where}: the port accepts connections but sent no Dask handshake within "
+                              f"{timeout:g} s (another service listens there)") from None
+    except OSError as exc:
+        raise ConnectionError(f"{where}: {exc.strerror or exc}") from None
+    finally:
+        conn.close()
+    if len(head) < 16:
+        raise ConnectionError(f"{where}: the port closed the connection without a Dask handshake")
+    nbytes, nframes = struct.unpack("<QQ", head)
+    if not (0 < nframes <= 64 and 0 < nbytes < (1 << 24)):
+        raise ConnectionError(f"{where}: the port answers, but not as a Dask scheduler (another service listens "
+                              "there)")
+
+
+def _client(client, scheduler, workers, retries):
+    """``(client, cluster or None, own)``: the given client, one connected to ``scheduler``, or a new LocalCluster.
+
+    A LocalCluster's scheduler allows ``retries`` worker deaths per task (Dask's
+    ``allowed-failures``); an external scheduler keeps its own setting.
+    """
+    import dask
     from distributed import Client, LocalCluster
 
     if client is not None:
         return client, None, False
     if scheduler:
-        return Client(scheduler, timeout="30s"), None, True
-    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=":0",
-                           env=dict(SINGLE_THREAD_ENV), silence_logs=40)
+        probe_scheduler(scheduler, SCHEDULER_TIMEOUT_S)
+        try:
+            return Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s"), None, True
+        except (OSError, TimeoutError, MemoryError) as exc:
+            raise ConnectionError(f"no Dask scheduler at {scheduler}: {type(exc).__name__}: {exc}") from None
+    with dask.config.set({"distributed.scheduler.allowed-failures": int(retries)}):
+        cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=":0",
+                               env=dict(SINGLE_THREAD_ENV), silence_logs=40)
     return Client(cluster), cluster, True
+
+
+class _OutputLock:
+    """An exclusive lock on a batch's output folder (``fcntl.flock`` of a hidden file in it).
+
+    The kernel releases it when the process dies, so a killed run never blocks the next; the
+    file is removed on release.
+    """
+
+    def __init__(self, out_dir: str):
+        import fcntl
+
+        self.path = os.path.join(out_dir, LOCK)
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                try:
+                    holder = os.read(fd, 200).decode("utf-8", "replace").strip() or "another process"
+                finally:
+                    os.close(fd)
+                raise FileExistsError(f"--out {out_dir}: another batch run ({holder}) is writing there; wait for it "
+                                      "to finish or give another --out") from None
+            # the holder before us may have removed the file after we opened it: lock the one on disk
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        import socket
+
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}".encode())
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        try:
+            os.remove(self.path)
+        except FileNotFoundError:
+            pass
+        os.close(self.fd)
+        self.fd = None
 
 
 def _remove_temporaries(out_dir: str, subjects) -> None:
     """The hidden temporary folders of these subjects' tasks (begun by a task that was killed)."""
-    prefixes = tuple(f".{s}." for s in subjects)
-    for name in os.listdir(out_dir):
-        p = os.path.join(out_dir, name)
-        if name.startswith(prefixes) and os.path.isdir(p):
-            shutil.rmtree(p, ignore_errors=True)
+    for p in temporaries(out_dir, subjects):
+        shutil.rmtree(p, ignore_errors=True)
+
+
+def _kept(out_dir: str, subjects) -> int:
+    return sum(os.path.isfile(os.path.join(out_dir, str(s), DONE)) for s in subjects)
+
+
+def _lost_reason(exc, retries: int, external: bool) -> str:
+    from distributed import KilledWorker
+
+    if isinstance(exc, KilledWorker):
+        times = "once" if retries == 0 else f"{retries + 1} times"
+        return (f"its worker process died {times} while fitting it (--retries {retries}"
+                + (", the external scheduler's allowed-failures" if external else "") + ")")
+    return f"{type(exc).__name__}: {exc}"
 
 
 def run_batch(manifest, out_dir, client=None, scheduler: str | None = None, workers: int = 2, mode: str = "edes",
-              force: bool = False, retries: int = 2, progress: bool = True, on_start=None) -> BatchResult:
+              force: bool = False, retries: int = 2, progress: bool = True, on_start=None, on_note=None) -> BatchResult:
     """Fit every subject of ``manifest`` on a Dask cluster; write ``out_dir/<subject>/`` and the summary.
 
     Parameters
@@ -64,15 +219,25 @@ def run_batch(manifest, out_dir, client=None, scheduler: str | None = None, work
     manifest : str or pandas.DataFrame
         See :mod:`meshrecon.batch.manifest`.
     out_dir : str
-        Created if missing; its subjects already complete are kept unless ``force``.
+        Created if missing; its subjects already complete (``done.json`` matching the row,
+        every listed output present and unchanged) are kept unless ``force``. Locked while
+        the batch runs: a second batch into the same folder is refused.
     client : distributed.Client, optional
         Use this client (and its cluster) as it is.
     scheduler : str, optional
-        Address of an existing scheduler (``tcp://host:8786``) when no ``client`` is given.
+        Address of an existing scheduler (``tcp://host:8786``) when no ``client`` is given;
+        checked to answer as one within :data:`SCHEDULER_TIMEOUT_S`.
     workers : int
-        Worker processes of the LocalCluster started otherwise (one thread each).
+        Worker processes of the LocalCluster started otherwise (one thread each), capped at
+        the cores and memory (:func:`local_workers`).
+    retries : int
+        How many times a subject whose worker process died (killed, out of memory, a node
+        lost) is given to another worker (the LocalCluster's ``allowed-failures``). A fit that
+        fails by itself is not retried: it is a ``failed`` row with its reason.
     on_start : callable, optional
         Called with the dashboard link once the cluster is up.
+    on_note : callable, optional
+        Called with each one-line note (workers capped, subjects recomputed); default: none.
 
     Returns
     -------
@@ -83,27 +248,51 @@ def run_batch(manifest, out_dir, client=None, scheduler: str | None = None, work
 
     from ..io.atomic import check_output
 
+    note = on_note or (lambda line: None)
     if mode not in ("edes",):
         raise ValueError(f"mode: expected 'edes' (the cardiac-cycle mode needs 4-D fits), got {mode!r}")
+    if isinstance(retries, bool) or not isinstance(retries, (int, np.integer)) or retries < 0:
+        raise ValueError(f"--retries: expected a number of retries >= 0, got {retries!r}")
+    if client is None and not scheduler:
+        workers, capped = local_workers(workers)
+        if capped:
+            note(capped)
     df = read_manifest(manifest)
     out_dir = os.path.abspath(os.fspath(out_dir))
+    created = False
+    if os.path.lexists(out_dir) and not os.path.isdir(out_dir):
+        raise NotADirectoryError(f"--out {out_dir}: is a file; expected a folder for the subjects and the summary"
+                                 + (" (--force recomputes subjects, it does not replace files)" if force else ""))
     if not os.path.isdir(out_dir):
         check_output(out_dir, kind="folder", force=False, name="--out")
         os.mkdir(out_dir)
+        created = True
+    try:
+        lock = _OutputLock(out_dir)
+    except BaseException:
+        if created:
+            os.rmdir(out_dir)
+        raise
     rows = {r["subject"]: r for r in df.to_dict("records")}
-    done = {} if force else {s: completed_row(out_dir, r) for s, r in rows.items()}
-    done = {s: v for s, v in done.items() if v is not None}
-    todo = [s for s in rows if s not in done]
-    results = dict(done)
-    client, cluster, own = _client(client, scheduler, workers) if todo else (None, None, False)
-    dashboard = getattr(client, "dashboard_link", None) if client is not None else None
-    if on_start is not None:
-        on_start(dashboard)
+    client = cluster = None
+    own = False
     bar = None
     try:
+        why = []
+        done = {} if force else {s: completed_row(out_dir, r, why) for s, r in rows.items()}
+        for line in why:
+            note(line)
+        done = {s: v for s, v in done.items() if v is not None}
+        todo = [s for s in rows if s not in done]
+        results = dict(done)
+        if todo:
+            client, cluster, own = _client(client, scheduler, workers, retries)
+        dashboard = getattr(client, "dashboard_link", None) if client is not None else None
+        if on_start is not None:
+            on_start(dashboard)
         if todo:
             futures = {client.submit(process_subject, rows[s], out_dir, mode, key=f"meshrecon-{s}-{time.time_ns()}",
-                                     retries=retries, pure=False): s for s in todo}
+                                     retries=0, pure=False): s for s in todo}
             if progress:
                 from tqdm import tqdm
 
@@ -114,31 +303,42 @@ def run_batch(manifest, out_dir, client=None, scheduler: str | None = None, work
                 try:
                     results[s] = fut.result()
                 except Exception as exc:  # a task that kept losing its worker, or a scheduler error
-                    results[s] = {"subject": s, "status": "failed", "reason": f"{type(exc).__name__}: {exc}"}
+                    results[s] = {"subject": s, "status": "failed",
+                                  "reason": _lost_reason(exc, retries, external=cluster is None)}
                 failed += results[s].get("status") != "ok"
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(done=len(results), failed=failed, running=len(rows) - len(results), refresh=False)
-    except BaseException:
-        if client is not None and own:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        _close(client, cluster, own)
+        client = cluster = None
+        _remove_temporaries(out_dir, rows)
+        table = pd.DataFrame([results[s] for s in rows])
+        cols = list(SUMMARY_COLUMNS) + [c for c in table.columns if c not in SUMMARY_COLUMNS]
+        table = table.reindex(columns=cols)
+        outputs = _write_summary(table, out_dir)
+    except BaseException as exc:
+        _close(client, cluster, own)
         _remove_temporaries(out_dir, rows)  # what the killed tasks had begun
+        lock.release()
+        kept = _kept(out_dir, rows)
+        if created and not os.listdir(out_dir):
+            os.rmdir(out_dir)  # failed before any work: leave no empty --out behind
+        elif isinstance(exc, KeyboardInterrupt):
+            exc.written = (f"{kept} complete subject(s) kept in {out_dir}, nothing half-written; run again to resume"
+                           if kept else "nothing was written")
         raise
     finally:
         if bar is not None:
             bar.close()
+    lock.release()
+    return BatchResult(table, computed=len(todo), reused=len(done), dashboard=dashboard, outputs=outputs)
+
+
+def _close(client, cluster, own) -> None:
     if client is not None and own:
         client.close()
     if cluster is not None:
         cluster.close()
-    _remove_temporaries(out_dir, rows)
-    table = pd.DataFrame([results[s] for s in rows])
-    cols = list(SUMMARY_COLUMNS) + [c for c in table.columns if c not in SUMMARY_COLUMNS]
-    table = table.reindex(columns=cols)
-    outputs = _write_summary(table, out_dir)
-    return BatchResult(table, computed=len(todo), reused=len(done), dashboard=dashboard, outputs=outputs)
 
 
 def _write_summary(table, out_dir: str) -> dict:

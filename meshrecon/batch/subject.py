@@ -2,26 +2,36 @@
 
 ``DIR/<subject>/`` receives ``ed/`` and ``es/`` (each the outputs of ``meshrecon fit``),
 ``clinical.json`` and, written last, ``done.json`` (the completion marker, holding the
-summary row and the inputs it was made from). Everything is written in a hidden temporary
-folder next to it and renamed into place, so a subject folder either is complete or does
-not exist; a subject whose ``done.json`` matches its manifest row is complete.
+summary row, the inputs it was made from, and the size and SHA-256 of every file written).
+Everything is written in a hidden temporary folder next to it (``.<subject>.XXXXXXXX.meshrecon-tmp``,
+the random part always eight characters, so the subject a temporary folder belongs to is read
+back exactly) and renamed into place, so a subject folder either is complete or does not
+exist. A subject is complete when its ``done.json`` matches its manifest row and every file
+it lists is there, unchanged.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import re
 import shutil
 import tempfile
 import time
 
 import numpy as np
 
-__all__ = ["SUMMARY_COLUMNS", "process_subject", "completed_row", "row_signature"]
+__all__ = ["SUMMARY_COLUMNS", "RESERVED_NAMES", "process_subject", "completed_row", "row_signature",
+           "temporaries", "output_checksums"]
 
 SUMMARY_COLUMNS = ("subject", "status", "reason", "edv_ml", "esv_ml", "sv_ml", "ef_pct", "lv_mass_g", "gls_pct",
                    "gcs_pct", "dice_ed", "dice_es", "gar", "seconds")
 DONE = "done.json"
+#: What a batch writes in its output folder itself: no subject may be called so (any case).
+RESERVED_NAMES = ("summary.csv", "summary.parquet", "summary.png", "index.html")
+TEMP_SUFFIX = ".meshrecon-tmp"
+_TEMP = re.compile(r"^\.(?P<subject>.+)\.[a-z0-9_]{8}" + re.escape(TEMP_SUFFIX) + r"(\.old)?$")
 #: One thread per worker for every library that would start its own: meshrecon's kernels,
 #: libigl's parallel loops (AABB queries, winding numbers), OpenMP and BLAS. Workers then
 #: do not oversubscribe the cores, and N workers give about N times the throughput.
@@ -43,15 +53,73 @@ def row_signature(row: dict) -> dict:
     return {"row": {k: str(v) for k, v in row.items()}, "files": files}
 
 
-def completed_row(out_dir: str, row: dict):
-    """The summary row of a subject already done with these inputs, or None."""
-    path = os.path.join(out_dir, str(row["subject"]), DONE)
+def output_checksums(folder: str) -> dict:
+    """``{relative path: [size, sha256]}`` of every file under ``folder`` (``done.json`` aside)."""
+    sums = {}
+    for root, dirs, files in os.walk(folder):
+        dirs.sort()
+        for f in sorted(files):
+            p = os.path.join(root, f)
+            rel = os.path.relpath(p, folder).replace(os.sep, "/")
+            if rel == DONE:
+                continue
+            h = hashlib.sha256()
+            with open(p, "rb") as fh:
+                for chunk in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(chunk)
+            sums[rel] = [os.path.getsize(p), h.hexdigest()]
+    return sums
+
+
+def completed_row(out_dir: str, row: dict, why: list | None = None):
+    """The summary row of a subject already done with these inputs and intact outputs, or None.
+
+    Parameters
+    ----------
+    why : list, optional
+        Receives one line when a ``done.json`` exists but the subject must be recomputed (its
+        inputs changed, a listed output is missing or altered).
+    """
+    subject = str(row["subject"])
+    path = os.path.join(out_dir, subject, DONE)
+    if not os.path.lexists(path):
+        return None
     try:
         with open(path, encoding="utf-8") as fh:
             done = json.load(fh)
-    except (OSError, ValueError):
-        return None
-    return done.get("summary") if done.get("signature") == row_signature(row) else None
+        if not isinstance(done, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as exc:
+        return _stale(why, f"{subject}: {DONE} is unreadable ({exc}); recomputing")
+    if done.get("signature") != row_signature(row):
+        return _stale(why, f"{subject}: its manifest row or input files changed since it was done; recomputing")
+    listed = done.get("outputs")
+    if not isinstance(listed, dict) or not listed:
+        return _stale(why, f"{subject}: {DONE} lists no outputs (an older meshrecon wrote it); recomputing")
+    have = output_checksums(os.path.join(out_dir, subject))
+    for rel, sig in listed.items():
+        if rel not in have:
+            return _stale(why, f"{subject}: {rel} is missing; recomputing")
+        if have[rel] != sig:
+            return _stale(why, f"{subject}: {rel} has changed since it was written; recomputing")
+    return done.get("summary")
+
+
+def _stale(why, line):
+    if why is not None:
+        why.append(line)
+    return None
+
+
+def temporaries(out_dir: str, subjects) -> list:
+    """The hidden temporary folders in ``out_dir`` that belong to exactly these subjects."""
+    subjects = set(map(str, subjects))
+    found = []
+    for name in os.listdir(out_dir):
+        m = _TEMP.match(name)
+        if m and m.group("subject") in subjects and os.path.isdir(os.path.join(out_dir, name)):
+            found.append(os.path.join(out_dir, name))
+    return found
 
 
 def _failed(subject, reason, seconds):
@@ -60,10 +128,9 @@ def _failed(subject, reason, seconds):
 
 
 def _clear_leftovers(out_dir: str, subject: str) -> None:
-    """Remove the hidden temporary folders a killed worker left for this subject."""
-    for name in os.listdir(out_dir):
-        if name.startswith(f".{subject}.") and os.path.isdir(os.path.join(out_dir, name)):
-            shutil.rmtree(os.path.join(out_dir, name), ignore_errors=True)
+    """Remove the hidden temporary folders a killed worker left for this subject (only its own)."""
+    for p in temporaries(out_dir, [subject]):
+        shutil.rmtree(p, ignore_errors=True)
 
 
 def process_subject(row: dict, out_dir: str, mode: str = "edes") -> dict:
@@ -101,7 +168,7 @@ def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
     if mode != "edes":
         return _failed(subject, f"mode {mode!r} is not available; use 'edes'", 0.0)
     _clear_leftovers(out_dir, subject)
-    tmp = tempfile.mkdtemp(prefix=f".{subject}.", dir=out_dir)
+    tmp = tempfile.mkdtemp(prefix=f".{subject}.", suffix=TEMP_SUFFIX, dir=out_dir)
     try:
         options = FitOptions(**subject_options(row))
         fits, dice = {}, {}
@@ -128,7 +195,8 @@ def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
                    "meshrecon": __version__, "numpy": np.__version__}
         summary = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in summary.items()}
         with open(os.path.join(tmp, DONE), "w", encoding="utf-8") as fh:  # the completion marker, last
-            json.dump({"summary": summary, "signature": row_signature(row)}, fh, indent=2)
+            json.dump({"summary": summary, "signature": row_signature(row), "outputs": output_checksums(tmp)}, fh,
+                      indent=2)
         os.chmod(tmp, 0o755)
         replace_path(tmp, os.path.join(out_dir, subject))
         return summary

@@ -294,6 +294,44 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
                "; slice shifts per frame" if any(p.shifts is not None and p.shifts.block.free for p in problems) else ""))
 
 
+#: Over a cycle the myocardium keeps its volume within a few per cent, and the labelled voxels
+#: of a short-axis stack within ~15 % (through-plane motion). A stack whose frames' counts
+#: differ by more than this factor holds space on its time axis (or a broken frame).
+FRAME_COUNT_RATIO = 0.5
+
+
+def check_cycle_frames(views, frames, myo: int, ed=None, es=None) -> None:
+    """Refuse, before any fit, frames that cannot make a cycle, naming the frame and the view.
+
+    Every selected frame must show the myocardium in every view that shows it at all; the
+    frames must not all be identical (no motion: the same file given twice), nor the ED and
+    ES frames; and in a stack (three or more slices) the myocardium's voxel count must not
+    swing by more than :data:`FRAME_COUNT_RATIO`, which is what a 4-D file with time on
+    the third axis looks like.
+    """
+    for v in views:
+        name = v[0].name
+        counts = np.array([int(np.count_nonzero(v[f].labels == myo)) for f in frames])
+        if not counts.any():
+            continue  # a view that never shows the myocardium (an atrial long-axis plane)
+        empty = [f for f, c in zip(frames, counts) if c == 0]
+        if empty:
+            raise ValueError(f"{name}: frame {empty[0]} has no myocardium (label {myo}) while its other frames do "
+                             f"(an all-zero or unlabelled frame?); leave it out with --frames")
+        if v[0].labels.ndim == 3 and min(v[0].shape) >= 3 and counts.min() < FRAME_COUNT_RATIO * counts.max():
+            lo, hi = int(np.argmin(counts)), int(np.argmax(counts))
+            raise ValueError(f"{name}: the myocardium has {counts[lo]} voxels in frame {frames[lo]} and {counts[hi]} in "
+                             f"frame {frames[hi]}; over a cycle it keeps its volume. Is time the fourth axis of "
+                             f"{name} (shape {v[0].shape} x {len(v)} frames)? A 4-D file is (x, y, z, t)")
+    same = [all(np.array_equal(v[frames[0]].labels, v[f].labels) for v in views) for f in frames[1:]]
+    if all(same):
+        raise ValueError(f"INPUT: all {len(frames)} selected frames are identical: there is no motion to measure "
+                         "(the same file given as every frame?)")
+    if ed is not None and es is not None and all(np.array_equal(v[ed].labels, v[es].labels) for v in views):
+        raise ValueError(f"ed and es: frames {ed} and {es} are identical in every view; there is no contraction "
+                         "between them")
+
+
 def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es: int | None = None,
               time_step_ms: float | None = None, incompressibility: bool = True, joint: bool = True,
               periodic: bool = False, smoothness_weight: float = JOINT_SMOOTHNESS, volume_band_pct: float | None = None,
@@ -350,11 +388,20 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     for name, v in (("ed", ed), ("es", es)):
         if v is not None and v not in frames:
             raise ValueError(f"{name}: frame {v} is not among the fitted frames {frames[0]}..{frames[-1]}")
+    if ed is not None and es is not None:
+        if ed == es:
+            raise ValueError(f"ed and es: both are frame {ed}; end-diastole and end-systole are two different frames")
+        if not periodic and frames.index(es) < frames.index(ed):
+            raise ValueError(f"es: frame {es} comes before the end-diastole frame {ed}; in a cine that does not wrap "
+                             "end-systole follows end-diastole (are the two swapped? if the frames cover a whole "
+                             "cycle starting elsewhere, say periodic)")
     smoothness_weight = as_positive_float(smoothness_weight, "smoothness_weight", allow_zero=True)
     if volume_band_pct is not None:
         volume_band_pct = as_positive_float(volume_band_pct, "volume_band_pct")
         if volume_band_pct >= 50:
             raise ValueError(f"volume_band_pct: expected a band below 50 %, got {volume_band_pct}")
+    if options.check:
+        check_cycle_frames(views, frames, options.myo, ed, es)
     t0 = time.perf_counter()
     warm = replace(options, stages=WARM_STAGES)
     fits, starts, pre = [], None, None  # per frame: (setup, state, stage records, seconds)
@@ -399,5 +446,9 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     es_i = frames.index(es) if es is not None else int(np.argmin(cav))
     if es is None:
         notes.append("end-systole: the frame of smallest fitted cavity volume")
+    if cav[ed_i] <= cav[es_i]:
+        raise ValueError(f"ed and es: the fitted cavity is {cav[ed_i] / 1000:.1f} ml at the end-diastole frame "
+                         f"{frames[ed_i]} and {cav[es_i] / 1000:.1f} ml at the end-systole frame {frames[es_i]}; "
+                         "end-diastole holds the larger (are the two swapped, or the frames not of one cycle?)")
     return CycleResult(frames=frames, results=results, ed=ed_i, es=es_i, time_step_ms=time_step_ms,
                        seconds=time.perf_counter() - t0, notes=notes)

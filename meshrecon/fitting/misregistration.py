@@ -46,7 +46,8 @@ def shift_slices(volume: LabelVolume, shifts: dict) -> LabelVolume:
         idx[ax] = k
         lab[tuple(idx)] = nd_shift(lab[tuple(idx)], pix, order=0, mode="constant", cval=0)
     return LabelVolume(lab, volume.affine.copy(), volume.path, volume.affine_source,
-                       tuple(volume.notes) + ("slices moved in-plane (synthetic misregistration)",))
+                       tuple(volume.notes) + ("slices moved in-plane (synthetic misregistration)",),
+                       volume.xform_codes)
 
 
 def random_slice_shifts(volume: LabelVolume, rms_mm: float, seed: int = 0, slices=None) -> dict:

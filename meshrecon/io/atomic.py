@@ -32,7 +32,10 @@ def check_output(path, kind: str = "file", force: bool = False, name: str = "--o
     path : str or os.PathLike
     kind : {"file", "folder"}
         What will be written there. An existing folder where a file is expected (or a file
-        where a folder is expected, without ``force``) is refused.
+        where a folder is expected, without ``force``) is refused. A symlink of that name,
+        even dangling or a loop, counts as existing. A hidden folder is created in the parent
+        and removed, so a parent that refuses writes (``/proc``, a read-only mount, even for
+        root) is found here.
     force : bool
         Whether an existing output may be replaced.
     name : str
@@ -51,13 +54,36 @@ def check_output(path, kind: str = "file", force: bool = False, name: str = "--o
         raise NotADirectoryError(f"{name} {path}: {parent} is not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise PermissionError(f"{name} {path}: folder {parent} is not writable")
-    if os.path.exists(path):
+    _probe_folder(parent, path, name)
+    if os.path.lexists(path):
+        if os.path.islink(path) and not os.path.exists(path):
+            import errno
+
+            try:
+                os.stat(path)
+                why = "a symlink"
+            except OSError as exc:
+                why = "a symlink loop" if exc.errno == errno.ELOOP else f"a symlink to {os.readlink(path)}, which does not exist"
+            if not force:
+                raise FileExistsError(f"{name} {path}: is {why}; pass --force to replace the link")
+            return path
         if kind == "file" and os.path.isdir(path):
             raise IsADirectoryError(f"{name} {path}: is a folder; expected a file name")
         if not force:
             what = "folder" if os.path.isdir(path) else "file"
             raise FileExistsError(f"{name} {path}: a {what} of that name exists; pass --force to replace it")
     return path
+
+
+def _probe_folder(parent: str, path: str, name: str) -> None:
+    """Create and remove a hidden folder in ``parent``: ``os.access`` says yes for root on
+    ``/proc`` or ``/sys`` and on read-only mounts, where every write then fails."""
+    try:
+        probe = tempfile.mkdtemp(prefix=".meshrecon-probe.", dir=parent)
+    except OSError as exc:
+        raise PermissionError(f"{name} {path}: cannot create anything in {parent} "
+                              f"({exc.strerror or type(exc).__name__})") from None
+    os.rmdir(probe)
 
 
 @contextlib.contextmanager

@@ -14,9 +14,10 @@ import os
 
 import numpy as np
 
-from .volumes import LabelVolume, _check_affine, _integral_labels, _nifti_image
+from .volumes import LabelVolume, _check_affine, _integral_labels, _nifti_image, check_input_file, xform_codes
 
-__all__ = ["CineInput", "read_cine", "read_cine_inputs", "check_same_geometry", "select_frames", "write_cine"]
+__all__ = ["CineInput", "read_cine", "read_cine_inputs", "check_same_geometry", "select_frames", "frames_text",
+           "write_cine"]
 
 
 class CineInput(list):
@@ -48,15 +49,15 @@ def read_cine(path, tolerance: float = 1e-3) -> CineInput:
     """
     path = os.fspath(path)
     name = os.path.basename(path)
+    check_input_file(path)
     if not path.lower().endswith((".nii", ".nii.gz")):
         raise ValueError(f"{name}: cine inputs are NIfTI files (.nii, .nii.gz) with time as the fourth axis")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{path}: no such label file")
     data, A, src, notes, hdr = _nifti_image(path)
+    codes = xform_codes(hdr)
     if data.ndim == 3:  # one frame
         labels, n2 = _integral_labels(data, name, tolerance)
-        return CineInput([LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes + n2))],
-                         path, None)
+        return CineInput([LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes + n2),
+                                      xform_codes=codes)], path, None)
     if data.ndim != 4:
         raise ValueError(f"{name}: expected a 4-D label file (x, y, z, t) with time as the fourth axis, got shape "
                          f"{tuple(data.shape)}" + ("; a 5-D file keeps its fifth axis for vector data, not time"
@@ -68,7 +69,7 @@ def read_cine(path, tolerance: float = 1e-3) -> CineInput:
     for t in range(data.shape[3]):
         labels, n2 = _integral_labels(data[..., t], f"{name} frame {t}", tolerance)
         frames.append(LabelVolume(labels=labels, affine=A.copy(), path=path, affine_source=src,
-                                  notes=tuple(notes + n2)))
+                                  notes=tuple(notes + n2), xform_codes=codes))
     return CineInput(frames, path, step)
 
 
@@ -84,6 +85,13 @@ def read_cine_inputs(paths, tolerance: float = 1e-3) -> list:
     paths = [os.fspath(p) for p in ([paths] if isinstance(paths, (str, os.PathLike)) else paths)]
     if not paths:
         raise ValueError("INPUT: expected at least one label file")
+    seen = {}
+    for p in paths:
+        real = os.path.realpath(p)
+        if real in seen:
+            raise ValueError(f"INPUT: {p} is given twice (also as {seen[real]}); a file is one view, or one frame "
+                             "of a view, once")
+        seen[real] = p
     views = [read_cine(p, tolerance) for p in paths]
     if all(len(v) == 1 for v in views) and len(views) > 1:
         # 3-D files: the frames of one view, in the order given
@@ -109,18 +117,40 @@ def check_same_geometry(views) -> None:
 
 
 def select_frames(n: int, spec: str | None) -> list[int]:
-    """Frame indices from a ``start:stop:step`` string (Python slice syntax) or ``a,b,c``."""
-    if spec is None or spec == "":
+    """Frame indices from a ``start:stop:step`` string (Python slice syntax) or ``a,b,c``.
+
+    ``None`` selects every frame. Every frame a spec names must exist: a ``stop`` beyond the
+    last frame is refused as a listed frame would be (not clamped), and an empty spec is
+    refused (not read as "all").
+    """
+    if spec is None:
         return list(range(n))
+    if not str(spec).strip():
+        raise ValueError("--frames: empty; give start:stop:step (e.g. 0:50:2) or a comma-separated list, or leave "
+                         "the option out to fit every frame")
+    spec = str(spec).strip()
     try:
         if ":" in spec:
             parts = [int(p) if p.strip() else None for p in spec.split(":")]
             if len(parts) > 3:
                 raise ValueError
+            start, stop = parts[0], parts[1]
+            for name, v in (("start", start), ("stop", stop)):
+                if v is not None and v < 0:
+                    raise ValueError(f"--frames {spec}: negative {name} {v}; frames are numbered 0..{n - 1}")
+            if start is not None and start >= n:
+                raise ValueError(f"--frames {spec}: frame {start} does not exist; the inputs have frames 0..{n - 1}")
+            if stop is not None and stop > n:
+                raise ValueError(f"--frames {spec}: stop {stop} is beyond the last frame; the inputs have frames "
+                                 f"0..{n - 1} (stop {n} or leave it out for 'to the end')")
+            if len(parts) == 3 and parts[2] is not None and parts[2] <= 0:
+                raise ValueError(f"--frames {spec}: the step must be positive, got {parts[2]}")
             idx = list(range(n))[slice(*parts)]
         else:
             idx = [int(p) for p in spec.split(",")]
-    except ValueError:
+    except ValueError as exc:
+        if str(exc).startswith("--frames"):
+            raise
         raise ValueError(f"--frames: expected start:stop:step or a comma-separated list of frame indices, "
                          f"got {spec!r}") from None
     bad = [i for i in idx if not 0 <= i < n]
@@ -131,6 +161,16 @@ def select_frames(n: int, spec: str | None) -> list[int]:
     if len(set(idx)) != len(idx) or idx != sorted(idx):
         raise ValueError(f"--frames: frames must be distinct and in increasing time order, got {idx}")
     return idx
+
+
+def frames_text(frames) -> str:
+    """The selected frames in a line: ``0..24`` , ``0..48 step 2`` or the list."""
+    frames = list(frames)
+    steps = {b - a for a, b in zip(frames, frames[1:])}
+    if len(frames) > 2 and len(steps) == 1:
+        step = steps.pop()
+        return f"{frames[0]}..{frames[-1]}" + (f" step {step}" if step != 1 else "")
+    return ", ".join(str(f) for f in frames)
 
 
 def write_cine(path, frames, time_step_ms: float | None = None, force: bool = True) -> None:

@@ -41,7 +41,7 @@ def _write_corrected(volumes, shifts: dict, folder: str) -> list:
         lab = shift_slices(vol, back).labels if back else vol.labels
         base = vol.name if vol.name.endswith((".nii", ".nii.gz")) else f"{vol.name}.nii.gz"
         name = base if base not in names else f"{i}_{base}"
-        write_labels(os.path.join(folder, name), lab, vol.affine)
+        write_labels(os.path.join(folder, name), lab, vol.affine, codes=vol.xform_codes)  # the input's codes
         names.append(name)
     return names
 

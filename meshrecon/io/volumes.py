@@ -17,7 +17,13 @@ import numpy as np
 from .._validate import as_finite_array, as_points
 from .atomic import atomic_path
 
-__all__ = ["LabelVolume", "read_labels", "read_label_volumes", "write_labels", "label_values_text"]
+__all__ = ["LabelVolume", "read_labels", "read_label_volumes", "write_labels", "label_values_text",
+           "check_input_file", "max_voxels", "MAX_VOXELS"]
+
+#: The largest label grid read (voxels, all axes; 2**30 = a 1024^3 volume): the header's
+#: shape is checked against it before any data is decompressed. ``$MESHRECON_MAX_VOXELS``
+#: overrides it.
+MAX_VOXELS = 2**30
 
 _UNIT_TO_MM = {"mm": 1.0, "meter": 1000.0, "micron": 1e-3, "unknown": 1.0}
 
@@ -42,6 +48,9 @@ class LabelVolume:
         ``"sform"``, ``"qform"`` or ``"pixdim"`` (NIfTI), ``"given"`` (``.npy``).
     notes : tuple of str
         Anything done to the data on reading (rounding, unit conversion, squeezing).
+    xform_codes : (int, int)
+        The NIfTI ``(sform_code, qform_code)`` of the source file (``(0, 0)``: no orientation),
+        kept when a modified copy is written; ``(1, 1)`` (scanner) for volumes made in memory.
 
     The label array is treated as immutable (make a new volume to change it): what is found
     in it (:meth:`indices_of`) is kept.
@@ -52,6 +61,7 @@ class LabelVolume:
     path: str = ""
     affine_source: str = "given"
     notes: tuple = field(default_factory=tuple)
+    xform_codes: tuple = (1, 1)
     _found: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
@@ -149,6 +159,56 @@ class LabelVolume:
         return W.min(axis=0), W.max(axis=0)
 
 
+def max_voxels() -> int:
+    """The voxel limit in force: ``$MESHRECON_MAX_VOXELS`` if set, else :data:`MAX_VOXELS`."""
+    text = os.environ.get("MESHRECON_MAX_VOXELS", "").strip()
+    if not text:
+        return MAX_VOXELS
+    try:
+        n = int(float(text))
+    except ValueError:
+        n = 0
+    if n <= 0:
+        raise ValueError(f"MESHRECON_MAX_VOXELS: expected a positive number of voxels, got {text!r}")
+    return n
+
+
+def check_input_file(path: str, what: str = "label file") -> None:
+    """Raise a message saying what ``path`` is when it is not a readable regular file.
+
+    A missing file, a folder, a dangling symlink, a symlink loop, a device (``/dev/zero``),
+    a FIFO or a socket each get their own message instead of a reader's hang or error.
+    """
+    import errno
+    import stat
+
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise OSError(errno.ELOOP, f"{path}: is a symlink loop, not a {what}") from None
+        if os.path.islink(path):
+            raise FileNotFoundError(f"{path}: is a symlink to {os.readlink(path)}, which does not exist") from None
+        if exc.errno == errno.ENOENT:
+            raise FileNotFoundError(f"{path}: no such {what}") from None
+        raise
+    if stat.S_ISDIR(st.st_mode):
+        raise IsADirectoryError(f"{path}: is a folder, not a {what}")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a character device" if stat.S_ISCHR(st.st_mode) else "a block device" if stat.S_ISBLK(st.st_mode)
+                else "a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                else "a special file")
+        raise ValueError(f"{path}: is {kind}, not a regular file; expected a {what}")
+
+
+def _check_size(shape, name: str) -> None:
+    n = int(np.prod([int(x) for x in shape], dtype=np.float64)) if len(shape) else 0
+    limit = max_voxels()
+    if n > limit:
+        raise ValueError(f"{name}: its header announces a grid of {' x '.join(str(int(x)) for x in shape)} = {n:,} "
+                         f"voxels, more than the limit of {limit:,}; set MESHRECON_MAX_VOXELS to read it anyway")
+
+
 def _check_affine(A, name: str) -> np.ndarray:
     A = as_finite_array(A, name, shape=(4, 4))
     if not np.allclose(A[3], [0, 0, 0, 1]):
@@ -205,10 +265,16 @@ def _shape3(data: np.ndarray, name: str) -> tuple[np.ndarray, list]:
 
 def _read_nifti(path: str, tolerance: float) -> LabelVolume:
     name = os.path.basename(path)
-    data, A, src, notes, _ = _nifti_image(path)
+    data, A, src, notes, hdr = _nifti_image(path)
     data, n1 = _shape3(np.asarray(data), name)
     labels, n2 = _integral_labels(data, name, tolerance)
-    return LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes + n1 + n2))
+    return LabelVolume(labels=labels, affine=A, path=path, affine_source=src, notes=tuple(notes + n1 + n2),
+                       xform_codes=xform_codes(hdr))
+
+
+def xform_codes(hdr) -> tuple:
+    """``(sform_code, qform_code)`` of a NIfTI header, as ints."""
+    return int(hdr["sform_code"]), int(hdr["qform_code"])
 
 
 def _nifti_image(path: str):
@@ -220,6 +286,10 @@ def _nifti_image(path: str):
     try:
         img = nib.load(path)
         hdr = img.header
+    except Exception as exc:
+        raise ValueError(f"{name}: not a readable NIfTI file ({type(exc).__name__}: {exc})") from exc
+    _check_size(img.shape, name)  # before the data is decompressed
+    try:
         data = np.asarray(np.asanyarray(img.dataobj))
     except Exception as exc:
         raise ValueError(f"{name}: not a readable NIfTI file ({type(exc).__name__}: {exc})") from exc
@@ -265,10 +335,7 @@ def read_labels(path, spacing=None, affine=None, tolerance: float = 1e-3) -> Lab
     """
     path = os.fspath(path)
     name = os.path.basename(path)
-    if os.path.isdir(path):
-        raise IsADirectoryError(f"{path}: is a folder, not a label file")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{path}: no such label file")
+    check_input_file(path)
     low = path.lower()
     if low.endswith((".nii", ".nii.gz")):
         if spacing is not None or affine is not None:
@@ -279,7 +346,13 @@ def read_labels(path, spacing=None, affine=None, tolerance: float = 1e-3) -> Lab
     if (spacing is None) == (affine is None):
         raise ValueError(f"{name}: .npy files carry no geometry; pass exactly one of spacing= (mm) or affine=")
     try:
-        data = np.load(path, allow_pickle=False)
+        data = np.load(path, allow_pickle=False, mmap_mode="r")
+        _check_size(data.shape, name)
+        data = np.array(data)
+    except ValueError as exc:
+        if "MESHRECON_MAX_VOXELS" in str(exc):
+            raise
+        raise ValueError(f"{name}: not a readable .npy file ({type(exc).__name__}: {exc})") from exc
     except Exception as exc:
         raise ValueError(f"{name}: not a readable .npy file ({type(exc).__name__}: {exc})") from exc
     data, n1 = _shape3(np.asarray(data), name)
@@ -303,11 +376,13 @@ def read_label_volumes(paths, **kwargs) -> list[LabelVolume]:
     return [read_labels(p, **kwargs) for p in paths]
 
 
-def write_labels(path, labels, affine, force: bool = True) -> None:
+def write_labels(path, labels, affine, force: bool = True, codes: tuple = (1, 1)) -> None:
     """Write an integer label volume as NIfTI (sform and qform set, units mm) or ``.npy``.
 
     The affine must be rigid-plus-scaling for the qform to represent it; the sform always
-    holds it exactly.
+    holds it exactly. ``codes`` are the ``(sform_code, qform_code)`` to store (1: scanner);
+    a copy of an input keeps the input's (:attr:`LabelVolume.xform_codes`), so a file without
+    orientation stays one.
     """
     path = os.fspath(path)
     labels = np.asarray(labels)
@@ -329,8 +404,9 @@ def write_labels(path, labels, affine, force: bool = True) -> None:
     lo, hi = int(labels.min()), int(labels.max())
     dtype = next(t for t in (np.uint8, np.int16, np.int32, np.int64) if np.iinfo(t).min <= lo and hi <= np.iinfo(t).max)
     img = nib.Nifti1Image(labels.astype(dtype), A, dtype=dtype)
-    img.set_sform(A, code=1)
-    img.set_qform(A, code=1)
+    scode, qcode = (int(c) for c in codes)
+    img.set_sform(A, code=scode)
+    img.set_qform(A, code=qcode)
     img.header.set_xyzt_units("mm", "sec")
     data = img.to_bytes()
     if low.endswith(".gz"):

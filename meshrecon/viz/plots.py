@@ -15,10 +15,19 @@ from ..io.atomic import atomic_path
 __all__ = ["render_mesh", "mode_gallery", "convergence_plot"]
 
 
+def _quiet_missing_glyphs() -> None:
+    """A title holding a file name in a script the font lacks (CJK, emoji) is drawn with boxes;
+    matplotlib's warning about it (with its own source path) would reach the user's terminal."""
+    import warnings
+
+    warnings.filterwarnings("ignore", message=r"Glyph \d+ .*missing from", category=UserWarning)
+
+
 def pyplot():
     """matplotlib's pyplot on the Agg backend (no display needed)."""
     import matplotlib
 
+    _quiet_missing_glyphs()
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
@@ -30,6 +39,7 @@ def agg_figure(figsize):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    _quiet_missing_glyphs()
     fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
     return fig
