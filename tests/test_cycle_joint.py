@@ -237,3 +237,34 @@ def test_joint_refinement_picks_the_band_or_falls_back_to_the_penalty(cycle_view
     narrow = cycle_fit._refine_jointly(fits(), options, True, False, 1e-3, band_pct=1e-6)
     assert "outside the +-1e-06 % volume band, so the penalty holds it instead" in narrow
     assert "held to the cycle's mean (weight 20)" in narrow
+
+
+@pytest.mark.slow
+def test_the_joint_objective_as_the_refinement_builds_it(cycle_views):
+    """The joint refinement's objective exactly where it starts (after the frame-by-frame fits):
+    every frame's own terms, the slice shifts shared by all frames, temporal smoothness and the
+    cycle's incompressibility; then the volume band's MMA constraints at the same point."""
+    from meshrecon.cycle.fit import JOINT_SMOOTHNESS, fit_frames, joint_problem
+
+    _, views = cycle_views
+    options = FitOptions(myo=2, cavity=1, rv=3, faces=800, modes=16, shifts="inplane")
+    fits, _ = fit_frames(views, options, [0, 1, 2])
+    jp = joint_problem(fits, options, incompressibility=True, periodic=False, smoothness_weight=JOINT_SMOOTHNESS)
+    joint = jp.objective
+    assert list(joint.shared) == ["shifts"] and not jp.constraints
+    assert [type(c).__name__ for c in joint.couplings] == ["TemporalSmoothnessTerm", "CycleIncompressibilityTerm"]
+    assert all(p.shifts is not None and p.shifts.block.free for p in jp.problems)
+    x0 = joint.x0()
+    per_frame = sum(o.size for o in joint.objectives)
+    assert x0.size < per_frame  # the shifts are one block for the cycle, not one per frame
+    rep = check_gradient(joint, x0, name="joint", scale=1.0, n_directions=6, full=False, rel_step=1e-6,
+                         taylor_rel_step=1e-3)
+    rep.raise_if_failed()
+    values = joint.coupling_values(x0)
+    assert all(v > 0 for v in values.values()), values  # both couplings pull at the start
+    band = joint_problem(fits, options, incompressibility=True, periodic=False, smoothness_weight=JOINT_SMOOTHNESS,
+                         band_pct=5.0)
+    assert len(band.constraints) == 2 * len(fits)
+    for con in band.constraints:
+        check_gradient(con.fun, band.objective.x0(), name=con.name, scale=1.0, n_directions=4, full=False,
+                       rel_step=1e-6, taylor_rel_step=1e-3).raise_if_failed()

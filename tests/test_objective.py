@@ -6,7 +6,7 @@ import pytest
 
 from meshrecon.dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from meshrecon.fitting import FitOptions
-from meshrecon.fitting.fit import fit_setup, initial_state, stage_problem
+from meshrecon.fitting.fit import fit_setup, initial_state, run_stages, stage_problem
 from meshrecon.fitting.mesh_fit import mesh_fit_objective
 from meshrecon.fitting.objective import (
     BasePriorTerm,
@@ -211,3 +211,63 @@ def test_every_stage_objective_handed_to_the_optimiser(case):
             assert prob.objective.slices.get("base") is not None
         if case == "ghd+lax+mma" and st.modes != 0:
             assert {con.name for con in prob.constraints} >= {"min_thickness>=4mm"}
+
+
+#: Priors whose value and gradient are exactly zero where a stage can start: the mode prior at
+#: phi = 0 (the first stage with modes starts undeformed), the shift and base priors at their
+#: centres (shifts start at the crossings' measurement, the rim at its start).
+_AT_THEIR_CENTRE = {"ModePriorTerm", "ShiftPriorTerm", "BasePriorTerm"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("optimizer", ["lbfgs", "mma"])
+def test_every_stage_where_the_fit_really_is(optimizer):
+    """Each stage's objective (and constraints) at the state it starts from in a real fit, every term
+    active: the earlier stages run first. The thickness bound (6.5 mm) and the cavity band (60-80
+    ml) bite, the wall-volume hold is off target (80 ml), the cavity data term is on, the slices
+    shift and the rim is free (a long-axis plane shows the base)."""
+    paths = sample_paths()
+    vols = [read_labels(paths["ed_sax"]), read_labels(paths["ed_lax_4ch"])]
+    options = FitOptions(myo=2, cavity=1, rv=3, shifts="inplane", cavity_weight=0.5, cavity_volume_ml=(60.0, 80.0),
+                         myocardial_volume_ml=80.0, thickness_mm=6.5, optimizer=optimizer)
+    setup = fit_setup(vols, options)
+    seen = {}
+
+    def check(k, st, prob):
+        obj = prob.objective
+        x0 = obj.x0()
+        if k == 0:
+            # the exact initial pose is a kink: the long-axis plane holds the template's symmetry
+            # axis, and its samples there have a ring of closest points (the distance to a circle
+            # at its centre). Measured there: directional errors 2.4e-2 at steps of 1e-6, 3e-7 at
+            # 1e-7, and a Taylor remainder linear in the step (slope 1.06), as at any kink. The
+            # first stage is checked 0.05 mm off that set; every later stage exactly where it starts.
+            x0 = x0 + 0.05 * np.random.default_rng(0).standard_normal(x0.size)
+        fd = STAGE_FD
+        rep = check_gradient(obj, x0, name=f"{optimizer}/{st.name}", scale=1.0, **fd)
+        rep.raise_if_failed()
+        assert rep.max_rel_error <= 1e-6
+        for con in prob.constraints:
+            check_gradient(con.fun, x0, name=f"{optimizer}/{st.name}/{con.name}", scale=1.0, **fd).raise_if_failed()
+        s = obj.state(x0)
+        for term in obj.terms:
+            v, cot = term(s)
+            g = obj.gradient(x0, s, cot)
+            name = type(term).__name__
+            seen.setdefault(name, []).append(float(np.linalg.norm(g)))
+            if not np.any(g):
+                assert name in _AT_THEIR_CENTRE and v == 0.0, f"{st.name}: {name} contributes nothing ({v})"
+                assert k < 2, f"{st.name}: {name} still at its centre"
+        names = {type(t).__name__ for t in obj.terms}
+        if st.modes != 0:
+            want = {"DataTerm", "CavityDataTerm", "IncompressibilityTerm", "ModePriorTerm", "AngleQualityTerm",
+                    "ShiftPriorTerm", "BasePriorTerm"}
+            # MMA holds the thickness and the cavity band by constraints once the start is feasible
+            want |= {"ThicknessTerm", "CavityVolumeTerm"} if optimizer == "lbfgs" else set()
+            assert want <= names, want - names
+        if optimizer == "mma" and st.modes != 0:
+            assert prob.constraints or {"ThicknessTerm", "CavityVolumeTerm"} <= names
+
+    state = initial_state(setup)
+    run_stages(setup, state, options.stages, before=check)
+    assert all(max(v) > 0 for v in seen.values()), seen  # every term pulls somewhere in the fit

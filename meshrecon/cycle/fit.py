@@ -249,8 +249,28 @@ def _peak(x) -> float:
     return float(x[np.nanargmax(np.abs(x))])
 
 
-def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, band_pct=None) -> str:
-    """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
+class JointProblem:
+    """The joint refinement of a cycle as :func:`_refine_jointly` optimises it.
+
+    Attributes
+    ----------
+    objective : CycleObjective
+        Every frame's own objective at :data:`JOINT_STAGE` (shifts shared across frames),
+        temporal smoothness and, unless the band holds it, the cycle's incompressibility.
+    constraints : list
+        The volume band's MMA constraints (empty: the penalty, or no band asked).
+    problems, stages : list
+        Each frame's stage problem and its (capacity-scaled) joint stage.
+    volume_note : str
+    """
+
+    def __init__(self, objective, constraints, problems, stages, volume_note):
+        self.objective, self.constraints = objective, constraints
+        self.problems, self.stages, self.volume_note = problems, stages, volume_note
+
+
+def joint_problem(fits, options, incompressibility, periodic, smoothness_weight, band_pct=None) -> JointProblem:
+    """The joint problem of frame-by-frame ``fits`` (``[setup, state, stages, seconds]`` each)."""
     problems, joint_stages = [], []
     for setup, state, stages, _ in fits:
         # the frame's own objective at the joint stage's band and points (scaled like its stages), without
@@ -273,6 +293,14 @@ def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weigh
     if incompressibility and not constraints and options.incompressibility_weight > 0:
         joint.couplings.append(CycleIncompressibilityTerm(F, options.incompressibility_weight))
         volume += f", myocardial volume held to the cycle's mean (weight {options.incompressibility_weight:g})"
+    return JointProblem(joint, constraints, problems, joint_stages, volume)
+
+
+def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, band_pct=None) -> str:
+    """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
+    jp = joint_problem(fits, options, incompressibility, periodic, smoothness_weight, band_pct)
+    joint, constraints, problems, joint_stages, volume = (jp.objective, jp.constraints, jp.problems, jp.stages,
+                                                          jp.volume_note)
     t0 = time.perf_counter()
     res = minimize(joint, joint.x0(), method="mma" if constraints else "lbfgs", maxeval=JOINT_STAGE.maxeval,
                    ftol_rel=FTOL_REL, constraints=constraints, progress="joint" if options.progress else False)
@@ -330,6 +358,41 @@ def check_cycle_frames(views, frames, myo: int, ed=None, es=None) -> None:
     if ed is not None and es is not None and all(np.array_equal(v[ed].labels, v[es].labels) for v in views):
         raise ValueError(f"ed and es: frames {ed} and {es} are identical in every view; there is no contraction "
                          "between them")
+
+
+def fit_frames(views, options: FitOptions, frames, incompressibility: bool = True, progress=None):
+    """The frame-by-frame fits of :func:`fit_cycle` (before any joint refinement).
+
+    Returns
+    -------
+    fits : list
+        ``[setup, state, stage records, seconds]`` per frame (what :func:`joint_problem` takes).
+    warm : FitOptions
+        The options of the later frames (:data:`WARM_STAGES`, the first frame's wall volume).
+    """
+    warm = replace(options, stages=WARM_STAGES)
+    fits, starts, pre = [], None, None  # per frame: (setup, state, stage records, seconds)
+    history = []  # every fitted frame's parameters and rim lift
+    for k, f in enumerate(frames):
+        t_frame = time.perf_counter()
+        # one template precompute for all frames (same template, same modes)
+        setup = fit_setup([v[f] for v in views], options if starts is None else warm, pre=pre)
+        pre = setup.pre
+        state = initial_state(setup) if starts is None else _warm_state(setup, starts)
+        stages = run_stages(setup, state, setup.options.stages)
+        if starts is not None:
+            setup, state, stages = _reach_far_frame(setup, state, stages, fits[-1], [v[f] for v in views], options,
+                                                    f, frames[k - 1])
+        fits.append([setup, state, stages, time.perf_counter() - t_frame])
+        history.append((GHDParams(state.modes.phi.copy(), state.pose.q.copy(), state.pose.s, state.pose.t.copy()),
+                        state.base.lift.copy() if state.base is not None else None))
+        starts = _starts(history)
+        if k == 0 and incompressibility:
+            warm = replace(warm, myocardial_volume_ml=enclosed_volume(state_vertices(setup, state), setup.template.F)
+                           / 1000.0)
+        if progress is not None:
+            progress(k, len(frames), fit_result(setup, state, stages, fits[-1][3]))
+    return fits, warm
 
 
 def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es: int | None = None,
@@ -403,28 +466,7 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     if options.check:
         check_cycle_frames(views, frames, options.myo, ed, es)
     t0 = time.perf_counter()
-    warm = replace(options, stages=WARM_STAGES)
-    fits, starts, pre = [], None, None  # per frame: (setup, state, stage records, seconds)
-    history = []  # every fitted frame's parameters and rim lift
-    for k, f in enumerate(frames):
-        t_frame = time.perf_counter()
-        # one template precompute for all frames (same template, same modes)
-        setup = fit_setup([v[f] for v in views], options if starts is None else warm, pre=pre)
-        pre = setup.pre
-        state = initial_state(setup) if starts is None else _warm_state(setup, starts)
-        stages = run_stages(setup, state, setup.options.stages)
-        if starts is not None:
-            setup, state, stages = _reach_far_frame(setup, state, stages, fits[-1], [v[f] for v in views], options,
-                                                    f, frames[k - 1])
-        fits.append([setup, state, stages, time.perf_counter() - t_frame])
-        history.append((GHDParams(state.modes.phi.copy(), state.pose.q.copy(), state.pose.s, state.pose.t.copy()),
-                        state.base.lift.copy() if state.base is not None else None))
-        starts = _starts(history)
-        if k == 0 and incompressibility:
-            warm = replace(warm, myocardial_volume_ml=enclosed_volume(state_vertices(setup, state), setup.template.F)
-                           / 1000.0)
-        if progress is not None:
-            progress(k, len(frames), fit_result(setup, state, stages, fits[-1][3]))
+    fits, warm = fit_frames(views, options, frames, incompressibility, progress)
     notes = []
     if joint:
         notes.append(_refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, volume_band_pct))

@@ -397,12 +397,18 @@ def _occupancy_record(objective) -> dict:
     return {"beta": round(float(occ.beta), 4), "core_mm": round(float(occ.model.core), 4)}
 
 
-def run_stages(setup: FitSetup, state: FitState, stage_list) -> list:
-    """Run the continuation ``stage_list`` from ``state`` (updated in place); one record per stage."""
+def run_stages(setup: FitSetup, state: FitState, stage_list, before=None) -> list:
+    """Run the continuation ``stage_list`` from ``state`` (updated in place); one record per stage.
+
+    ``before``, if given, is called as ``before(k, stage, problem)`` with each stage's problem at
+    the state the stage starts from, before it is optimised (the gradient checks use it).
+    """
     options = setup.options
     stages = []
     for k, st in enumerate(stage_list):
         prob = stage_problem(setup, k, st, state)
+        if before is not None:
+            before(k, st, prob)
         res = minimize(prob.objective, prob.objective.x0(), method=prob.method, maxeval=stage_budget(options, st),
                        ftol_rel=FTOL_REL,
                        constraints=prob.constraints, progress=st.name if options.progress else False)
