@@ -259,15 +259,19 @@ def _cmd_render(args) -> int:
             have = ", ".join(sorted(mesh.vertex_attributes)) or "none"
             raise ValueError(f"--field: {args.mesh} has no vertex property {args.field!r} (it has: {have})")
         field = mesh.vertex_attributes[args.field]
+    import time
+
     views = args.views
+    t0 = time.perf_counter()
     how = render_png(mesh.V, mesh.F, args.out, field=field, cmap=args.cmap, views=views, width=args.size[0],
                      height=args.size[1], backend=args.backend)
+    seconds = time.perf_counter() - t0
     if "note" in how:
         print(f"meshrecon render: falling back to matplotlib: {how['note']}", file=sys.stderr)
     if how["backend"] == "open3d":
-        print(f"wrote {args.out} (Open3D, {len(views)} view(s) of {args.size[0]} x {args.size[1]})")
+        print(f"wrote {args.out} (Open3D, {len(views)} view(s) of {args.size[0]} x {args.size[1]}, {seconds:.1f} s)")
     else:
-        print(f"wrote {args.out} (matplotlib, {len(views)} view(s))")
+        print(f"wrote {args.out} (matplotlib, {len(views)} view(s), {seconds:.1f} s)")
     return 0
 
 

@@ -40,8 +40,9 @@ def test_the_long_axis_planes_give_the_tilted_base(case):
     plane = base_plane(vols, frame, 2)
     ph = case["phantom"]
     assert plane.pixel_samples == 2 * len(case["lax"])  # both sides of every long-axis plane
-    assert _angle(plane.normal, ph.base_normal) < 3.0
-    assert plane.tilt_deg(frame.long_axis) == pytest.approx(_angle(ph.base_normal, frame.long_axis), abs=3.0)
+    # measured: normal within 0.54 degrees, tilt 19.56 for 19.98
+    assert _angle(plane.normal, ph.base_normal) < 1.0
+    assert plane.tilt_deg(frame.long_axis) == pytest.approx(_angle(ph.base_normal, frame.long_axis), abs=0.8)
     assert plane.normal @ frame.long_axis > 0  # towards the base
     # the centre is on the frame's axis, and the frame moved there keeps its axial range in place
     d = plane.centre - frame.base_centre
@@ -61,7 +62,7 @@ def test_a_short_axis_stack_alone_gives_the_base_by_a_censored_fit(case):
     plane = base_plane([case["sax"]], frame, 2, S)
     tops = S[S[:, 5] == 0]  # the censored fit leaves out the ends of the top slice's arc of wall
     assert plane.pixel_samples == 0 and plane.n_samples == len(tops)  # not to a pixel: the rim will keep it
-    assert _angle(plane.normal, case["phantom"].base_normal) < 6.0
+    assert _angle(plane.normal, case["phantom"].base_normal) < 1.2  # measured 0.67 degrees
     # the censored sectors are lower bounds: the plane passes at or above every one it was bound by
     A, C = tops[tops[:, 4] == 0], tops[tops[:, 4] == 1]
     (h, a, b), _ = _plane_fit(A, C)

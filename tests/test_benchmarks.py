@@ -55,7 +55,7 @@ def test_bench_fit_reports_a_fit():
     rows = _lines("bench_fit.py", "--cases", "sax5", "--quick", "--faces", "800", "--shifts", "none", "--no-cli")
     r = rows[0]
     assert r["name"] == "fit/sax5" and r["faces"] < 900 and r["evaluations"] == sum(r["evaluations_per_stage"].values())
-    assert r["dice_3d"] > 0.88 and r["self_intersections"] == 0
+    assert r["dice_3d"] > 0.886 and r["self_intersections"] == 0  # measured 0.8914 (two quick stages)
 
 
 @pytest.mark.slow
@@ -63,11 +63,16 @@ def test_bench_cycle_scores_a_short_cycle():
     rows = _lines("bench_cycle.py", "--frames", "3", "--settings", "joint")
     r, cold = rows
     assert r["name"] == "cycle/joint" and r["frames"] == 3 and cold["name"] == "cycle/cold_single_frame"
-    assert r["cavity_error_pct_max"] < 5 and r["myocardium_range_pct"] < 2 and r["ratio_to_cold_fit"] > 1
+    # measured: cavities within 2.08 %, wall volume range 0.05 %, EF error 1.34, GLS 0.78, GCS 0.01 points
+    assert r["cavity_error_pct_max"] < 2.6 and r["myocardium_range_pct"] < 0.3 and r["ratio_to_cold_fit"] > 1
+    assert abs(r["ef_error"]) < 1.8 and abs(r["gls_error"]) < 1.2 and abs(r["gcs_error"]) < 0.5
 
 
 @pytest.mark.slow
 def test_bench_realistic_scores_a_case():
     rows = _lines("bench_realistic.py", "--seeds", "2")
     assert [r["name"] for r in rows] == ["realistic/2/sax", "realistic/2/sax+lax"]
-    assert all(r["dice_3d"] > 0.85 and 15 <= r["base_tilt_true_deg"] <= 30 for r in rows)
+    # measured: 3-D Dice 0.9704 / 0.9788, base normal within 1.02 / 0.57 degrees, cavity -1.5 / -0.7 %
+    assert [r["dice_3d"] > floor for r, floor in zip(rows, (0.965, 0.974))] == [True, True], rows
+    assert all(15 <= r["base_tilt_true_deg"] <= 30 and r["base_normal_error_deg"] < 1.6 and
+               abs(r["cavity_error_pct"]) < 2.1 for r in rows)

@@ -77,7 +77,8 @@ def test_base_block(template_small, rng):
 
 def test_vertices_block(template_small, rng):
     b = VerticesBlock(template_small.V)
-    _check(b, None, b.x0(), rng, "vertices") if b.size <= 400 else None
+    assert b.size > 400  # too many unknowns for a full finite-difference Jacobian: random directions
+    _check(b, None, b.x0(), rng, "vertices", fd=dict(rel_step=1e-6, full=False, n_directions=8))
     G = rng.standard_normal(template_small.V.shape)
     np.testing.assert_array_equal(b.pullback(b.x0(), None, G)[0], G.ravel())
 

@@ -90,3 +90,19 @@ def test_bad_capacity_and_base_options_name_themselves():
     with pytest.raises(ValueError, match="base"):
         FitOptions(myo=2, base="tilted")
     assert FitOptions(myo=2).modes is None and FitOptions(myo=2).max_points is None  # chosen from the inputs
+
+
+@pytest.mark.slow
+def test_the_capacity_rule_gains_what_it_claims_on_the_dense_phantom(ed, truth):
+    """README: the dense phantom with 81 modes and 48 000 points scores 0.989 where 49 modes and
+    16 000 points score 0.984 (measured 0.9892 and 0.9837)."""
+    from meshrecon.evaluation.metrics import mesh_dice
+    from meshrecon.fitting import fit_labels
+    from meshrecon.lv.phantoms import dense_stack
+
+    vol = [dense_stack(ed)]
+    chosen = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3))
+    fixed = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3, modes=SPARSE_MODES, max_points=16000))
+    assert chosen.report()["capacity"]["modes"] == DENSE_MODES
+    d_chosen, d_fixed = mesh_dice(chosen.V, chosen.F, truth, 2), mesh_dice(fixed.V, fixed.F, truth, 2)
+    assert d_chosen >= 0.985 and d_chosen >= d_fixed + 0.004, (d_chosen, d_fixed)

@@ -25,7 +25,8 @@ def test_evaluate_prints_json(fits, capsys, tmp_path):
     assert main(["evaluate", str(fits / "ed" / "mesh.ply"), "--truth", p["ed_dense_truth"], "--label", "2",
                  "--slices", p["ed_lax_4ch"], "--json", str(out)]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert rep["dice_3d"] > 0.93 and rep["hd95_mm"] < 3 and not rep["quality"]["self_intersecting"]
+    # measured: 3-D Dice 0.9819, HD95 0.60 mm
+    assert rep["dice_3d"] > 0.977 and rep["hd95_mm"] < 0.9 and not rep["quality"]["self_intersecting"]
     assert json.loads(out.read_text()) == rep
     assert main(["evaluate", str(fits / "ed" / "mesh.ply"), "--truth", p["ed_dense_truth"], "--label", "9"]) == 2
     assert "label value 9 not present" in capsys.readouterr().err
@@ -35,7 +36,11 @@ def test_clinical_prints_json_and_csv(fits, capsys, tmp_path):
     c = tmp_path / "c.csv"
     assert main(["clinical", "--ed", str(fits / "ed"), "--es", str(fits / "es"), "--csv", str(c)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert 50 < out["ef_pct"] < 58 and out["gls_pct"] < 0 and out["gcs_pct"] < 0
+    # the samples' phantoms: EF 54.38 %, EDV 102.66 ml, ESV 46.83 ml, endocardial GLS -14.32 %, GCS -28 %
+    # (analytic); measured EF 53.55, EDV 101.0, ESV 46.9, GLS -14.47, GCS -25.74
+    assert out["ef_pct"] == pytest.approx(54.38, abs=1.3)
+    assert out["edv_ml"] == pytest.approx(102.66, rel=0.025) and out["esv_ml"] == pytest.approx(46.83, rel=0.02)
+    assert out["gls_pct"] == pytest.approx(-14.32, abs=1.0) and out["gcs_pct"] == pytest.approx(-28.0, abs=3.0)
     with c.open() as fh:
         row = next(csv.DictReader(fh))
     assert float(row["edv_ml"]) == pytest.approx(out["edv_ml"])
@@ -66,8 +71,33 @@ def test_benchmark_writes_markdown_and_csv(tmp_path, capsys):
     assert [r["converged"] for r in rows[:2]] == ["", ""] and rows[3]["converged"] == "yes"
     ghd = next(r for r in rows if r["method"] == "GHD+DVS")
     sm = next(r for r in rows if r["method"] == "Interp+MC+SM")
-    assert float(ghd["dice_3d"]) >= float(sm["dice_3d"]) + 0.05 and float(ghd["gar"]) >= 0.9
+    assert float(ghd["dice_3d"]) >= float(sm["dice_3d"]) + 0.10 and float(ghd["gar"]) >= 0.99
     assert "| sparse-5 | GHD+DVS |" in md
+    # the README's headline table is this command's output: its sparse-5 rows match within noise
+    readme = _readme_comparison_rows()
+    for r in rows:
+        want = readme[("sparse-5", r["method"])]
+        for col, tol in (("dice_3d", 0.005), ("sax_dice", 0.005), ("lax_dice", 0.005), ("gar", 0.003)):
+            assert float(r[col]) == pytest.approx(want[col], abs=tol), (r["method"], col, r[col], want[col])
+        assert int(r["faces"]) == want["faces"]
+
+
+def _readme_comparison_rows() -> dict:
+    """``{(case, method): {column: value}}`` of the README's comparison table."""
+    import os
+
+    text = open(os.path.join(os.path.dirname(__file__), os.pardir, "README.md"), encoding="utf-8").read()
+    head = "| case | method | 3-D Dice | SAX Dice | LAX Dice |"
+    lines = text[text.index(head):].splitlines()[2:]
+    out = {}
+    for line in lines:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        out[(cells[0], cells[1])] = {"dice_3d": float(cells[2]), "sax_dice": float(cells[3]),
+                                     "lax_dice": float(cells[4]), "gar": float(cells[9]), "faces": int(cells[10])}
+    assert len(out) == 18, sorted(out)
+    return out
 
 
 def test_benchmark_rows_refuse_an_unknown_method():

@@ -35,7 +35,8 @@ def test_fit_writes_all_outputs(fitted, samples):
     assert sorted(os.listdir(out)) == ["mesh.ply", "overlay.png", "params.npz", "report.json"]
     with open(out / "report.json") as fh:
         rep = json.load(fh)
-    assert rep["dice"]["overall"] > 0.95 and rep["gar"] >= 0.9 and rep["mesh"]["self_intersections"] == 0
+    # measured: Dice on the labelled points 0.9891, GAR 0.9985, 3-D Dice 0.9761, rim tilt 0.5 degrees
+    assert rep["dice"]["overall"] > 0.984 and rep["gar"] >= 0.99 and rep["mesh"]["self_intersections"] == 0
     assert set(rep["dice"]["per_input"]) == {"ed_sax.nii.gz", "ed_lax_4ch.nii.gz"}
     assert rep["options"]["myo"] == 2 and rep["options"]["cavity"] == 1 and rep["options"]["rv"] == 3
     assert {"meshrecon", "numpy", "nlopt", "libigl"} <= set(rep["versions"])
@@ -45,13 +46,13 @@ def test_fit_writes_all_outputs(fitted, samples):
     assert "region" in m.vertex_attributes
     # world mm: the mesh overlays the input
     truth = read_labels(samples["ed_dense_truth"])
-    assert mesh_dice(m.V, m.F, truth, 2) > 0.93
+    assert mesh_dice(m.V, m.F, truth, 2) > 0.971
     p = np.load(out / "params.npz")
     assert p["phi"].shape[1] == 3 and abs(np.linalg.norm(p["q"]) - 1) < 1e-9 and str(p["basis_id"])
     # the long-axis plane images the base: the rim's lift was fitted (one plane: no plane estimate to start from)
     assert rep["options"]["base"] == "fit" and rep["base"]["estimate"] is None and p["base_lift"].shape == (3,)
     assert rep["base"]["lift_mm"] == pytest.approx(p["base_lift"].tolist(), abs=1e-3)
-    assert rep["base"]["rim_tilt_deg"] < 5.0  # the phantom's base is flat
+    assert rep["base"]["rim_tilt_deg"] < 2.0  # the phantom's base is flat
     assert rep["capacity"]["modes"] == rep["options"]["modes"] == 49 and rep["capacity"]["reasons"]["modes"] != "given"
     assert rep["capacity"]["max_points"] == rep["options"]["max_points"] >= 16000
     png = (out / "overlay.png").read_bytes()
@@ -132,6 +133,10 @@ def test_demo_runs_end_to_end(tmp_path, monkeypatch, capsys):
     assert main(["demo", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "3-D Dice against the dense truth" in out and "GAR" in out and "time" in out
+    import re
+
+    dice = float(re.search(r"3-D Dice against the dense truth: ([0-9.]+)", out).group(1))
+    assert dice >= 0.974, out  # measured 0.9786 (the README's five-slice row)
     assert (tmp_path / "meshrecon-demo" / "mesh.ply").exists()
     assert "render.png" in out
     rep = json.loads((tmp_path / "meshrecon-demo" / "report.json").read_text())

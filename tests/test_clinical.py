@@ -3,7 +3,7 @@ import pytest
 
 from meshrecon.lv.clinical import clinical_measures, face_regions_from_vertices, strains, volumes
 from meshrecon.fitting import FitOptions, fit_labels
-from meshrecon.lv.phantoms import dense_stack, end_diastole, end_systole, lax_slice, sax_stack, surface_motion
+from meshrecon.lv.phantoms import cycle_strains, dense_stack, end_diastole, end_systole, lax_slice, sax_stack
 
 
 def test_face_regions_are_recovered_from_vertex_regions(template_2000):
@@ -45,19 +45,18 @@ def test_ef_volumes_and_strains_on_phantoms(case):
     t = a.template
     m = clinical_measures(a.V, b.V, t.F, t.vertex_regions, t.frames, t.V)
     true_ef = 100 * (1 - es.cavity_volume_ml / ed.cavity_volume_ml)
-    assert m["ef_pct"] == pytest.approx(true_ef, abs=2.0)
-    assert m["edv_ml"] == pytest.approx(ed.cavity_volume_ml, rel=0.03)
-    assert m["esv_ml"] == pytest.approx(es.cavity_volume_ml, rel=0.03)
-    # the analytic strains: the phantom's own motion (each wall scaled about its centre) applied
-    # to the ED fit's vertices, measured by the same operator
-    reg = t.vertex_regions
-    V_true = a.V.copy()
-    for wall, code in (("endo", 0), ("epi", 1)):
-        V_true[reg == code] = surface_motion(ed, es, a.V[reg == code], wall)
-    ref = clinical_measures(a.V, V_true, t.F, reg, t.frames, t.V)
-    for key in ("gls_pct", "gcs_pct", "gls_midwall_pct", "gcs_midwall_pct"):
-        assert m[key] == pytest.approx(ref[key], abs=3.0), (key, m[key], ref[key])  # 3 strain points
-    assert ref["gcs_pct"] == pytest.approx(-28.0, abs=0.5)  # the endocardium contracts radially to 72 %
+    # measured (sax+lax / dense): EF -0.80 / -0.52 points, EDV -1.7 / -0.8 %, ESV +0.0 / +0.3 %
+    assert m["ef_pct"] == pytest.approx(true_ef, abs=1.2)
+    assert m["edv_ml"] == pytest.approx(ed.cavity_volume_ml, rel=0.022)
+    assert m["esv_ml"] == pytest.approx(es.cavity_volume_ml, rel=0.008)
+    # against the phantom's analytic strains (meridian arcs and the mid-level perimeter of the
+    # spheroids, not the mesh operator): measured GLS +0.12 / +0.33, GCS +2.19 / +1.69 (the mesh's
+    # mid-level ring sits where the wall is less curved), mid-wall GLS +0.16 / -0.56, GCS +0.74 / +0.06
+    exact = {k: v[1] for k, v in cycle_strains([ed, es]).items()}
+    assert exact["gcs_endo"] == pytest.approx(-28.0)  # the endocardium contracts radially to 72 %
+    for key, ref, tol in (("gls_pct", "gls_endo", 0.7), ("gcs_pct", "gcs_endo", 2.6),
+                          ("gls_midwall_pct", "gls_mid", 0.9), ("gcs_midwall_pct", "gcs_mid", 1.0)):
+        assert m[key] == pytest.approx(exact[ref], abs=tol), (key, m[key], exact[ref])
     assert m["gcs_midwall_pct"] > m["gcs_endo_pct"]  # the endocardium shortens most
 
 

@@ -36,12 +36,14 @@ def test_cycle_of_the_dynamic_phantom(cine_files, tmp_path, capsys):
     cav = np.array([p.cavity_volume_ml for p in ph])
     assert rep["ed_frame"] == 0 and rep["es_frame"] == 2
     fitted = np.array([f["cavity_ml"] for f in rep["frames"]])
-    assert np.all(np.abs(fitted / cav - 1) < 0.04), fitted / cav - 1
-    assert rep["ef_pct"] == pytest.approx(100 * (cav[0] - cav[2]) / cav[0], abs=2.5)
-    assert rep["myocardium_ml_range_pct"] < 2.0  # incompressibility
+    # measured: cavities -2.6 to +0.3 %, EF 52.90 for 54.15, wall volume range 0.12 %, GLS -13.43 for
+    # -14.24, GCS -27.71 for -27.84 (analytic), thickening >= 31 % (apex 8.3 %)
+    assert np.all(np.abs(fitted / cav - 1) < 0.031), fitted / cav - 1
+    assert rep["ef_pct"] == pytest.approx(100 * (cav[0] - cav[2]) / cav[0], abs=1.7)
+    assert rep["myocardium_ml_range_pct"] < 0.5  # incompressibility
     exact = cycle_strains(ph)
-    assert rep["gls_pct"] == pytest.approx(exact["gls_endo"].min(), abs=2.0)
-    assert rep["gcs_pct"] == pytest.approx(exact["gcs_endo"].min(), abs=2.0)
+    assert rep["gls_pct"] == pytest.approx(exact["gls_endo"].min(), abs=1.2)
+    assert rep["gcs_pct"] == pytest.approx(exact["gcs_endo"].min(), abs=0.6)
     curves = pd.read_csv(out / "curves.csv")
     assert list(curves["frame"]) == list(range(6)) and list(curves["time_ms"]) == [50.0 * k for k in range(6)]
     assert {"cavity_ml", "myocardium_ml", "gls_endo_pct", "gcs_mid_pct"} <= set(curves.columns)
@@ -56,7 +58,7 @@ def test_cycle_of_the_dynamic_phantom(cine_files, tmp_path, capsys):
     aha = rep["aha"]
     assert [a["segment"] for a in aha] == list(range(1, 18))
     # the phantom's wall thickens everywhere from ED to ES (constant volume, smaller cavity)
-    assert all(a["thickening_pct"] > 10 for a in aha[:16]) and aha[16]["thickening_pct"] > 0
+    assert all(a["thickening_pct"] > 25 for a in aha[:16]) and aha[16]["thickening_pct"] > 4
     assert all(a["thickness_es_mm"] > a["thickness_ed_mm"] for a in aha)
     assert all(a["circumferential_es_pct"] < 0 for a in aha)
     assert entries(tmp_path) == ["cycle"]  # nothing hidden left

@@ -16,28 +16,32 @@ def sparse_fit(ed):
     return fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3))
 
 
+# Floors sit just under what these fits measure on the reference machine (AVX2), so that a
+# regression of half a Dice point fails: measured 3-D Dice 0.9786 (five slices), 0.9892 (dense),
+# 0.9811 (with two long-axis planes); Dice on the labelled points 0.9927, GAR 0.998, 145
+# evaluations, wall volume within 0.4 % (benchmarks/bench_fit.py prints the same cases).
 def test_five_short_axis_slices(sparse_fit, truth, ed):
     r = sparse_fit
-    assert mesh_dice(r.V, r.F, truth, 2) >= 0.93
+    assert mesh_dice(r.V, r.F, truth, 2) >= 0.974
     rep = r.report()
-    assert rep["gar"] >= 0.9 and rep["mesh"]["self_intersections"] == 0
-    assert rep["dice"]["overall"] >= 0.95
-    assert rep["evaluations"] <= 400  # quasi-Newton: a few hundred evaluations at most
+    assert rep["gar"] >= 0.99 and rep["mesh"]["self_intersections"] == 0
+    assert rep["dice"]["overall"] >= 0.988
+    assert rep["evaluations"] <= 220  # quasi-Newton: 145 evaluations
     assert [s["name"] for s in rep["stages"]] == [s.name for s in DEFAULT_STAGES]
-    assert rep["volumes"]["myocardium_ml"] == pytest.approx(ed.myocardial_volume_ml, rel=0.08)
+    assert rep["volumes"]["myocardium_ml"] == pytest.approx(ed.myocardial_volume_ml, rel=0.015)
     assert rep["converged"]
 
 
 def test_dense_stack(ed, truth):
     r = fit_labels([dense_stack(ed)], FitOptions(myo=2, cavity=1, rv=3))
-    assert mesh_dice(r.V, r.F, truth, 2) >= 0.95
-    assert r.report()["gar"] >= 0.9
+    assert mesh_dice(r.V, r.F, truth, 2) >= 0.984
+    assert r.report()["gar"] >= 0.99
 
 
 def test_short_and_long_axis_inputs_together(ed, truth):
     vols = [sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
     r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
-    assert mesh_dice(r.V, r.F, truth, 2) >= 0.93
+    assert mesh_dice(r.V, r.F, truth, 2) >= 0.976
     assert len(r.report()["dice"]["per_input"]) == 3
 
 
@@ -48,12 +52,12 @@ def test_deterministic_for_a_seed(ed):
     np.testing.assert_array_equal(a.V, b.V)
 
 
-# 3-D Dice floors of the two-stage FAST schedule (the template at its initial pose scores 0.81;
-# measured with points drawn by strata: coord 0.914, mma 0.891, scipy 0.889, default 0.887; the
-# quadratures with their schedule (beta, core, 4 000 faces for the vertex one) 0.971 and 0.980, with
-# the former beta = 6 / softness and no core 0.962 and 0.959; with uniform negatives the first four
-# were 0.923, 0.912, 0.911, 0.911: the full schedule gains from the strata, this two-stage smoke run does not)
-VARIANT_FLOORS = {"coord": 0.90, "mma": 0.87, "scipy": 0.87, "vertex-quadrature": 0.96, "face-quadrature": 0.965}
+# 3-D Dice floors of the two-stage FAST schedule (the template at its initial pose scores 0.81),
+# 0.005 under what it measures: coord 0.9117, mma 0.8751, scipy 0.8735, the quadratures with their
+# schedule (beta, core, 4 000 faces for the vertex one) 0.9714 and 0.9803. (Earlier: with uniform
+# negatives the first three were 0.923, 0.912, 0.911; with beta = 6 / softness and no core the
+# quadratures 0.962 and 0.959.)
+VARIANT_FLOORS = {"coord": 0.907, "mma": 0.870, "scipy": 0.868, "vertex-quadrature": 0.966, "face-quadrature": 0.975}
 
 
 @pytest.mark.parametrize("kw", [dict(model="coord"), dict(optimizer="mma"), dict(optimizer="scipy"),
@@ -104,7 +108,7 @@ def test_cavity_volume_bounds_pull_the_cavity_into_range(ed):
     lo = free + 6.0
     r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, cavity_volume_ml=(lo, lo + 5.0)))
     bounded = r.report()["volumes"]["cavity_ml"]
-    assert bounded > free + 3.0
+    assert bounded >= lo - 0.5  # a penalty: measured 106.4 ml for a band from 106.6 (free: 100.6)
     with pytest.raises(ValueError, match="cavity_volume_ml"):
         FitOptions(myo=2, cavity_volume_ml=(10.0, 5.0))
 

@@ -104,7 +104,7 @@ def test_slice_dices_and_report_are_json_safe(lv_phantom, template_small):
 
     vols, Vw = lv_phantom
     sd = slice_dices(Vw, template_small.F, vols, 2)
-    assert len(sd) >= 2 and all(s["dice"] > 0.8 for s in sd)
+    assert len(sd) >= 2 and all(s["dice"] >= 0.999 for s in sd)  # the mesh against its own rasterization
     rep = evaluation_report(Vw, template_small.F, vols[0], 2, slices=vols, n_points=5000)
     json.dumps(rep, allow_nan=False)
-    assert rep["dice_3d"] > 0.8 and rep["quality"]["watertight"]
+    assert rep["dice_3d"] >= 0.999 and rep["quality"]["watertight"]

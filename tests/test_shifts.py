@@ -31,12 +31,12 @@ def test_shifts_recovered_with_long_axis_reference(ed, truth):
     rows = r.shifts["slices"]
     est = np.array([row["shift_world_mm"] for row in rows[:n]])
     err = float(np.sqrt(np.mean(np.sum((est - true) ** 2, axis=1))))
-    assert err < 0.6, err
+    assert err < 0.2, err  # measured 0.14 mm (of 2 mm RMS)
     assert not any(row["shifted"] for row in rows[n:])  # the long-axis slices are the reference
-    assert mesh_dice(r.V, r.F, truth, 2) > 0.96
-    after = [row["dice_after"] for row in rows[:n]]
-    before = [row["dice_before"] for row in rows[:n]]
-    assert np.mean(after) > np.mean(before) + 0.05  # the corrected slices agree with the mesh
+    # against the truth, not the corrected fit's own mesh: 0.9821 corrected, 0.8805 uncorrected
+    plain = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts="none"))
+    dice, dice_plain = mesh_dice(r.V, r.F, truth, 2), mesh_dice(plain.V, plain.F, truth, 2)
+    assert dice > 0.977 and dice > dice_plain + 0.09, (dice, dice_plain)
     assert r.report()["shifts"]["n_shifted"] == n
 
 
@@ -50,7 +50,7 @@ def test_initial_shifts_from_the_centroid_curve(ed):
     true = breath_hold_shifts(ed, n, rms, seed=5)
     err = np.sqrt(np.mean(np.sum(_detrended(est - true) ** 2, axis=1)))
     raw = np.sqrt(np.mean(np.sum(_detrended(true) ** 2, axis=1)))
-    assert err < 0.5 * raw, (err, raw)
+    assert err < 0.1 and raw > 3.0, (err, raw)  # measured 0.047 mm of 3.78 mm (less mean and trend)
     np.testing.assert_allclose(m.shifts[m.shifted].mean(axis=0), 0.0, atol=1e-9)  # the gauge
     assert "no long-axis reference" in m.notes[0]
 
@@ -89,7 +89,7 @@ def test_with_long_axis_planes_the_crossings_start_and_hold_the_shifts(ed):
     crossed = m.slice_sigma[:n] == CROSSING_SIGMA_MM
     assert crossed.sum() >= 5 and m.evidence["method"] == "plane crossings"
     err = np.sqrt(np.mean(np.sum((start - true)[crossed] ** 2, axis=1)))
-    assert err < 0.6, err  # from the images alone, before any fit
+    assert err < 0.5, err  # 0.445 mm from the images alone, before any fit
     np.testing.assert_allclose(m.centre, m.initial)
     assert m.sigma_source.startswith("plane crossings")
 
@@ -105,8 +105,8 @@ def test_a_tilted_base_is_not_taken_for_misregistration(seed):
     vol = realistic_case(seed, sax_above_mm=16.0)["sax"]
     m = ShiftModel.build([vol], sample_labels([vol], 2), FitOptions(myo=2, cavity=1, shifts="inplane"))
     pre = np.sqrt(np.mean(np.sum(m.initial[m.shifted] ** 2, axis=1)))
-    assert pre < 1.0 and m.sigma_mm <= 1.0, (pre, m.sigma_mm)
-    assert np.abs(m.initial[m.shifted]).max() < 2.5
+    assert pre < 0.3 and m.sigma_mm <= 1.0, (pre, m.sigma_mm)  # measured 0.21 and 0.045 mm RMS
+    assert np.abs(m.initial[m.shifted]).max() < 0.4
 
 
 @pytest.mark.slow
@@ -116,7 +116,7 @@ def test_a_stack_above_a_tilted_base_fits_with_automatic_shifts():
     case = realistic_case(2, sax_above_mm=16.0)
     r = fit_labels([case["sax"]], FitOptions(myo=2, cavity=1, rv=3))
     assert r.shifts is None or r.shifts["sigma_mm"] <= 1.0
-    assert mesh_dice(r.V, r.F, dense_stack(case["phantom"], spacing=(2.0, 2.0, 2.0)), 2) > 0.95  # 0.969; 0.82 before
+    assert mesh_dice(r.V, r.F, dense_stack(case["phantom"], spacing=(2.0, 2.0, 2.0)), 2) > 0.966  # 0.9713; 0.82 before
 
 
 @pytest.mark.slow
