@@ -76,3 +76,16 @@ def test_bench_realistic_scores_a_case():
     assert [r["dice_3d"] > floor for r, floor in zip(rows, (0.965, 0.974))] == [True, True], rows
     assert all(15 <= r["base_tilt_true_deg"] <= 30 and r["base_normal_error_deg"] < 1.6 and
                abs(r["cavity_error_pct"]) < 2.1 for r in rows)
+
+
+def test_bench_volume_rows():
+    """The accuracy rows at the issue's floors (transmural 0.02 RMS, helix 3 degrees, second order) and one
+    fit through every file format (the real cases and the cycle are left out here)."""
+    pytest.importorskip("gmsh")
+    rows = _lines("bench_volume.py", "--edge", "2.5", "--skip", "cycle", "--real-cases")
+    by = {r["name"]: r for r in rows}
+    assert min(by["laplace_convergence"]["order"]) > 1.8
+    assert by["shell"]["transmural_rms"] < 0.02 and by["shell"]["helix_rms_deg_away_from_base"] < 3.0
+    fit = by["fit"]
+    assert fit["case"] == "sample_ed_sax" and fit["inverted"] == 0 and fit["min_dihedral_deg"] >= 10.0
+    assert abs(fit["volume_error_pct"]) < 0.5 and set(fit["seconds"]) == {"meshing", "laplace", "fibres", "writing"}

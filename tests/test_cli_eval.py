@@ -86,7 +86,8 @@ def _readme_comparison_rows() -> dict:
     """``{(case, method): {column: value}}`` of the README's comparison table."""
     import os
 
-    text = open(os.path.join(os.path.dirname(__file__), os.pardir, "README.md"), encoding="utf-8").read()
+    with open(os.path.join(os.path.dirname(__file__), os.pardir, "README.md"), encoding="utf-8") as fh:
+        text = fh.read()
     head = "| case | method | 3-D Dice | SAX Dice | LAX Dice |"
     lines = text[text.index(head):].splitlines()[2:]
     out = {}

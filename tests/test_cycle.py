@@ -41,6 +41,8 @@ def test_cycle_of_the_dynamic_phantom(cine_files, tmp_path, capsys):
     assert np.all(np.abs(fitted / cav - 1) < 0.031), fitted / cav - 1
     assert rep["ef_pct"] == pytest.approx(100 * (cav[0] - cav[2]) / cav[0], abs=1.7)
     assert rep["myocardium_ml_range_pct"] < 0.5  # incompressibility
+    assert rep["self_intersecting_frames"] == [] and all(f["self_intersections"] == 0 for f in rep["frames"])
+    assert "intersects itself" not in err
     exact = cycle_strains(ph)
     assert rep["gls_pct"] == pytest.approx(exact["gls_endo"].min(), abs=1.2)
     assert rep["gcs_pct"] == pytest.approx(exact["gcs_endo"].min(), abs=0.6)
@@ -132,3 +134,31 @@ def test_a_warm_frame_starts_from_the_better_of_the_extrapolation_and_the_last_f
         assert st.pose.s == pytest.approx(good.s)  # whatever the order
         V = st.pose.forward(st.pose.x0(), setup.pre.basis.V0 + setup.pre.basis.U @ st.modes.phi)
         assert cavity_volume(V, setup.template)[0] > 0
+
+
+def test_every_frame_keeps_the_first_frames_mode_count():
+    """The capacity rule counts the planes with myocardium: in the shipped cine's short-axis stack
+    alone, ED has 8 of them (81 modes) and ES fewer (49). The later frames must keep the first
+    frame's modes, which their warm start carries (this cycle once stopped on 'start: expected GHD
+    coefficients of shape (49, 3) ... got (81, 3)')."""
+    from meshrecon.io.cine import read_cine_inputs
+    from meshrecon.lv.sample_data import sample_paths
+
+    views = read_cine_inputs([sample_paths()["cine_sax"]])
+    result = fit_cycle(views, FitOptions(myo=2, cavity=1, rv=3), frames=[0, 4], joint=False)
+    assert {r.params.phi.shape for r in result.results} == {(81, 3)}
+
+
+def test_a_frame_whose_surface_crosses_itself_is_reported(tmp_path, capsys, monkeypatch):
+    """The real 25-frame cine's warm frames 10-13 folded the basal rim into the endocardium (2-5
+    triangle pairs); the report names such frames and the command warns (here the count is faked)."""
+    import meshrecon.evaluation.metrics as metrics
+    from meshrecon.lv.sample_data import sample_paths
+
+    monkeypatch.setattr(metrics, "self_intersections", lambda V, F: 3)
+    rc, _, err = run(["cycle", sample_paths()["cine_sax"], *LABELS, "--frames", "0,4", "--no-joint", "--no-animation",
+                      "--out", tmp_path / "c"], capsys)
+    assert rc == 0, err
+    assert "the fitted surface intersects itself in frame(s) 0 (3 triangle pairs), 4 (3 triangle pairs)" in err
+    rep = json.loads((tmp_path / "c" / "report.json").read_text())
+    assert rep["self_intersecting_frames"] == [0, 4]

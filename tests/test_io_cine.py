@@ -87,8 +87,9 @@ def test_frame_selection():
 
 def test_reader_and_writer_refusals(tmp_path, cycle):
     frames = cine_stack(cycle, n_slices=4)
+    np.save(tmp_path / "labels.npy", np.zeros((4, 4, 2, 3), np.uint8))
     with pytest.raises(ValueError, match="cine inputs are NIfTI files"):
-        read_cine(tmp_path / "sax.npy")
+        read_cine(tmp_path / "labels.npy")
     with pytest.raises(FileNotFoundError, match="no such label file"):
         read_cine(tmp_path / "missing.nii.gz")
     nib.save(nib.Nifti1Image(np.zeros((4, 4, 2, 0), np.uint8), np.eye(4)), tmp_path / "empty.nii.gz")
@@ -100,4 +101,4 @@ def test_reader_and_writer_refusals(tmp_path, cycle):
         write_cine(tmp_path / "none.nii.gz", [])
     with pytest.raises(ValueError, match="INPUT: expected at least one label file"):
         read_cine_inputs([])
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.nii.gz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.nii.gz", "labels.npy"]

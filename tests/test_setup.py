@@ -14,7 +14,10 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: import name -> distribution name, where they differ
-DIST = {"igl": "libigl", "skimage": "scikit-image", "mpl_toolkits": "matplotlib", "distributed": "dask"}
+DIST = {"igl": "libigl", "skimage": "scikit-image", "mpl_toolkits": "matplotlib", "distributed": "dask",
+        "skfem": "scikit-fem"}
+#: import name -> the extra that declares it (imported only by the feature, with an ImportError naming the extra)
+EXTRAS = {"gmsh": "volume"}
 #: imported only when present, with the feature they enable left out otherwise
 OPTIONAL = {"pyarrow"}
 STDLIB = set(sys.stdlib_module_names)
@@ -51,8 +54,12 @@ def test_every_imported_package_is_declared_with_a_floor():
     req = _requirements()
     for name in sorted(_imports("meshrecon") - OPTIONAL):
         dist = DIST.get(name, name).lower()
-        assert dist in req, f"meshrecon imports {name!r} but setup.cfg does not declare {dist!r}"
-        assert req[dist], f"setup.cfg: {dist} has no version floor"
+        where = req if name not in EXTRAS else _requirements("options.extras_require", EXTRAS[name])
+        assert dist in where, f"meshrecon imports {name!r} but setup.cfg does not declare {dist!r}"
+        assert where[dist], f"setup.cfg: {dist} has no version floor"
+    dev = _requirements("options.extras_require", "dev")
+    for name, extra in EXTRAS.items():  # the tests exercise every extra
+        assert _requirements("options.extras_require", extra)[name] == dev.get(name), (name, extra)
 
 
 def test_version_floors_admit_the_apis_used():

@@ -156,7 +156,7 @@ def test_cli_refuses_an_absurd_prior_and_a_single_slice(tmp_path, capsys):
 
     p = sample_paths()
     assert main(["fit", p["ed_sax"], "--myo", "2", "--shift-sigma", "0", "--quiet", "--out", str(tmp_path / "o")]) == 2
-    assert "shift_sigma_mm" in one_line_error(capsys.readouterr().err, "fit")
+    assert "--shift-sigma: the prior's standard deviation" in one_line_error(capsys.readouterr().err, "fit")
     assert main(["fit", p["ed_lax_4ch"], p["ed_lax_2ch"], "--myo", "2", "--shifts", "inplane", "--quiet",
                  "--out", str(tmp_path / "o")]) == 2
     assert "single-slice inputs are the reference" in one_line_error(capsys.readouterr().err, "fit")

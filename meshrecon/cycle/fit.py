@@ -137,6 +137,7 @@ class CycleResult:
                 **{f"{name}_pct": round(float(v[k]), 3) for name, v in st.items()},
                 "dice": round(rep["dice"]["overall"], 4), "gar": rep["gar"], "evaluations": rep["evaluations"],
                 "converged": rep["converged"], "stages_at_budget": rep["stages_at_budget"], "seconds": round(r.seconds, 3),
+                "self_intersections": rep["mesh"]["self_intersections"],
             })
         return {
             "edv_ml": round(edv, 3), "esv_ml": round(esv, 3), "sv_ml": round(edv - esv, 3),
@@ -151,6 +152,7 @@ class CycleResult:
             "seconds": round(self.seconds, 3),
             "time_step_ms": self.time_step_ms,
             "notes": list(self.notes),
+            "self_intersecting_frames": [row["frame"] for row in rows if row["self_intersections"]],
             "units": "mm, ml, % (strain relative to ED); world (scanner) coordinates",
         }
 
@@ -221,7 +223,7 @@ def _reach_far_frame(setup, state, stages, previous, volumes, options, frame, pr
     ref, mine = previous[2][-1]["loss_end"], stages[-1]["loss_end"]
     if not (ref and mine > FAR_FRAME_LOSS_RATIO * ref):
         return setup, state, stages
-    cold_setup = fit_setup(volumes, options, pre=setup.pre)
+    cold_setup = fit_setup(volumes, replace(options, modes=setup.options.modes), pre=setup.pre)  # one mode count
     cold_state = initial_state(cold_setup)
     cold_stages = run_stages(cold_setup, cold_state, cold_setup.options.stages)
     # both on the warm stage's objective (same points, band and incompressibility)
@@ -387,6 +389,11 @@ def fit_frames(views, options: FitOptions, frames, incompressibility: bool = Tru
         history.append((GHDParams(state.modes.phi.copy(), state.pose.q.copy(), state.pose.s, state.pose.t.copy()),
                         state.base.lift.copy() if state.base is not None else None))
         starts = _starts(history)
+        if k == 0:
+            # every frame has the first frame's modes: the capacity rule counts the planes with
+            # myocardium, which can drop at systole (the apical slices empty), and a warm start
+            # carries the first frame's coefficients
+            warm = replace(warm, modes=setup.options.modes)
         if k == 0 and incompressibility:
             warm = replace(warm, myocardial_volume_ml=enclosed_volume(state_vertices(setup, state), setup.template.F)
                            / 1000.0)
