@@ -3,13 +3,14 @@
 # 1. System libraries Open3D needs (USB for its device layer; Vulkan + Mesa for off-screen
 #    rendering), when apt-get is available and we are root (or have password-less sudo).
 #    The X/OpenGL client libraries gmsh's wheel links against (it is the tetrahedral mesher of
-#    `meshrecon volume`; nothing opens a window). A C compiler and the Python headers too, if
-#    missing, for the one compiled kernel.
+#    `meshrecon volume`; nothing opens a window). Chromium and its driver, in which the tests
+#    open the HTML QC pages headless (the pages themselves need only a browser). A C compiler
+#    and the Python headers too, if missing, for the one compiled kernel.
 # 2. The package itself, editable, with the test extras (this compiles meshrecon/dvs/_dipole_kernels.c).
 set -euo pipefail
 cd "$(dirname "$0")"
 PYTHON=${PYTHON:-python3}
-APT_PACKAGES="libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libgomp1 libgl1 libglu1-mesa libxrender1 libxcursor1 libxft2 libxinerama1"
+APT_PACKAGES="libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libgomp1 libgl1 libglu1-mesa libxrender1 libxcursor1 libxft2 libxinerama1 chromium chromium-driver"
 command -v cc >/dev/null 2>&1 || command -v gcc >/dev/null 2>&1 || APT_PACKAGES="$APT_PACKAGES gcc libc6-dev"
 "$PYTHON" -c "import os, sysconfig, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))" \
   || APT_PACKAGES="$APT_PACKAGES python3-dev"

@@ -81,7 +81,8 @@ def _labels(args):
 def _print_summary(report, out, seconds, truth_dice=None):
     d = report["dice"]
     v = report["volumes"]
-    files = ["mesh.ply", "report.json", "params.npz", "overlay.png"] + (["render.png"] if "render" in report["outputs"] else [])
+    files = ["mesh.ply", "report.json", "params.npz", "overlay.png", "report.html"] + (
+        ["render.png"] if "render" in report["outputs"] else [])
     print(f"wrote {out}/ ({', '.join(files)})")
     if report["outputs"].get("render_note"):
         print(f"  render.png drawn with matplotlib: {report['outputs']['render_note']}", file=sys.stderr)
@@ -223,7 +224,7 @@ def _cmd_cycle(args) -> int:
               + ", ".join(f"{row['frame']} ({row['self_intersections']} triangle pairs)" for row in bad)
               + "; their volumes are unreliable there, and no tetrahedral mesh can follow them (report.json "
               "'self_intersecting_frames')", file=sys.stderr)
-    print(f"wrote {out}/ (frames/mesh_*.ply, cycle.npz, curves.csv, curves.png, report.json"
+    print(f"wrote {out}/ (frames/mesh_*.ply, cycle.npz, curves.csv, curves.png, report.json, report.html"
           + (", animation.gif" if not args.no_animation else "") + ")")
     print(f"  ED frame {rep['ed_frame']}, ES frame {rep['es_frame']}: EDV {rep['edv_ml']:.1f} ml, ESV {rep['esv_ml']:.1f} ml, "
           f"SV {rep['sv_ml']:.1f} ml, EF {rep['ef_pct']:.1f} %")
@@ -255,7 +256,7 @@ def _cmd_demo(args) -> int:
 
 def _cmd_render(args) -> int:
     from .io.meshes import read_mesh
-    from .viz.offscreen import render_png
+    from .viz.offscreen import field_colour_map, render_png
 
     _check_out(args.out, "file", True)
     mesh = read_mesh(args.mesh)
@@ -268,8 +269,9 @@ def _cmd_render(args) -> int:
     import time
 
     views = args.views
+    cmap, clim = field_colour_map(field, args.cmap)
     t0 = time.perf_counter()
-    how = render_png(mesh.V, mesh.F, args.out, field=field, cmap=args.cmap, views=views, width=args.size[0],
+    how = render_png(mesh.V, mesh.F, args.out, field=field, cmap=cmap, clim=clim, views=views, width=args.size[0],
                      height=args.size[1], backend=args.backend)
     seconds = time.perf_counter() - t0
     if "note" in how:
@@ -476,6 +478,18 @@ def _cmd_volume(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from .report import page_kind, write_page
+
+    folder = os.fspath(args.folder)
+    if not os.path.isdir(folder):
+        raise ValueError(f"{folder}: no such folder (expected a fit, cycle or batch output folder)")
+    kind = page_kind(folder)
+    path = write_page(folder)
+    print(f"wrote {path} ({kind} report; open it in any browser, it needs no network)")
+    return 0
+
+
 def _cmd_batch_scan(args) -> int:
     from .batch import scan_folder, write_manifest
 
@@ -622,7 +636,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("mesh", help="mesh file (.ply .obj .off .stl)")
     r.add_argument("--out", required=True, help="PNG file")
     r.add_argument("--field", help="colour by this PLY vertex property (e.g. region)")
-    r.add_argument("--cmap", default="coolwarm", help="matplotlib colour map of --field (default coolwarm)")
+    r.add_argument("--cmap", default=None, help="matplotlib colour map of --field (default: tab10, one colour per "
+                                                "value, for a field of labels 0-9 such as region; coolwarm otherwise)")
     r.add_argument("--views", nargs="+", type=_view, default=[(15.0, -60.0), (15.0, 30.0)], metavar="ELEV,AZIM",
                    help="camera elevation,azimuth in degrees about world +z (default: 15,-60 15,30)")
     r.add_argument("--size", nargs=2, type=int, default=[480, 400], metavar=("W", "H"), help="pixels per view")
@@ -679,6 +694,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with a cycle folder: leave these frames out (e.g. ones whose fitted surface intersects itself)")
     v.add_argument("--force", action="store_true", help="replace an existing --out")
     v.set_defaults(func=_cmd_volume)
+
+    rp = sub.add_parser("report", help="(re)build the HTML QC page of a fit, cycle or batch folder")
+    rp.add_argument("folder", help="a meshrecon fit, cycle or batch output folder")
+    rp.set_defaults(func=_cmd_report)
 
     bp = sub.add_parser("batch", help="cohorts: scan a folder into a manifest, run a manifest on Dask")
     bsub = bp.add_subparsers(dest="batch_command", metavar="ACTION", required=True)

@@ -51,7 +51,7 @@ def test_signal_keeps_the_old_output_and_force_replaces_a_file(tmp_path, capsys)
     rc, out, err = run(["fit", SAMPLES["ed_sax"], *LABELS, "--force", "--out", old], capsys)
     assert rc == 0, err
     assert entries(tmp_path) == ["o"] and old.is_dir()
-    assert entries(old) == ["mesh.ply", "overlay.png", "params.npz", "report.json"]
+    assert entries(old) == ["mesh.ply", "overlay.png", "params.npz", "report.html", "report.json"]
 
 
 def test_existing_file_without_force_is_refused_before_the_fit(tmp_path, capsys):

@@ -92,7 +92,8 @@ def test_run_failures_become_rows_and_rerun_reuses(cohort, capsys):
     for _, r in t[t["status"] == "ok"].iterrows():
         assert r["ef_pct"] == pytest.approx(truth[r["subject"]][2], abs=3.0)
     assert (out / "summary.png").read_bytes()[:4] == b"\x89PNG"
-    assert sorted(os.listdir(out / "ID0001")) == ["clinical.json", "done.json", "ed", "es"]
+    assert sorted(os.listdir(out / "ID0001")) == ["clinical.json", "done.json", "ed", "es", "thumb.png"]
+    assert (out / "ID0001" / "ed" / "report.html").is_file() and (out / "index.html").is_file()
     assert not (out / "ID0003").exists() and not any(n.startswith(".") for n in os.listdir(out))
     res = run_batch(folder / "manifest.csv", out, workers=1, progress=False)
     assert (res.computed, res.reused) == (2, 2)  # the done subjects are not recomputed
@@ -177,8 +178,12 @@ def test_interrupt_and_resume(cohort, tmp_path, signum):
     assert rc == 128 + signum, err
     # no half-written subject, no hidden folder, no summary; the second subject is there only if it
     # finished before the signal was handled (a fit of this size takes well under a second)
-    names = sorted(os.listdir(out))
+    # (and the QC page of the batch so far, with the plotly.js its pages load)
+    names = sorted(n for n in os.listdir(out) if n not in ("index.html", "plotly.min.js"))
     assert names in (["ID0001"], ["ID0001", "ID0002"]), names
+    # the index a running batch can be watched on: written before the first subject, every subject listed
+    page = (out / "index.html").read_text(encoding="utf-8")
+    assert "running" in page and 'data-subject="ID0002"' in page
     assert all((out / n / "done.json").exists() for n in names)
     # it said "nothing was written" while the finished subjects were (rightly) kept
     assert (f"interrupted ({signal.Signals(signum).name}); {len(names)} complete subject(s) kept in {out}, "

@@ -74,8 +74,8 @@ def test_look_alike_subjects_a_locked_output_and_a_resume_that_checks_the_output
     assert proc.returncode == 0, err  # both look-alikes fitted: x did not delete x.1's temporary folder
     t = pd.read_csv(out / "summary.csv")
     assert list(t["subject"]) == ["x.1", "x"] and list(t["status"]) == ["ok", "ok"]
-    assert entries(out) == ["summary.csv", "summary.png", "x", "x.1"] + (["summary.parquet"] if
-                                                                         (out / "summary.parquet").exists() else [])
+    parquet = ["summary.parquet"] if (out / "summary.parquet").exists() else []
+    assert entries(out) == ["index.html", "plotly.min.js", "summary.csv", "summary.png", "x", "x.1"] + parquet
     # the resume trusted done.json alone: delete one output, corrupt another
     (out / "x" / "ed" / "mesh.ply").unlink()
     (out / "x.1" / "clinical.json").write_text('{"edv_ml": 1}')

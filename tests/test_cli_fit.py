@@ -32,7 +32,7 @@ def test_shipped_samples_are_the_phantoms():
 def test_fit_writes_all_outputs(fitted, samples):
     rc, out = fitted
     assert rc == 0
-    assert sorted(os.listdir(out)) == ["mesh.ply", "overlay.png", "params.npz", "report.json"]
+    assert sorted(os.listdir(out)) == ["mesh.ply", "overlay.png", "params.npz", "report.html", "report.json"]
     with open(out / "report.json") as fh:
         rep = json.load(fh)
     # measured: Dice on the labelled points 0.9891, GAR 0.9985, 3-D Dice 0.9761, rim tilt 0.5 degrees

@@ -19,7 +19,7 @@ DIST = {"igl": "libigl", "skimage": "scikit-image", "mpl_toolkits": "matplotlib"
 #: import name -> the extra that declares it (imported only by the feature, with an ImportError naming the extra)
 EXTRAS = {"gmsh": "volume"}
 #: imported only when present, with the feature they enable left out otherwise
-OPTIONAL = {"pyarrow"}
+OPTIONAL = {"pyarrow", "pyvista"}
 STDLIB = set(sys.stdlib_module_names)
 
 
@@ -75,7 +75,7 @@ def test_dev_extras_cover_the_tests():
     declared = set(_requirements()) | set(dev)
     here = os.path.dirname(os.path.abspath(__file__))
     local = {f[:-3] for f in os.listdir(here) if f.startswith("_") and f.endswith(".py")} | {"conftest"}
-    for name in sorted(_imports("tests") - local):
+    for name in sorted(_imports("tests") - local - OPTIONAL):
         dist = DIST.get(name, name).lower()
         assert dist in declared, f"the tests import {name!r}; declare {dist!r} in the dev extras"
 

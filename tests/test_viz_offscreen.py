@@ -135,3 +135,17 @@ def test_a_blank_image_is_not_a_picture(template_small, monkeypatch, tmp_path):
         render_offscreen(template_small.V, template_small.F, tmp_path / "x.png", views=((0.0, 0.0),),
                          width=32, height=32)
     assert not (tmp_path / "x.png").exists()
+
+
+def test_a_field_of_labels_gets_one_categorical_colour_per_value():
+    import matplotlib
+
+    from meshrecon.viz.offscreen import field_colour_map, vertex_colors
+
+    regions = np.array([0, 1, 2, 2, 1, 0])
+    cmap, clim = field_colour_map(regions)
+    assert (cmap, clim) == ("tab10", (0.0, 9.0))
+    rgb = vertex_colors(6, regions, cmap=cmap, clim=clim)
+    np.testing.assert_allclose(rgb[:3], np.asarray(matplotlib.colormaps["tab10"].colors)[:3])
+    assert field_colour_map(np.linspace(0.0, 1.0, 6)) == ("coolwarm", None)  # a continuous field: a ramp
+    assert field_colour_map(regions, "viridis") == ("viridis", None)  # what the user asks for

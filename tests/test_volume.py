@@ -160,6 +160,13 @@ def test_meshrecon_volume_on_a_fit_end_to_end(tmp_path, capsys):
     assert {"fibre", "sheet", "sheet_normal", "aha", "helix_deg"} <= set(vtu.cell_data)
     assert {"transmural", "apicobasal", "height", "circumferential_deg"} <= set(vtu.point_data)
     assert set(np.unique(vtu.cell_data["aha"][0])) == set(range(1, 18))
+    try:  # pyvista (VTK) reads the same file, when it is installed (it is not a dependency)
+        import pyvista
+    except ImportError:
+        pyvista = None
+    if pyvista is not None:
+        grid = pyvista.read(tmp_path / "vol" / "myocardium.vtu")
+        assert grid.n_cells == q["tets"] and grid.n_points == q["nodes"] and "fibre" in grid.cell_data
     xdmf = meshio.read(tmp_path / "vol" / "myocardium.xdmf")
     np.testing.assert_allclose(xdmf.points, vtu.points)
     facets = meshio.read(tmp_path / "vol" / "myocardium_facets.vtu")

@@ -291,13 +291,17 @@ def run_batch(manifest, out_dir, client=None, scheduler: str | None = None, work
         if on_start is not None:
             on_start(dashboard)
         if todo:
+            from ..report.pages import _ensure_plotly
+
+            _ensure_plotly(out_dir)  # the subjects' pages and the index load it from here
+            _index(out_dir, rows, results)
             futures = {client.submit(process_subject, rows[s], out_dir, mode, key=f"meshrecon-{s}-{time.time_ns()}",
                                      retries=0, pure=False): s for s in todo}
             if progress:
                 from tqdm import tqdm
 
                 bar = tqdm(total=len(rows), initial=len(done), desc="subjects", unit="subject", dynamic_ncols=True)
-            failed = 0
+            failed, last_index = 0, time.monotonic()
             for fut in as_completed(futures):
                 s = futures[fut]
                 try:
@@ -306,6 +310,9 @@ def run_batch(manifest, out_dir, client=None, scheduler: str | None = None, work
                     results[s] = {"subject": s, "status": "failed",
                                   "reason": _lost_reason(exc, retries, external=cluster is None)}
                 failed += results[s].get("status") != "ok"
+                if time.monotonic() - last_index > INDEX_EVERY_S:  # a running batch can be watched
+                    _index(out_dir, rows, results)
+                    last_index = time.monotonic()
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(done=len(results), failed=failed, running=len(rows) - len(results), refresh=False)
@@ -341,8 +348,31 @@ def _close(client, cluster, own) -> None:
         cluster.close()
 
 
+#: Seconds between two rewrites of ``index.html`` while a batch runs (and once at the end).
+INDEX_EVERY_S = 10.0
+
+
+def _index(out_dir: str, rows, results) -> None:
+    """``index.html`` of the subjects finished so far, the others listed as running. A page that
+    cannot be written is a warning, not the end of the cohort's run (the final one is not optional)."""
+    import warnings
+
+    import pandas as pd
+
+    from ..report import write_batch_index
+
+    table = pd.DataFrame([results.get(s) or {"subject": s, "status": "running", "reason": "not finished yet"}
+                          for s in rows])
+    try:
+        write_batch_index(out_dir, table)
+    except Exception as exc:  # noqa: BLE001 - reported, and the batch goes on
+        warnings.warn(f"index.html could not be updated while the batch runs: {type(exc).__name__}: {exc}",
+                      RuntimeWarning, stacklevel=2)
+
+
 def _write_summary(table, out_dir: str) -> dict:
     from ..io.atomic import atomic_path
+    from ..report import write_batch_index
 
     paths = {"csv": os.path.join(out_dir, "summary.csv"), "png": os.path.join(out_dir, "summary.png")}
     with atomic_path(paths["csv"]) as tmp:
@@ -354,6 +384,7 @@ def _write_summary(table, out_dir: str) -> dict:
         with atomic_path(paths["parquet"]) as tmp:
             table.to_parquet(tmp, index=False)
     summary_figure(table, paths["png"])
+    paths["index"] = write_batch_index(out_dir, table)
     return paths
 
 

@@ -29,7 +29,7 @@ SUMMARY_COLUMNS = ("subject", "status", "reason", "edv_ml", "esv_ml", "sv_ml", "
                    "gcs_pct", "dice_ed", "dice_es", "gar", "seconds")
 DONE = "done.json"
 #: What a batch writes in its output folder itself: no subject may be called so (any case).
-RESERVED_NAMES = ("summary.csv", "summary.parquet", "summary.png", "index.html")
+RESERVED_NAMES = ("summary.csv", "summary.parquet", "summary.png", "index.html", "plotly.min.js")
 TEMP_SUFFIX = ".meshrecon-tmp"
 _TEMP = re.compile(r"^\.(?P<subject>.+)\.[a-z0-9_]{8}" + re.escape(TEMP_SUFFIX) + r"(\.old)?$")
 #: One thread per worker for every library that would start its own: meshrecon's kernels,
@@ -161,6 +161,8 @@ def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
     from ..io.fit_outputs import replace_path, write_fit_outputs
     from ..io.volumes import read_label_volumes
     from ..lv.clinical import clinical_measures
+    from ..report.figures import thumbnail
+    from ..report.pages import PLOTLY_FILE
     from .manifest import subject_files, subject_options
 
     subject = str(row["subject"])
@@ -178,10 +180,14 @@ def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
                 raise ValueError(f"no {phase.upper()} label files")
             vols = read_label_volumes(files)
             r = fit_labels(vols, options)
-            rep = write_fit_outputs(r, vols, os.path.join(tmp, phase))
+            rep = write_fit_outputs(r, vols, os.path.join(tmp, phase), page="../../" + PLOTLY_FILE,
+                                    page_title=f"meshrecon fit: {subject} {phase.upper()}")
             if not rep["converged"]:
                 raise RuntimeError(f"{phase.upper()} fit did not converge (optimizer code {rep['optimizer_code']})")
             fits[phase], dice[phase] = (r, rep), rep["dice"]["overall"]
+            if phase == "ed":  # the batch index's picture of the subject
+                with open(os.path.join(tmp, "thumb.png"), "wb") as fh:
+                    fh.write(thumbnail(r.V, r.F, vols))
         (ed, rep_ed), (es, _) = fits["ed"], fits["es"]
         t = ed.template
         frames = (t.frames, t.V) if t.frames is not None else (None, None)

@@ -6,7 +6,8 @@
     input frame indices and every frame's GHD parameters); ``curves.csv`` and
     ``curves.png`` (volumes and strains per frame); ``bullseye.png`` (AHA 17-segment wall
     thickening from ED to ES; every segment's numbers under ``aha`` in ``report.json``);
-    ``report.json``; ``animation.gif`` (the mesh over the cycle).
+    ``report.json``; ``animation.gif`` (the mesh over the cycle); ``report.html`` (the QC page,
+    :func:`meshrecon.report.write_cycle_page`).
 
 The folder is written under a hidden temporary name and renamed when complete, so an
 interruption leaves either the old output or nothing.
@@ -141,5 +142,9 @@ def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = 
                             titles=[f"frame {f}" + (" (ED)" if f == report["ed_frame"] else " (ES)"
                                                     if f == report["es_frame"] else "") for f in result.frames])
             report["outputs"]["animation"] = "animation.gif"
+        report["outputs"]["page"] = "report.html"
         write_report(os.path.join(tmp, "report.json"), report)
+        from ..report import write_cycle_page
+
+        write_cycle_page(tmp, title=f"meshrecon cycle: {os.path.basename(os.path.abspath(out_dir))}")
     return report

@@ -147,8 +147,11 @@ def json_safe(obj, reason: str = "not a finite number"):
 
 
 def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bool = True,
-                      render: bool = False, corrected: bool = False) -> dict:
-    """Write ``mesh.ply``, ``report.json``, ``params.npz`` and ``overlay.png`` to ``out_dir``.
+                      render: bool = False, corrected: bool = False, page="inline", page_title: str | None = None) -> dict:
+    """Write ``mesh.ply``, ``report.json``, ``params.npz``, ``overlay.png`` and ``report.html`` to ``out_dir``.
+
+    ``page``: the QC page :func:`meshrecon.report.write_fit_page` (``"inline"``: plotly.js embedded,
+    a relative path: the ``plotly.min.js`` it loads, e.g. a batch's; None: no page).
 
     With ``render``, also ``render.png``: two views of the mesh drawn off-screen by Open3D
     (:func:`meshrecon.viz.render_offscreen`); where Open3D cannot render, the same views
@@ -195,7 +198,14 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
             report["outputs"].update({"render": "render.png", "render_backend": how["backend"]})
             if "note" in how:
                 report["outputs"]["render_note"] = how["note"]
+        if page is not None:
+            report["outputs"]["page"] = "report.html"
         write_report(os.path.join(tmp, "report.json"), report)
+        if page is not None:
+            from ..report import write_fit_page
+
+            write_fit_page(tmp, volumes=volumes, plotly_js=page,
+                           title=page_title or f"meshrecon fit: {os.path.basename(os.path.abspath(out_dir))}")
     return report
 
 

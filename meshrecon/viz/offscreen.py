@@ -67,6 +67,18 @@ def _timeout(timeout) -> float:
     return as_positive_float(timeout, "timeout")
 
 
+def field_colour_map(field, cmap: str | None = None):
+    """``(cmap, clim)`` for a per-vertex field: a field of labels (integers 0-9, such as the template's
+    regions) gets ``tab10`` over 0..9, one categorical colour per value; anything else ``cmap`` (default
+    ``coolwarm``) over its range. A given ``cmap`` is always kept."""
+    if cmap is not None or field is None:
+        return cmap or "coolwarm", None
+    values = np.unique(np.asarray(field, float))
+    if values.size <= 10 and np.all(values == np.round(values)) and values.min() >= 0 and values.max() <= 9:
+        return "tab10", (0.0, 9.0)
+    return "coolwarm", None
+
+
 def vertex_colors(n_vertices: int, field=None, cmap: str = "coolwarm", clim=None,
                   color=(0.85, 0.55, 0.5)) -> np.ndarray:
     """Per-vertex RGB in [0, 1]: a colour map of ``field`` over ``clim``, or one ``color``."""
@@ -217,7 +229,7 @@ def render_offscreen(V, F, path=None, field=None, cmap: str = "coolwarm", clim=N
 
 
 def render_png(V, F, path, field=None, cmap: str = "coolwarm", views=((15.0, -60.0), (15.0, 30.0)),
-               width: int = 480, height: int = 400, backend: str = "auto") -> dict:
+               width: int = 480, height: int = 400, backend: str = "auto", clim=None) -> dict:
     """Render a mesh to a PNG with Open3D, or with matplotlib where Open3D cannot render.
 
     ``backend="auto"`` tries :func:`render_offscreen` and falls back to
@@ -234,7 +246,7 @@ def render_png(V, F, path, field=None, cmap: str = "coolwarm", views=((15.0, -60
     note = None
     if backend != "matplotlib":
         try:
-            render_offscreen(V, F, path, field=field, cmap=cmap, views=views, width=width, height=height)
+            render_offscreen(V, F, path, field=field, cmap=cmap, clim=clim, views=views, width=width, height=height)
             return {"backend": "open3d"}
         except RenderingUnavailable as exc:
             if backend == "open3d":
@@ -242,7 +254,7 @@ def render_png(V, F, path, field=None, cmap: str = "coolwarm", views=((15.0, -60
             note = str(exc)
     from .plots import render_mesh
 
-    render_mesh(V, F, path, field=field, cmap=cmap, views=views)
+    render_mesh(V, F, path, field=field, cmap=cmap, views=views, clim=clim)
     return {"backend": "matplotlib", **({"note": note} if note else {})}
 
 
