@@ -126,7 +126,7 @@ def qc_batch(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_a_batch_index_in_a_browser(qc_batch, tmp_path):
+def test_a_batch_index_in_a_browser(qc_batch, tmp_path, monkeypatch):
     out, result = qc_batch
     assert result.outputs["index"] == os.path.join(str(out), "index.html")
     for s in ("ID0001", "ID0002"):
@@ -162,7 +162,19 @@ def test_a_batch_index_in_a_browser(qc_batch, tmp_path):
         assert sorted(visible) == ["ID0003", "ID0004"]
         d.find_element(By.ID, "flagged-only").click()
         full_screenshot(d, tmp_path / "batch_index.png")
-        d.find_element(By.LINK_TEXT, "ID0001").click()
+        # a flagged subject with a report: a stricter Dice rule flags the good ones too (the page is rebuilt
+        # by `meshrecon report`); its link, in the flagged-only view, opens its report
+        import meshrecon.report.qc as qc
+        from meshrecon.report import write_page
+
+        monkeypatch.setattr(qc, "MIN_DICE", 0.99)
+        write_page(str(out))
+        open_page(d, out / "index.html")
+        assert d.find_element(By.ID, "n-flagged").text == "4"
+        d.find_element(By.ID, "flagged-only").click()
+        row = d.find_element(By.CSS_SELECTOR, 'tr[data-subject="ID0001"]')
+        assert row.is_displayed() and "Dice ED 0.98" in row.text and "< 0.99" in row.text
+        row.find_element(By.LINK_TEXT, "ID0001").click()
         time.sleep(0.5)
         assert d.title == "meshrecon fit: ID0001 ED" and d.find_element(By.ID, "dice").text
         assert rendered(d.find_element(By.ID, "mesh3d")) and console_errors(d) == []
