@@ -67,7 +67,7 @@ def test_a_fit_report_in_a_browser(tmp_path, capsys):
     assert rep["outputs"]["page"] == "report.html"
     text = page.read_text(encoding="utf-8")
     _no_network(text)
-    assert text.count('<img src="data:image/png;base64,') >= 7  # 6 slices and the convergence plot
+    assert text.count('<img src="data:image/png;base64,') == 6  # the 6 slices (the convergence is plotly's)
     assert "2-D Dice of the mesh on every slice" in text and "Slice shifts" in text
     from selenium.webdriver.common.by import By
 
@@ -76,6 +76,7 @@ def test_a_fit_report_in_a_browser(tmp_path, capsys):
         assert d.find_element(By.ID, "dice").text == f"{rep['dice']['overall']:.4f}"
         assert len(d.find_elements(By.CSS_SELECTOR, "#overlays img")) == 6
         assert len(d.find_elements(By.CSS_SELECTOR, "#per-slice tr")) == 1 + 6
+        assert rendered(d.find_element(By.ID, "convergence"))
         canvas = d.find_element(By.ID, "mesh3d")
         assert d.find_elements(By.CSS_SELECTOR, "#mesh3d canvas") and rendered(canvas)
         assert console_errors(d) == []

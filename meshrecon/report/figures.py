@@ -15,8 +15,8 @@ from ..dvs.slicing import slice_contours, slice_plane
 from ..viz.overlay import overlay_panels
 from ..viz.plots import agg_figure
 
-__all__ = ["LABEL_COLOURS", "MESH_COLOUR", "SHIFTED_COLOUR", "crop_box", "slice_panels", "thumbnail",
-           "convergence_png", "data_uri", "png_bytes"]
+__all__ = ["LABEL_COLOURS", "MESH_COLOUR", "SHIFTED_COLOUR", "crop_box", "slice_panels", "thumbnail", "data_uri",
+           "png_bytes"]
 
 #: Categorical colours of the label values (0 background black; then red, yellow, blue, ...):
 #: each value its own hue, never a ramp, so neighbouring labels cannot look alike.
@@ -130,23 +130,3 @@ def thumbnail(V, F, volumes, size_px: int = 120) -> bytes:
     ax = fig.add_axes([0.0, 0.0, 1.0, 1.0])
     _draw_panel(ax, pl, values, slice_contours(V, F, pl), [], None, scale_bar=False)
     return png_bytes(fig, 60)
-
-
-def convergence_png(stages, dpi: int = 80) -> bytes:
-    """The objective per evaluation, stage by stage (log scale)."""
-    fig = agg_figure((5.5, 2.6))
-    ax = fig.add_axes([0.12, 0.2, 0.85, 0.72])
-    start = 0
-    for st in stages:
-        h = st.get("history") or []
-        if h:
-            ax.plot(np.arange(start, start + len(h)), h, lw=1.2, label=f"{st['name']} ({st['n_evals']})")
-        start += len(h)
-    ax.set_xlabel("objective evaluation", fontsize=8)
-    ax.set_ylabel("objective", fontsize=8)
-    if start:
-        ax.set_yscale("log")
-        ax.legend(fontsize=6)
-    ax.tick_params(labelsize=7)
-    ax.grid(alpha=0.3)
-    return png_bytes(fig, dpi)

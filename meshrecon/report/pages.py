@@ -17,7 +17,7 @@ import os
 
 import numpy as np
 
-from .figures import convergence_png, data_uri, slice_panels
+from .figures import data_uri, slice_panels
 
 __all__ = ["write_fit_page", "write_cycle_page", "write_batch_index", "page_kind", "write_page", "PLOTLY_FILE"]
 
@@ -73,8 +73,17 @@ def _mesh_json(V, F, regions=None) -> str:
               "showscale": False}
     fig = go.Figure(go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=F[:, 0], j=F[:, 1], k=F[:, 2], flatshading=False,
                               lighting={"ambient": 0.5, "diffuse": 0.8}, **kw))
-    fig.update_layout(scene={"aspectmode": "data", "xaxis_title": "x (mm)", "yaxis_title": "y (mm)",
-                             "zaxis_title": "z (mm)"}, margin={"l": 0, "r": 0, "t": 0, "b": 0}, height=420)
+    scene = {"aspectmode": "data", "xaxis_title": "x (mm)", "yaxis_title": "y (mm)", "zaxis_title": "z (mm)"}
+    if regions is not None and np.any(np.asarray(regions) == 2):
+        # look at the wall from the side, the base up and a little towards the viewer (the default camera
+        # often shows the apex end on)
+        up = V[np.asarray(regions) == 2].mean(axis=0) - V.mean(axis=0)
+        up /= np.linalg.norm(up)
+        side = np.cross(up, [0.0, 0.0, 1.0] if abs(up[2]) < 0.9 else [1.0, 0.0, 0.0])
+        side /= np.linalg.norm(side)
+        eye = 1.9 * side + 0.9 * up
+        scene["camera"] = {"up": dict(zip("xyz", up.tolist())), "eye": dict(zip("xyz", eye.tolist()))}
+    fig.update_layout(scene=scene, margin={"l": 0, "r": 0, "t": 0, "b": 0}, height=420)
     return fig.to_json()
 
 
@@ -100,6 +109,18 @@ def _volumes_of(report, notes):
         notes.append("the inputs " + ", ".join(missing or ["(none recorded)"]) + " are not on disk: no overlays")
         return []
     return read_label_volumes(paths)
+
+
+def _convergence_traces(stages) -> list:
+    """The objective per evaluation, one plotly line per stage (drawn by the browser, log scale)."""
+    traces, start = [], 0
+    for st in stages:
+        h = [float(v) for v in (st.get("history") or [])]
+        if h:
+            traces.append({"type": "scatter", "mode": "lines", "name": f"{st['name']} ({st['n_evals']})",
+                           "x": list(range(start, start + len(h))), "y": h})
+        start += len(h)
+    return traces
 
 
 def write_fit_page(folder: str, volumes=None, plotly_js: str = "inline", name: str = "report.html",
@@ -130,7 +151,7 @@ def write_fit_page(folder: str, volumes=None, plotly_js: str = "inline", name: s
     title = title or f"meshrecon fit: {os.path.basename(os.path.abspath(folder))}"
     return _render("fit.html.j2", os.path.join(folder, name), title=title,
                    report=report, warnings=list(report.get("warnings", [])) + notes, panels=panels, per_slice=per_slice,
-                   stages=stages, convergence=data_uri(convergence_png(report.get("stages", []))),
+                   stages=stages, convergence=json.dumps(_convergence_traces(report.get("stages", []))),
                    mesh_json=_mesh_json(mesh.V, mesh.F, mesh.vertex_attributes.get("region")),
                    plotly=_plotly_script(plotly_js), pretty=lambda d: json.dumps(d, indent=1, default=str),
                    shifts=(report.get("shifts") or {}).get("slices", []))
