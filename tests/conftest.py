@@ -1,7 +1,14 @@
 import os
 import sys
 
-import numpy as np
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # pytest-xdist runs two test processes side by side (setup.cfg's -n 2): one thread each for the
+    # compiled kernels, gmsh and BLAS (OpenBLAS falls back on OMP_NUM_THREADS), or the two would share
+    # two cores between four threads and run slower than one process did. Before numpy is imported.
+    os.environ.setdefault("MESHRECON_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
