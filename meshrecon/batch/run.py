@@ -291,9 +291,9 @@ def run_batch(manifest, out_dir, client=None, scheduler: str | None = None, work
         if on_start is not None:
             on_start(dashboard)
         if todo:
-            from ..report.pages import _ensure_plotly
+            from ..report import ensure_plotly
 
-            _ensure_plotly(out_dir)  # the subjects' pages and the index load it from here
+            ensure_plotly(out_dir)  # the subjects' pages and the index load it from here
             _index(out_dir, rows, results)
             futures = {client.submit(process_subject, rows[s], out_dir, mode, key=f"meshrecon-{s}-{time.time_ns()}",
                                      retries=0, pure=False): s for s in todo}

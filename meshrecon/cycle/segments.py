@@ -27,7 +27,7 @@ from ..geometry import face_areas
 from ..lv.clinical import face_strains
 from ..lv.template import REGION_BASE, REGION_ENDO
 
-__all__ = ["AHA_NAMES", "aha_segments", "segmental_analysis", "bullseye_plot"]
+__all__ = ["AHA_NAMES", "aha_of_points", "aha_segments", "segmental_analysis", "bullseye_plot"]
 
 AHA_NAMES = {
     1: "basal anterior", 2: "basal anteroseptal", 3: "basal inferoseptal", 4: "basal inferior",
@@ -40,27 +40,28 @@ _RING6 = (90.0, 30.0, -30.0, -90.0, -150.0, 150.0)
 _RING4 = (90.0, 0.0, -90.0, 180.0)
 
 
-def aha_segments(template_V, vertex_regions) -> np.ndarray:
-    """AHA segment (1-17) of every vertex of the canonical template; 0 for basal-rim vertices."""
-    V = np.asarray(template_V, float)
-    reg = np.asarray(vertex_regions)
-    z = V[:, 2]
-    depth = -z / -z[reg == REGION_ENDO].min()  # 0 at the base, 1 at the endocardial apex
-    theta = np.degrees(np.arctan2(V[:, 1], V[:, 0]))
-    out = np.zeros(V.shape[0], np.int64)
+def aha_of_points(P, depth_apex: float) -> np.ndarray:
+    """AHA segment (1-17) of canonical points ``P``: the ring by depth below the base plane (``z = 0``)
+    over ``depth_apex`` (the endocardial apex's depth), the sector by the angle from the septum (+x)."""
+    P = np.asarray(P, float)
+    depth = -P[:, 2] / depth_apex  # 0 at the base, 1 at the endocardial apex
+    theta = np.degrees(np.arctan2(P[:, 1], P[:, 0]))
 
     def sector(centres):
         d = (theta[:, None] - np.asarray(centres)[None, :] + 180.0) % 360.0 - 180.0
         return np.argmin(np.abs(d), axis=1)
 
-    wall = reg != REGION_BASE
     ring = np.where(depth < 0.3, 0, np.where(depth < 0.6, 1, np.where(depth < 0.9, 2, 3)))
     s6, s4 = sector(_RING6), sector(_RING4)
-    out[wall & (ring == 0)] = 1 + s6[wall & (ring == 0)]
-    out[wall & (ring == 1)] = 7 + s6[wall & (ring == 1)]
-    out[wall & (ring == 2)] = 13 + s4[wall & (ring == 2)]
-    out[wall & (ring == 3)] = 17
-    return out
+    return np.where(ring == 0, 1 + s6, np.where(ring == 1, 7 + s6, np.where(ring == 2, 13 + s4, 17))).astype(np.int64)
+
+
+def aha_segments(template_V, vertex_regions) -> np.ndarray:
+    """AHA segment (1-17) of every vertex of the canonical template; 0 for basal-rim vertices."""
+    V = np.asarray(template_V, float)
+    reg = np.asarray(vertex_regions)
+    seg = aha_of_points(V, -V[reg == REGION_ENDO, 2].min())
+    return np.where(reg != REGION_BASE, seg, 0).astype(np.int64)
 
 
 def segmental_analysis(vertices, template, ed: int) -> dict:

@@ -12,15 +12,12 @@ import io
 import numpy as np
 
 from ..dvs.slicing import slice_contours, slice_plane
-from ..viz.overlay import overlay_panels
+from ..viz.overlay import LABEL_COLOURS, overlay_panels
 from ..viz.plots import agg_figure
 
 __all__ = ["LABEL_COLOURS", "MESH_COLOUR", "SHIFTED_COLOUR", "crop_box", "slice_panels", "thumbnail", "data_uri",
            "png_bytes"]
 
-#: Categorical colours of the label values (0 background black; then red, yellow, blue, ...):
-#: each value its own hue, never a ramp, so neighbouring labels cannot look alike.
-LABEL_COLOURS = ["#000000", "#c0392b", "#f1c40f", "#2980b9", "#8e44ad", "#16a085", "#d35400", "#7f8c8d"]
 #: The fitted mesh's contour, and the contour before the slice shifts were applied.
 MESH_COLOUR = "#2ecc71"
 SHIFTED_COLOUR = "#ff66ff"
@@ -116,15 +113,16 @@ def slice_panels(V, F, volumes, shifts=None, max_panels: int = 24, size_in: floa
 
 
 def thumbnail(V, F, volumes, size_px: int = 120) -> bytes:
-    """A small PNG of the slice that holds the most myocardium-coloured labels (the batch index's)."""
-    best, best_n = None, -1
+    """A small PNG of the slice that holds the most labelled pixels (the batch index's picture)."""
+    from ..dvs.sampling import slice_axis
+
+    counts = []
     for i, vol in enumerate(volumes):
-        for k in {k for j, k in overlay_panels([vol], 64)}:
-            pl = slice_plane(vol, k)
-            n = int(np.count_nonzero(pl.labels))
-            if n > best_n:
-                best, best_n = (i, k, pl), n
-    i, k, pl = best
+        ax = slice_axis(vol)
+        per_slice = np.count_nonzero(vol.labels, axis=tuple(a for a in range(3) if a != ax))
+        counts.append((int(per_slice.max()), i, int(np.argmax(per_slice))))
+    _, i, k = max(counts)
+    pl = slice_plane(volumes[i], k)
     values = np.unique(np.concatenate([np.unique(pl.labels), [0]]))
     fig = agg_figure((size_px / 60.0, size_px / 60.0))
     ax = fig.add_axes([0.0, 0.0, 1.0, 1.0])

@@ -11,7 +11,6 @@ the in-memory label volumes too, to save reading them again right after a fit.
 
 from __future__ import annotations
 
-import html
 import json
 import os
 
@@ -19,7 +18,8 @@ import numpy as np
 
 from .figures import data_uri, slice_panels
 
-__all__ = ["write_fit_page", "write_cycle_page", "write_batch_index", "page_kind", "write_page", "PLOTLY_FILE"]
+__all__ = ["write_fit_page", "write_cycle_page", "write_batch_index", "page_kind", "write_page", "ensure_plotly",
+           "PLOTLY_FILE"]
 
 PLOTLY_FILE = "plotly.min.js"
 #: Region colours of the 3-D view: endocardium, epicardium, base (the template's regions 0, 1, 2).
@@ -188,11 +188,10 @@ INDEX_COLUMNS = (("ef_pct", "EF %", 1), ("edv_ml", "EDV ml", 1), ("esv_ml", "ESV
 
 
 def _cell(v, decimals):
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return None if not np.isfinite(x) else round(x, decimals)
+    from .qc import finite_number
+
+    x = finite_number(v)
+    return None if x is None else round(x, decimals)
 
 
 def write_batch_index(out_dir: str, table=None, name: str = "index.html") -> str:
@@ -217,7 +216,7 @@ def write_batch_index(out_dir: str, table=None, name: str = "index.html") -> str
                      str(rec.get("reason") or ""), "flags": flags, "links": link, "thumb": thumb,
                      "cells": [_cell(rec.get(c), d) for c, _, d in INDEX_COLUMNS],
                      "warnings": sum(len(f.get("warnings", [])) for f in phases.values())})
-    _ensure_plotly(out_dir)
+    ensure_plotly(out_dir)
     ok = [r for r in rows if r["status"] == "ok"]
     col = {c: i for i, (c, _, _) in enumerate(INDEX_COLUMNS)}
     series = {c: [r["cells"][col[c]] for r in ok if r["cells"][col[c]] is not None] for c in ("ef_pct", "edv_ml",
@@ -234,7 +233,7 @@ def write_batch_index(out_dir: str, table=None, name: str = "index.html") -> str
                    scatter=json.dumps(scatter), rules=rules, plotly_src=PLOTLY_FILE)
 
 
-def _ensure_plotly(out_dir: str) -> str:
+def ensure_plotly(out_dir: str) -> str:
     """``plotly.min.js`` at the top of a batch folder (once), for its pages."""
     from plotly.offline import get_plotlyjs
 
@@ -257,8 +256,9 @@ def page_kind(folder: str) -> str:
         return "fit"
     if has("summary.csv"):
         return "batch"
+    found = ", ".join(sorted(os.listdir(folder)))[:200] or "nothing"
     raise ValueError(f"{folder}: expected a fit folder (mesh.ply, report.json), a cycle folder (cycle.npz, "
-                     f"report.json) or a batch folder (summary.csv); found {html.escape(', '.join(sorted(os.listdir(folder)))[:200]) or 'nothing'}")
+                     f"report.json) or a batch folder (summary.csv); found {found}")
 
 
 def write_page(folder: str) -> str:

@@ -20,7 +20,7 @@ import json
 import math
 import os
 
-__all__ = ["MIN_DICE", "MIN_GAR", "MAX_SHIFT_MM", "RANGES", "qc_flags", "phase_facts"]
+__all__ = ["MIN_DICE", "MIN_GAR", "MAX_SHIFT_MM", "RANGES", "qc_flags", "phase_facts", "finite_number"]
 
 MIN_DICE = 0.85
 MIN_GAR = 0.9
@@ -45,7 +45,8 @@ def phase_facts(folder: str) -> dict:
             "warnings": list(rep.get("warnings") or [])}
 
 
-def _number(v):
+def finite_number(v):
+    """``v`` as a float, or None when it is missing, not a number or not finite (a blank CSV cell)."""
     try:
         x = float(v)
     except (TypeError, ValueError):
@@ -67,14 +68,14 @@ def qc_flags(row: dict, phases: dict | None = None) -> list:
         return [f"failed: {row.get('reason') or 'no reason given'}"]
     out = []
     for phase in ("ed", "es"):
-        d = _number(row.get(f"dice_{phase}"))
+        d = finite_number(row.get(f"dice_{phase}"))
         if d is not None and d < MIN_DICE:
             out.append(f"Dice {phase.upper()} {d:.3f} < {MIN_DICE:g}")
     for key, (lo, hi) in RANGES.items():
-        x = _number(row.get(key))
+        x = finite_number(row.get(key))
         if x is not None and not lo <= x <= hi:
             out.append(f"{_NAMES[key]} {x:.1f}{_UNITS[key]} outside {lo:g}-{hi:g}")
-    g = _number(row.get("gar"))
+    g = finite_number(row.get("gar"))
     if g is not None and g < MIN_GAR:
         out.append(f"GAR {g:.3f} < {MIN_GAR:g}")
     for phase, facts in (phases or {}).items():

@@ -13,9 +13,11 @@ from ..dvs.sampling import slice_axis
 from ..dvs.slicing import slice_contours, slice_plane
 from .plots import agg_figure, save_png
 
-__all__ = ["overlay_panels", "slice_overlay"]
+__all__ = ["LABEL_COLOURS", "overlay_panels", "slice_overlay"]
 
-_LABEL_COLOURS = ["#000000", "#c0392b", "#f1c40f", "#2980b9", "#8e44ad", "#16a085", "#d35400", "#7f8c8d"]
+#: Categorical colours of the label values (0 background black; then red, yellow, blue, ...): each value
+#: its own hue, never a ramp, so neighbouring labels cannot look alike.
+LABEL_COLOURS = ["#000000", "#c0392b", "#f1c40f", "#2980b9", "#8e44ad", "#16a085", "#d35400", "#7f8c8d"]
 
 
 def overlay_panels(volumes, max_panels: int = 24):
@@ -76,7 +78,7 @@ def slice_overlay(V, F, volumes, path, max_panels: int = 24, title: str | None =
     planes = {(i, k): slice_plane(volumes[i], k) for i, k in panels}
     # colour index of a label = its rank among the values drawn (no table sized by the largest value)
     values = np.unique(np.concatenate([np.unique(pl.labels) for pl in planes.values()]))
-    cmap = ListedColormap([_LABEL_COLOURS[i % len(_LABEL_COLOURS)] for i in range(len(values))])
+    cmap = ListedColormap([LABEL_COLOURS[i % len(LABEL_COLOURS)] for i in range(len(values))])
     for ax in axes.ravel():
         ax.axis("off")
     for ax, (i, k) in zip(axes.ravel(), panels):

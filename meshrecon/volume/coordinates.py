@@ -13,8 +13,8 @@ from the septum, and the AHA segment of every element.
 * circumferential ``theta`` (degrees, -180..180): the angle about the long axis from the septum
   towards the anterior wall, in the fit's canonical frame (long axis +z from apex to base, base
   plane z = 0, septum +x), the frame of the AHA segments of :mod:`meshrecon.cycle.segments`;
-* AHA segment per element: of its centroid, by the rule of :func:`meshrecon.cycle.segments.aha_segments`
-  (depth from the base plane to the endocardial apex, angle from the septum).
+* AHA segment per element: of its centroid, by :func:`meshrecon.cycle.segments.aha_of_points` (the rule
+  of the cycle's bull's-eye: depth from the base plane to the endocardial apex, angle from the septum).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..cycle.segments import aha_of_points
 from .laplace import element_gradients, solve_laplace, stiffness
 from .tetmesh import FACET_TAGS, TetMesh
 
@@ -69,22 +70,6 @@ class VentricularCoordinates:
     apex_nodes: np.ndarray
 
 
-def _aha_of_points(Y, depth_apex: float) -> np.ndarray:
-    """AHA segments (1-17) of canonical points (the rule of :func:`meshrecon.cycle.segments.aha_segments`)."""
-    from ..cycle.segments import _RING4, _RING6
-
-    depth = -Y[:, 2] / depth_apex
-    theta = np.degrees(np.arctan2(Y[:, 1], Y[:, 0]))
-
-    def sector(centres):
-        d = (theta[:, None] - np.asarray(centres)[None, :] + 180.0) % 360.0 - 180.0
-        return np.argmin(np.abs(d), axis=1)
-
-    ring = np.where(depth < 0.3, 0, np.where(depth < 0.6, 1, np.where(depth < 0.9, 2, 3)))
-    s6, s4 = sector(_RING6), sector(_RING4)
-    return np.where(ring == 0, 1 + s6, np.where(ring == 1, 7 + s6, np.where(ring == 2, 13 + s4, 17))).astype(np.int64)
-
-
 def ventricular_coordinates(mesh: TetMesh, frame: CanonicalFrame) -> VentricularCoordinates:
     """Transmural, apicobasal and circumferential coordinates of ``mesh``, and AHA segments."""
     X, T = mesh.X, mesh.T
@@ -100,7 +85,7 @@ def ventricular_coordinates(mesh: TetMesh, frame: CanonicalFrame) -> Ventricular
     psi = solve_laplace(X, T, {0.0: apex, 1.0: np.setdiff1d(base, apex)}, K=K)
     theta = np.degrees(np.arctan2(Y[:, 1], Y[:, 0]))
     depth_apex = -Y[endo, 2].min()
-    aha = _aha_of_points(Y[T].mean(axis=1), depth_apex)
+    aha = aha_of_points(Y[T].mean(axis=1), depth_apex)
     height = np.clip(1.0 - Y[:, 2] / Y[lowest, 2], 0.0, 1.0)
     return VentricularCoordinates(transmural=phi, apicobasal=psi, height=height, circumferential_deg=theta, aha=aha,
                                   grad_transmural=_filled_gradients(X, T, phi),

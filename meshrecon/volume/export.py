@@ -25,11 +25,16 @@ FORMATS = ("vtu", "xdmf", "carp")
 MICROMETRES_PER_MM = 1000.0
 
 
+def _coordinate_data(coords) -> dict:
+    """The per-node coordinates as meshio point data."""
+    return {"transmural": coords.transmural, "apicobasal": coords.apicobasal, "height": coords.height,
+            "circumferential_deg": coords.circumferential_deg}
+
+
 def _meshio_meshes(mesh, coords, fibres):
     import meshio
 
-    point_data = {"transmural": coords.transmural, "apicobasal": coords.apicobasal, "height": coords.height,
-                  "circumferential_deg": coords.circumferential_deg}
+    point_data = _coordinate_data(coords)
     cell_data = {"aha": [coords.aha.astype(np.int32)]}
     if fibres is not None:
         cell_data.update(fibre=[fibres.f], sheet=[fibres.s], sheet_normal=[fibres.n], helix_deg=[fibres.helix_deg])
@@ -110,8 +115,7 @@ def write_moving_volume(motion, coords, fibres, folder: str, name: str = "myocar
     written, entries = [], []
     for k, frame in enumerate(motion.frames):
         Xk = motion.X[k]
-        point_data = {"transmural": coords.transmural, "apicobasal": coords.apicobasal, "height": coords.height,
-                      "circumferential_deg": coords.circumferential_deg, "displacement": Xk - ref.X}
+        point_data = {**_coordinate_data(coords), "displacement": Xk - ref.X}
         cell_data = {"aha": [coords.aha.astype(np.int32)]}
         if fibres is not None:
             Fe = deformation_gradients(ref.X, Xk, ref.T)

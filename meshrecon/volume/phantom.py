@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .tetmesh import FACET_TAGS
+from .tetmesh import FACET_TAGS, gmsh_tag_index
 
 __all__ = ["ShellPhantom", "SHELL"]
 
@@ -91,9 +91,7 @@ class ShellPhantom:
                 tris.append(np.asarray(conn[list(et).index(2)], np.int64).reshape(-1, 3))
         finally:
             gmsh.finalize()
-        tags = np.asarray(tags, np.int64)
-        index = np.full(int(tags.max()) + 1, -1, np.int64)
-        index[tags] = np.arange(tags.size)
+        index = gmsh_tag_index(tags)
         X = np.asarray(coords, float).reshape(-1, 3)
         F = index[np.concatenate(tris)]
         used = np.unique(F)

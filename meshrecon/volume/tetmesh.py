@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["TetMesh", "tetrahedralize", "refine_surface", "refinement_levels", "subdivide", "tet_quality",
-           "dihedral_angles", "tet_volumes", "FACET_TAGS"]
+           "dihedral_angles", "tet_volumes", "gmsh_tag_index", "FACET_TAGS"]
 
 #: Boundary facet ids of an LV myocardium (the template's regions plus one).
 FACET_TAGS = {"endocardium": 1, "epicardium": 2, "base": 3}
@@ -161,20 +161,23 @@ MIN_DIHEDRAL_DEG = 10.0
 POLISH = ("Relocate3D", "Netgen")
 
 
+def gmsh_tag_index(tags) -> np.ndarray:
+    """Row of each gmsh node tag (``index[tag]``; -1 where no node has that tag)."""
+    tags = np.asarray(tags, np.int64)
+    index = np.full(int(tags.max()) + 1, -1, np.int64)
+    index[tags] = np.arange(tags.size)
+    return index
+
+
 def _gmsh_tetrahedra(gmsh):
-    """The current model's node tags, coordinates and linear tetrahedra (gmsh's node tags)."""
+    """The current model's nodes ``X``, linear tetrahedra ``T`` (rows of ``X``) and tag -> row ``index``."""
     etypes, _, conn = gmsh.model.mesh.getElements(3)
     if 4 not in list(etypes):
         raise RuntimeError("gmsh produced no tetrahedra; is the surface closed?")
     tags_n, coords, _ = gmsh.model.mesh.getNodes()
-    return (np.asarray(tags_n, np.int64), np.asarray(coords, float),
-            np.asarray(conn[list(etypes).index(4)], np.int64).reshape(-1, 4))
-
-
-def _min_dihedral(tags_n, coords, T_raw) -> float:
-    index = np.full(int(tags_n.max()) + 1, -1, np.int64)
-    index[tags_n] = np.arange(tags_n.size)
-    return float(dihedral_angles(coords.reshape(-1, 3), index[T_raw]).min())
+    index = gmsh_tag_index(tags_n)
+    T = index[np.asarray(conn[list(etypes).index(4)], np.int64).reshape(-1, 4)]
+    return np.asarray(coords, float).reshape(-1, 3), T, index
 
 
 def tetrahedralize(V, F, face_tags, edge_mm: float = 1.5, threads: int | None = None) -> TetMesh:
@@ -232,21 +235,16 @@ def tetrahedralize(V, F, face_tags, edge_mm: float = 1.5, threads: int | None = 
         except Exception as exc:  # gmsh raises a bare Exception with its log line
             raise RuntimeError(f"gmsh could not fill the surface with tetrahedra ({exc}); is it closed and free "
                                "of self-intersections?") from None
-        tags_n, coords, T_raw = _gmsh_tetrahedra(gmsh)
+        X, T, index = _gmsh_tetrahedra(gmsh)
         polished = []
         for method in POLISH:  # slivers gmsh's own pass left (four surface nodes: only relocation helps)
-            if _min_dihedral(tags_n, coords, T_raw) >= MIN_DIHEDRAL_DEG:
+            if dihedral_angles(X, T).min() >= MIN_DIHEDRAL_DEG:
                 break
             gmsh.model.mesh.optimize(method)
             polished.append(method)
-            tags_n, coords, T_raw = _gmsh_tetrahedra(gmsh)
+            X, T, index = _gmsh_tetrahedra(gmsh)
     finally:
         gmsh.finalize()
-    tags_n = np.asarray(tags_n, np.int64)
-    X = np.asarray(coords, float).reshape(-1, 3)
-    index = np.full(int(tags_n.max()) + 1, -1, np.int64)
-    index[tags_n] = np.arange(tags_n.size)
-    T = index[T_raw]
     used = np.unique(T)
     if used.size < X.shape[0]:  # drop nodes no tetrahedron uses (gmsh keeps none, but be sure)
         remap = np.full(X.shape[0], -1, np.int64)
