@@ -17,6 +17,9 @@ from meshrecon.fitting.base_plane import (
     rim_radius,
     rim_vertices,
     tilt_range,
+    unseen_base,
+    UNSEEN_RISE,
+    UNSEEN_SECTORS,
 )
 from meshrecon.fitting.options import Stage
 from meshrecon.lv.phantoms import realistic_case
@@ -204,3 +207,49 @@ def test_the_fit_tilts_the_rim_to_the_base_the_long_axis_planes_show(case):
     assert abs(rep["base"]["rim_tilt_deg"] - _angle(ph.base_normal, ph.long_axis)) < 5.0
     assert r.base_lift is not None and flat.base_lift is None and "base" not in flat.report()
     assert rep["dice"]["overall"] > flat.report()["dice"]["overall"]
+
+
+@pytest.mark.parametrize("name, below", [("ED_sax5", 0), ("ES_sax5", 1), ("ES_10mm", 3)])
+def test_a_stack_whose_last_slice_holds_the_wall_all_round_does_not_show_its_base(name, below):
+    """The real UK Biobank-style stacks: their last slice holds the wall in all but 0-3 of the 24 sectors (the
+    outflow tract's notch): the base is unseen, expected square to the axis a third of a step above it."""
+    from meshrecon.io.volumes import read_labels
+    from _real import REAL
+
+    vol = read_labels(REAL / "ukbb" / name / "input.nii.gz")
+    frame = anatomical_frame([vol], 2, 1, 4)
+    S = base_samples([vol], frame, 2)
+    tops = S[S[:, 5] == 0]
+    assert int(np.sum(tops[:, 4] == 0)) == below and unseen_base(S)
+    plane = base_plane([vol], frame, 2, S)
+    assert plane.unseen and _angle(plane.normal, frame.long_axis) < 1e-9
+    step = float(np.median(tops[:, 3]))
+    assert plane.step_mm == pytest.approx(step)
+    censored = tops[tops[:, 4] == 1]  # half a step above the last slice's wall
+    rise = float((plane.centre - frame.base_centre) @ frame.long_axis)
+    assert rise == pytest.approx(np.mean(censored[:, 2]) + (UNSEEN_RISE - 0.5) * step)
+
+
+def test_a_tilted_base_that_leaves_an_arc_is_not_unseen(case):
+    """The realistic phantom's 20-degree base leaves 5 of 24 sectors below the stack's last slice: a tilt the
+    censored fit recovers, not a notch."""
+    frame = anatomical_frame([case["sax"]], 2, 1, 3)
+    S = base_samples([case["sax"]], frame, 2)
+    tops = S[S[:, 5] == 0]
+    assert np.mean(tops[:, 4]) < UNSEEN_SECTORS and not unseen_base(S)
+    assert not base_plane([case["sax"]], frame, 2, S).unseen
+
+
+def test_the_fit_holds_an_unseen_rim_and_says_so():
+    from meshrecon.io.volumes import read_labels
+    from _real import REAL
+
+    vol = read_labels(REAL / "ukbb" / "ED_sax5" / "input.nii.gz")
+    r = fit_labels([vol], FitOptions(myo=2, cavity=1, rv=4, stages=FAST))
+    assert any("holds the wall all round, so the base lies somewhere above it" in w for w in r.warnings)
+    est = r.report()["base"]["estimate"]
+    assert est["unseen"] and est["tilt_deg"] == pytest.approx(0.0, abs=1e-6)
+    # the rim's mean height ends near the expected plane (the prior's width is step / sqrt(12) = 5.8 mm)
+    n = np.asarray(est["normal"])
+    h = float(np.mean((r.V[rim_vertices(r.template)] - np.asarray(est["centre_mm"])) @ n))
+    assert abs(h) < 3.0, h

@@ -51,7 +51,7 @@ def test_bench_basis_is_orthonormal():
 
 
 def test_bench_fit_reports_a_fit():
-    """The README's fit table comes from this script: a quick run must produce a real, scored fit."""
+    """The documented fit table (docs/benchmarks.md) comes from this script: a quick run must produce a real, scored fit."""
     rows = _lines("bench_fit.py", "--cases", "sax5", "--quick", "--faces", "800", "--shifts", "none", "--no-cli")
     r = rows[0]
     assert r["name"] == "fit/sax5" and r["faces"] < 900 and r["evaluations"] == sum(r["evaluations_per_stage"].values())

@@ -4,7 +4,9 @@ import pytest
 
 from meshrecon.fitting import FitOptions
 from meshrecon.fitting.capacity import (
+    DENSE_FACES,
     DENSE_MODES,
+    MANY_PLANES_MODES,
     MAX_POINT_SCALE,
     POSITIVES_PER_SCALE,
     SPARSE_MODES,
@@ -46,7 +48,7 @@ def test_a_dense_volume_gets_more_modes_and_given_values_are_kept(inputs):
     assert given.reasons["modes"] == given.reasons["points"] == "given" and given.stages == DEFAULT_STAGES
 
 
-def test_many_sparse_planes_get_the_dense_modes(ed):
+def test_many_sparse_planes_get_more_modes(ed):
     """9 short-axis planes of myocardium: the data pin 81 modes; 5 do not."""
     from meshrecon.fitting.capacity import MANY_PLANES, myocardial_planes
     from meshrecon.lv.phantoms import sax_stack
@@ -54,17 +56,20 @@ def test_many_sparse_planes_get_the_dense_modes(ed):
     nine, five = sax_stack(ed, n_slices=9, slice_spacing=9.0), sax_stack(ed, n_slices=5)
     assert myocardial_planes(nine, 2) == 9 >= MANY_PLANES > myocardial_planes(five, 2) == 5
     cap = choose_capacity([nine], FitOptions(myo=2), 5000)
-    assert cap.modes == DENSE_MODES and not cap.dense and "9 image planes with myocardium" in cap.reasons["modes"]
+    assert cap.modes == MANY_PLANES_MODES < DENSE_MODES and not cap.dense and "9 image planes with myocardium" in cap.reasons["modes"]
     assert choose_capacity([five], FitOptions(myo=2), 3000).modes == SPARSE_MODES
 
 
 def test_the_vertex_quadrature_gets_a_finer_template_and_given_faces_are_kept(inputs):
     assert choose_faces(FitOptions(myo=2)) == (DEFAULT_FACES, f"{DEFAULT_FACES}: the default "
-                                                              f"({VERTEX_QUADRATURE_FACES} with the vertex quadrature)")
+                                                              f"({VERTEX_QUADRATURE_FACES} with the vertex quadrature "
+                                                              "or a dense volume)")
     faces, why = choose_faces(FitOptions(myo=2, occupancy="vertex"))
     assert faces == VERTEX_QUADRATURE_FACES and "sagitta" in why
     assert choose_faces(FitOptions(myo=2, occupancy="face"))[0] == DEFAULT_FACES
     assert choose_faces(FitOptions(myo=2, occupancy="vertex", faces=1500)) == (1500, "given")
+    assert choose_faces(FitOptions(myo=2), dense=True)[0] == DENSE_FACES
+    assert choose_faces(FitOptions(myo=2, faces=1500), dense=True) == (1500, "given")
     setup = fit_setup([inputs["sax"]], FitOptions(myo=2, cavity=1, rv=3, occupancy="vertex"))
     assert setup.options.faces == VERTEX_QUADRATURE_FACES and abs(setup.template.n_faces - 4000) < 100
     assert setup.capacity.reasons["faces"].startswith(f"{VERTEX_QUADRATURE_FACES}: the vertex quadrature")
@@ -74,11 +79,12 @@ def test_the_fit_uses_and_reports_its_capacity(inputs):
     setup = fit_setup([inputs["dense"]], FitOptions(myo=2, cavity=1, rv=3))
     cap = setup.capacity
     assert setup.options.modes == DENSE_MODES == setup.pre.basis.n_modes
+    assert setup.options.faces == DENSE_FACES and abs(setup.template.n_faces - DENSE_FACES) < 100
     assert setup.options.max_points == cap.max_points == setup.samples.n_points
     assert cap.positives > POSITIVES_PER_SCALE and cap.point_scale > 1
     assert setup.options.stages == cap.stages
-    rep = cap.report(2006)
-    assert rep["faces"] == 2006 and rep["stage_points"] == [s.max_points for s in cap.stages]
+    rep = cap.report(4006)
+    assert rep["faces"] == 4006 and rep["stage_points"] == [s.max_points for s in cap.stages]
     assert setup.samples.n_positive == cap.max_points // 2  # half the points positive
 
 
@@ -94,8 +100,9 @@ def test_bad_capacity_and_base_options_name_themselves():
 
 @pytest.mark.slow
 def test_the_capacity_rule_gains_what_it_claims_on_the_dense_phantom(ed, truth):
-    """README: the dense phantom with 81 modes and 48 000 points scores 0.989 where 49 modes and
-    16 000 points score 0.984 (measured 0.9892 and 0.9837)."""
+    """The dense phantom with the chosen capacity (225 modes on 4 000 faces, 48 000 points) against 49 modes and
+    16 000 points: 0.9868 against 0.9838 (2 mm truth). The points pay here; the modes pay on the real dense labels
+    (``tests/test_real.py``), and past 121 modes the smooth phantom loses a little (81 modes: 0.9891)."""
     from meshrecon.evaluation.metrics import mesh_dice
     from meshrecon.fitting import fit_labels
     from meshrecon.lv.phantoms import dense_stack
@@ -105,4 +112,4 @@ def test_the_capacity_rule_gains_what_it_claims_on_the_dense_phantom(ed, truth):
     fixed = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3, modes=SPARSE_MODES, max_points=16000))
     assert chosen.report()["capacity"]["modes"] == DENSE_MODES
     d_chosen, d_fixed = mesh_dice(chosen.V, chosen.F, truth, 2), mesh_dice(fixed.V, fixed.F, truth, 2)
-    assert d_chosen >= 0.985 and d_chosen >= d_fixed + 0.004, (d_chosen, d_fixed)
+    assert d_chosen >= 0.9818 and d_chosen >= d_fixed + 0.002, (d_chosen, d_fixed)

@@ -73,20 +73,20 @@ def test_benchmark_writes_markdown_and_csv(tmp_path, capsys):
     sm = next(r for r in rows if r["method"] == "Interp+MC+SM")
     assert float(ghd["dice_3d"]) >= float(sm["dice_3d"]) + 0.10 and float(ghd["gar"]) >= 0.99
     assert "| sparse-5 | GHD+DVS |" in md
-    # the README's headline table is this command's output: its sparse-5 rows match within noise
-    readme = _readme_comparison_rows()
+    # the documented comparison table (docs/benchmarks.md) is this command's output: its sparse-5 rows match
+    documented = _documented_comparison_rows()
     for r in rows:
-        want = readme[("sparse-5", r["method"])]
+        want = documented[("sparse-5", r["method"])]
         for col, tol in (("dice_3d", 0.005), ("sax_dice", 0.005), ("lax_dice", 0.005), ("gar", 0.003)):
             assert float(r[col]) == pytest.approx(want[col], abs=tol), (r["method"], col, r[col], want[col])
         assert int(r["faces"]) == want["faces"]
 
 
-def _readme_comparison_rows() -> dict:
-    """``{(case, method): {column: value}}`` of the README's comparison table."""
+def _documented_comparison_rows() -> dict:
+    """``{(case, method): {column: value}}`` of the comparison table in ``docs/benchmarks.md``."""
     import os
 
-    with open(os.path.join(os.path.dirname(__file__), os.pardir, "README.md"), encoding="utf-8") as fh:
+    with open(os.path.join(os.path.dirname(__file__), os.pardir, "docs", "benchmarks.md"), encoding="utf-8") as fh:
         text = fh.read()
     head = "| case | method | 3-D Dice | SAX Dice | LAX Dice |"
     lines = text[text.index(head):].splitlines()[2:]

@@ -10,6 +10,7 @@ from meshrecon.fitting.fit import fit_setup, initial_state, run_stages, stage_pr
 from meshrecon.fitting.mesh_fit import mesh_fit_objective
 from meshrecon.fitting.objective import (
     BasePriorTerm,
+    RimHeightTerm,
     CavityBoundConstraint,
     CavityVolumeTerm,
     DataTerm,
@@ -142,6 +143,9 @@ def test_priors_and_smoothness(pre, template_small, rng):
     _check_term(BasePriorTerm(np.array([1.0, -2.0, 0.5]), 10.0, 0.01), {"base": rng.standard_normal(3)}, "base_prior",
                 key="base")
     assert BasePriorTerm(np.zeros(3), 10.0, 0.01)({"base": np.array([0.0, 10.0, 0.0])})[0] == pytest.approx(0.01)
+    rim = RimHeightTerm(np.arange(0, len(template_small.V), 5), np.array([0.0, 0.0, -3.0]), np.array([0.1, 0.0, 1.0]),
+                        4.6, 0.01)
+    _check_term(rim, {"V": _meshes.deformed_template(template_small)[0]}, "rim_height")
     V0 = template_small.V
     term = SmoothnessTerm(pre, V0, 0.5)
     _check_term(term, {"V": _meshes.deformed_template(template_small)[0]}, "smoothness")
@@ -271,3 +275,27 @@ def test_every_stage_where_the_fit_really_is(optimizer):
     state = initial_state(setup)
     run_stages(setup, state, options.stages, before=check)
     assert all(max(v) > 0 for v in seen.values()), seen  # every term pulls somewhere in the fit
+
+
+def test_every_stage_of_a_stack_alone_whose_base_is_unseen():
+    """The shipped 5-slice stack alone: its last slice holds the wall all round, so the base is unseen and
+    the rim's height prior is a term of every stage; each stage checked where it starts."""
+    setup = fit_setup([read_labels(sample_paths()["ed_sax"])], FitOptions(myo=2, cavity=1, rv=3))
+    assert setup.base_plane is not None and setup.base_plane.unseen and setup.rim_prior is not None
+    pulls = []
+
+    def check(k, st, prob):
+        obj = prob.objective
+        x0 = obj.x0()
+        if k == 0:
+            x0 = x0 + 0.05 * np.random.default_rng(0).standard_normal(x0.size)  # off the start's kink (above)
+        rep = check_gradient(obj, x0, name=f"unseen/{st.name}", scale=1.0, **STAGE_FD)
+        rep.raise_if_failed()
+        assert rep.max_rel_error <= 1e-6
+        terms = [t for t in obj.terms if isinstance(t, RimHeightTerm)]
+        assert len(terms) == 1, st.name  # the similarity's stage too: its scale no longer pulls the rim down
+        s = obj.state(x0)
+        pulls.append(float(np.linalg.norm(obj.gradient(x0, s, terms[0](s)[1]))))
+
+    run_stages(setup, initial_state(setup), setup.options.stages, before=check)
+    assert max(pulls) > 0  # the prior pulls once the modes have moved the rim

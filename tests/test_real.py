@@ -44,6 +44,37 @@ def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
     assert fit["default"]["gar"] > 0.99 and fit["default"]["hd95_mm"] < 1.5
 
 
+def test_an_unseen_base_is_placed_above_the_last_slice_and_held_there():
+    """The UK Biobank-style 5-slice ED stack holds the wall all round in its last slice: the base is above it,
+    unseen. Before, the similarity left the rim 1-2 mm above that slice: cavity -5.4 %, HD95 2.2 mm, 0.926."""
+    rows = _rows(["ukbb_ED_sax5"], ablations=False, shift_rms=())
+    fit = next(r for r in rows if r["setting"] == "default")
+    assert fit["dice_3d"] > 0.9227, fit  # 0.9277
+    assert abs(fit["cavity_error_pct"]) < 2.5 and fit["hd95_mm"] < 1.8, fit  # -1.93 %, 1.53 mm
+
+
+@pytest.mark.slow
+def test_the_base_block_does_no_harm_on_a_stack_that_stops_below_the_base():
+    """The UK Biobank-style ES 10 mm stack: 3 of 24 sectors end below its last slice (the outflow tract's notch).
+    Before, the censored fit read them as a 16-degree tilt and the base block cost 0.0037 (0.9769 against
+    0.9806 with --base none)."""
+    rows = _rows(["ukbb_ES_10mm"], ablations=True, shift_rms=())
+    summary = next(r for r in rows if r["name"].endswith("/ablation"))
+    assert summary["default_dice"] >= summary["base_none_dice"] - NO_HARM_TOLERANCE and summary["no_harm"], summary
+    assert summary["default_dice"] > 0.9746, summary  # 0.9796
+    fit = next(r for r in rows if r["setting"] == "default")
+    assert abs(fit["cavity_error_pct"]) < 1.5, fit  # +0.53 % (was -1.2)
+
+
+@pytest.mark.slow
+def test_a_real_dense_label_gets_the_modes_it_needs():
+    """The UK Biobank-style ES label itself (1.25 x 1.25 x 2 mm): 225 modes on 4 000 faces reach 0.9903; 81 on 2 000
+    reached 0.9866, 49 with 16 000 points 0.9794."""
+    rows = _rows(["ukbb_ES_dense"], ablations=False, shift_rms=())
+    fit = next(r for r in rows if r["setting"] == "default")
+    assert fit["dice_3d"] > 0.9853 and fit["gar"] > 0.99 and fit["hd95_mm"] < 0.8, fit  # 0.9903, 1.000, 0.52 mm
+
+
 @pytest.mark.slow
 def test_a_real_stack_with_breath_hold_shifts_is_corrected_through_the_long_axis_planes():
     rows = _rows(["bivme_patient1_ED_sax6_lax5"], ablations=False, shift_rms=(2.0,), seeds=(2,))

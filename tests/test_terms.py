@@ -10,6 +10,7 @@ from meshrecon.fitting.terms import (
     edge_term,
     laplacian_term,
     min_thickness_constraint,
+    plane_height_penalty,
     thickness_penalty,
     thickness_precompute,
     volume_term,
@@ -52,6 +53,9 @@ def test_term_gradients(deformed, template_small, scale):
         "edges": lambda x: edge_term(x, F, scale * edge_lengths(t.V, t.F)),
         # a narrow range, so that many corners of the deformed template are outside it
         "angle_quality": lambda x: angle_quality_penalty(x, F, (55.0, 65.0), weight=3.0),
+        # the rim's mean height above a tilted plane, off its centre (the prior of an unseen base)
+        "plane_height": lambda x: plane_height_penalty(x, np.arange(0, len(x), 7), scale * np.array([1.0, -2.0, 3.0]),
+                                                       np.array([0.2, -0.1, 1.0]), 4.0 * scale, weight=0.3),
     }
     for name, fn in terms.items():
         rep = check_gradient(fn, Vs, name=name, **FD)
@@ -176,3 +180,12 @@ def test_angle_quality_is_zero_on_good_triangles_and_pushes_bad_ones_back(templa
     assert g[2, 1] < 0  # raising the apex opens the needle: the value falls along -g
     v2, _ = angle_quality_penalty(V - 1e-3 * g, F)
     assert v2 < v
+
+
+def test_plane_height_is_the_mean_height_of_the_chosen_vertices():
+    V = np.array([[0.0, 0, 1], [5, 0, 3], [0, 5, 20]])
+    v, g = plane_height_penalty(V, [0, 1], np.zeros(3), np.array([0.0, 0.0, 2.0]), sigma_mm=2.0, weight=0.5)
+    assert v == pytest.approx(0.5 * 2.0**2 / 2.0**2)  # h = (1 + 3) / 2 = 2 mm above z = 0
+    assert np.allclose(g[:2], [[0, 0, 0.25], [0, 0, 0.25]]) and not g[2].any()  # 2 w h / sigma^2 / 2 along n
+    with pytest.raises(ValueError, match="sigma_mm"):
+        plane_height_penalty(V, [0], np.zeros(3), np.array([0.0, 0, 1]), sigma_mm=0.0)

@@ -24,8 +24,6 @@ Each term returns its value and one vertex cotangent per frame; :class:`CycleObj
 them to the frames' own cotangents and pulls each back through its frame's blocks (the chain
 rule of :class:`meshrecon.fitting.objective.Objective`, once per frame).
 
-Notes
------
 ``S`` is a sum of squares of a fixed linear map ``D`` of the stacked vertices (the second
 difference along the frames): ``dS/dV = 2 w / n D^T D V``. For ``I`` with
 ``r_k = vol_k / m - 1`` and ``m = mean(vol)``:

@@ -1,11 +1,11 @@
 """Sums of point dipoles at query points, and their exact adjoint.
 
-The quadratures of the Gauss integral (paper eqs. 3 and 4) are both a dipole sum
+The quadratures of the Gauss integral (paper eqs. 3 and 4) are both a dipole sum::
 
     o(q) = 1/(4 pi) sum_s <m_s, x_s - q> / |x_s - q|^3,
 
 with sources ``x_s`` (vertices or face centroids) and moments ``m_s`` (area-weighted
-normals). This module evaluates it and its vector-Jacobian product
+normals). This module evaluates it and its vector-Jacobian product::
 
     dL/dm_s = 1/(4 pi) sum_q w_q K(x_s - q),          K(r) = r / |r|^3,
     dL/dx_s = 1/(4 pi) sum_q w_q J(x_s - q) m_s,      J(r) = I/|r|^3 - 3 r r^T / |r|^5,

@@ -11,8 +11,6 @@ with ``phi(r) = r/|r|^3 = -grad(1/|r|)``, ``R = c - q``, ``h_a, h_ab, h_abc`` th
 ``1/|R|`` and the node's moments ``M0_a = sum m_a``, ``M1_ab = sum m_a d_b``,
 ``M2_abc = sum m_a d_b d_c``. Near nodes are summed directly (the vectorised direct kernels).
 
-Notes
------
 **What is approximated, exactly.** A :class:`DipoleTree` is built from the source and query
 positions: a binary tree over the sources (median splits, leaves of ``source_leaf``), one over
 the queries whose leaves are the query *groups* (``query_leaf``), and, per group, the nodes it

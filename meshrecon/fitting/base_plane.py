@@ -32,6 +32,13 @@ uncensored sector tops do not surround the axis (a short-axis stack alone that s
 the base), it is the censored fit of :func:`_plane_fit` through the sector tops, without the
 arcs' ends.
 
+When the wall reaches the stack's last slice in (nearly) every sector, nothing shows where the
+base is, only that it lies above that slice: the plane through the censored tops, placed
+:data:`UNSEEN_RISE` of a step above the slice, is then where it is expected (``unseen``), and the
+fit holds the rim's mean height there by a prior (:class:`meshrecon.fitting.objective.RimHeightTerm`);
+without it the similarity and the modes leave the unseen base wherever the template's proportions
+put it (1-2 mm above the slice on the real 5-slice stacks: cavities 2-5 % small).
+
 How well the samples determine the tilt (:func:`tilt_range`): each sample bounds the base's
 height at its place (between the highest slice with wall and the next one up, above the top
 slice where censored, within a pixel for a long-axis plane); the planes that meet every bound
@@ -65,7 +72,7 @@ from ..lv.template import REGION_BASE, AnatomicalFrame, Template
 
 __all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "tilt_range", "TILT_TOLERANCE_MM",
            "TILT_RANGE_WARN_DEG", "on_base_plane", "base_field", "rim_vertices", "rim_radius", "initial_lift", "plane_normal", "rim_normal", "base_summary", "BASE_MODES", "TAPER",
-           "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT"]
+           "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT", "UNSEEN_RISE", "UNSEEN_SECTORS", "RIM_PRIOR_WEIGHT", "unseen_base"]
 
 #: ``fit``: the base block is free in every GHD stage (started from :func:`base_plane`);
 #: ``none``: no base block (the template's rim stays perpendicular to its axis, up to the modes).
@@ -75,6 +82,20 @@ BASE_MODES = ("fit", "none")
 #: 0.003 Dice on the real cases and cost the 5-slice phantom 0.007.)
 BASE_PRIOR_SIGMA_MM = 10.0
 BASE_PRIOR_WEIGHT = 1e-2
+#: Where no input shows the base (:class:`BasePlane` ``unseen``: a short-axis stack whose last slice holds
+#: the wall all round), the rim is expected this fraction of a slice step above that slice, and held there
+#: by a prior of weight ``RIM_PRIOR_WEIGHT`` and width ``step / sqrt(12)`` (a uniform spread over the step).
+#: A real base is tilted, so the wall above the last full ring thins out: on the real UK Biobank-style stacks
+#: (5 slices, ED / ES) a third of a step gave Dice 0.931 / 0.974 and cavities -2.1 / +1.0 %, a quarter
+#: 0.930 / 0.974 and -3.9 / -1.6 %, a half 0.922 / 0.958 and +0.7 / +6.2 %; without the prior (the rim where
+#: the similarity leaves it, 1-2 mm above the slice) 0.926 / 0.973 and -5.4 / -2.2 %.
+UNSEEN_RISE = 1.0 / 3.0
+#: The fraction of the sector tops that must be censored at the last slice for the base to be unseen: the
+#: rest (at most 3 of 24 sectors, 45 degrees of arc) is taken for a notch, the outflow tract, rather than a
+#: tilt. The real 10 mm and 5-slice stacks leave 0-3 sectors below their last slice (dense truth: bases
+#: tilted 8 degrees), the realistic phantoms' 15-29 degree bases 5-8 (a tilt the censored fit recovers).
+UNSEEN_SECTORS = 0.85
+RIM_PRIOR_WEIGHT = 1e-2
 #: Prior width of the base's slopes (tan 25 degrees) in the censored fit of a short-axis stack alone.
 SLOPE_PRIOR = float(np.tan(np.radians(25.0)))
 #: Fraction of the template's base-to-apex length over which the rim's lift falls to zero (1: linearly
@@ -113,6 +134,11 @@ class BasePlane:
     tilt_range_deg : tuple of float or None
         The tilts (to the frame's long axis) of the planes the samples allow (:func:`tilt_range`);
         None if no plane meets them all.
+    unseen : bool
+        No input shows the base: a short-axis stack whose last slice holds the wall (nearly) all
+        round; the plane is where the base is expected, :data:`UNSEEN_RISE` of a step above that slice.
+    step_mm : float or None
+        The stack's slice step, when ``unseen``.
     """
 
     centre: np.ndarray
@@ -122,6 +148,8 @@ class BasePlane:
     pixel_samples: int
     residual_mm: float
     tilt_range_deg: tuple | None = None
+    unseen: bool = False
+    step_mm: float | None = None
 
     def tilt_deg(self, axis) -> float:
         """Angle (degrees) between the plane's normal and ``axis``."""
@@ -296,6 +324,15 @@ def tilt_range(samples: np.ndarray, tolerance_mm: float = TILT_TOLERANCE_MM, max
     return (float(feasible.min()), float(feasible.max())) if feasible.size else None
 
 
+def unseen_base(samples: np.ndarray) -> bool:
+    """Whether the sector tops say only that the base lies above a stack's last slice: at least
+    :data:`UNSEEN_SECTORS` of them are censored there, around the axis (the few below are a notch,
+    the outflow tract, not a tilt)."""
+    T = samples[samples[:, 5] == 0]
+    C = T[T[:, 4] == 1]
+    return len(T) > 0 and _enough(C) and len(C) >= UNSEEN_SECTORS * len(T)
+
+
 def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | None = None) -> BasePlane | None:
     """The base plane of the labels (see the module notes), or None when they do not show it.
 
@@ -324,7 +361,18 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
         S = np.hstack([S, np.zeros((S.shape[0], 1))])
     A, C = S[S[:, 4] == 0], S[S[:, 4] == 1]
     tops = A[A[:, 5] == 0]
-    if _enough(tops):  # the wall's ends in a slice lie on one level line: they do not make it enough
+    unseen = unseen_base(S) and pixel_count(S, volumes) == 0
+    if unseen:
+        # the wall reaches the stack's last slice nearly all round: the base lies above it, somewhere in the
+        # next step, at a tilt nothing shows: a plane square to the frame's axis at the censored tops' mean
+        # height, moved from their half step to UNSEEN_RISE. (Parallel to the slices instead: the real stacks
+        # 0.0006-0.0032 Dice higher, the 5-slice phantom, whose base is square to its axis and stack tilted
+        # 4 degrees, 0.004 lower.)
+        used = C[C[:, 5] == 0]
+        h = float(np.mean(used[:, 2]))
+        rms = float(np.sqrt(np.mean((used[:, 2] - h) ** 2)))  # how far the last slice is from square to the axis
+        coef = np.array([h + (UNSEEN_RISE - 0.5) * float(np.median(used[:, 3])), 0.0, 0.0])
+    elif _enough(tops):  # the wall's ends in a slice lie on one level line: they do not make it enough
         used = A
         coef, rms = _plane_fit(A)
     elif len(tops) >= 3 and _enough(S[S[:, 5] == 0]) and pixel_count(S, volumes) == 0:
@@ -340,7 +388,8 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
     normal = ez - alpha * ex - beta * ey
     return BasePlane(centre=frame.base_centre + h * ez, normal=normal / np.linalg.norm(normal),
                      slopes=np.array([alpha, beta]), n_samples=len(used), pixel_samples=pixel_count(S, volumes),
-                     residual_mm=rms, tilt_range_deg=tilt_range(S))
+                     residual_mm=rms, tilt_range_deg=tilt_range(S), unseen=unseen,
+                     step_mm=float(np.median(used[:, 3])) if unseen else None)
 
 
 def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
@@ -432,7 +481,7 @@ def base_summary(result) -> dict | None:
     if p is not None:
         out["estimate"] = {"tilt_deg": round(p.tilt_deg(result.frame.long_axis), 2),
                            "tilt_range_deg": list(p.tilt_range_deg) if p.tilt_range_deg is not None else None,
-                           "samples": p.n_samples,
+                           "samples": p.n_samples, "unseen": bool(p.unseen),
                            "pixel_samples": p.pixel_samples, "residual_mm": round(p.residual_mm, 2),
                            "centre_mm": np.round(p.centre, 3).tolist(), "normal": np.round(p.normal, 5).tolist()}
     return out

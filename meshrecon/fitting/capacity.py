@@ -7,8 +7,12 @@ points drawn by strata as :mod:`meshrecon.dvs.sampling` does):
 
 * dense stack (1.25 x 1.25 x 2 mm, 30 000 myocardial voxels): 16 000 points 0.984, twice the
   points 0.987, three times 0.989 (and fewer evaluations: 105 against 138); more modes
-  neither help nor hurt on the smooth phantom (49: 0.9887, 64: 0.9890, 81: 0.9887), while
-  real dense stacks need 81-144 modes to reach their accuracy in a mesh-to-mesh fit;
+  neither help nor hurt much on the smooth phantom (49: 0.9887, 64: 0.9890, 81: 0.9887; against a
+  1 mm truth 81 modes on 2 000 faces 0.9894, 121 on 4 000 0.9894, 169 on 4 000 0.9885, 225 on 4 000
+  0.9874: past 121 they begin to follow the labels' voxel steps), while the real dense labels need them: the
+  UK Biobank-style ED / ES volumes (``bench_real.py``) score 0.9726 / 0.9866 with 81 modes, 0.9767 (ED)
+  with 121, 0.9784 / 0.9898 with 169, 0.9794 with 225 on 2 000 faces (its last stage at budget)
+  and 0.9802 / 0.9903 with 225 on 4 000 faces (289: 0.9799), in about twice the time;
 * 5 short-axis slices (2 600 myocardial pixels): more points hurt (twice: 0.974 against
   0.978: the positives are all used already and only negatives are added), half hurt too.
 
@@ -18,11 +22,13 @@ The rule (:func:`choose_capacity`):
   by ``clip(positives / POSITIVES_PER_SCALE, 1, MAX_POINT_SCALE)``: a fit of ``n`` labelled
   myocardial voxels uses about ``n`` positives in its last stage, up to three times the default;
 * modes: :data:`DENSE_MODES` for a dense input (a volume of at least :data:`DENSE_MIN_SLICES`
-  slices whose step is under twice its pixel) or :data:`MANY_PLANES` or more sparse planes with
-  myocardium (over all inputs: a 10 mm stack, a stack with long-axis planes), :data:`SPARSE_MODES`
-  otherwise (5-7 planes: more modes than the planes pin lost 0.01-0.03 Dice on the real stacks);
+  slices whose step is under twice its pixel), :data:`MANY_PLANES_MODES` for :data:`MANY_PLANES` or
+  more sparse planes with myocardium (over all inputs: a 10 mm stack, a stack with long-axis planes;
+  121 modes there lost 0.003 on the real 10 mm stack), :data:`SPARSE_MODES` otherwise (5-7 planes:
+  more modes than the planes pin lost 0.01-0.03 Dice on the real stacks);
 * faces (:func:`choose_faces`): :data:`DEFAULT_FACES` (2 000; 4 000 gave the same Dice on the
-  dense phantom with the signed distance, 0.984, in 1.5 x the time), and
+  dense phantom with the signed distance, 0.984, in 1.5 x the time, and on the real 10 mm stack
+  0.962 either way), :data:`DENSE_FACES` for a dense volume (its 225 modes), and
   :data:`VERTEX_QUADRATURE_FACES` for the paper's vertex quadrature: its dipoles sit at the
   vertices, which lie off the flat faces by the sagitta of an edge (``h^2 kappa / 8``, about
   0.2 mm for 6 mm edges on a 25 mm radius) on both walls, so its occupancy's 0.5 level follows
@@ -43,34 +49,40 @@ import numpy as np
 from ..dvs.sampling import slice_axis
 
 __all__ = ["Capacity", "choose_capacity", "choose_faces", "is_dense", "DEFAULT_MAX_POINTS", "SPARSE_MODES",
-           "DENSE_MODES", "POSITIVES_PER_SCALE", "MAX_POINT_SCALE", "DENSE_MIN_SLICES", "DEFAULT_FACES",
+           "MANY_PLANES_MODES", "DENSE_MODES", "DENSE_FACES", "POSITIVES_PER_SCALE", "MAX_POINT_SCALE", "DENSE_MIN_SLICES", "DEFAULT_FACES",
            "VERTEX_QUADRATURE_FACES", "MANY_PLANES", "myocardial_planes"]
 
 #: The point budget of a fit before scaling (the stages' own budgets scale with it).
 DEFAULT_MAX_POINTS = 16000
-#: GHD modes of a fit of sparse planes, and of a dense volume.
-SPARSE_MODES, DENSE_MODES = 49, 81
+#: GHD modes of a fit of a few sparse planes, of many (:data:`MANY_PLANES`), and of a dense volume.
+SPARSE_MODES, MANY_PLANES_MODES, DENSE_MODES = 49, 81, 225
 #: Labelled myocardial voxels per unit of point scale, and the largest scale.
 POSITIVES_PER_SCALE = 10000
 MAX_POINT_SCALE = 3.0
 #: Slices (with a step under twice the pixel) that make a volume dense.
 DENSE_MIN_SLICES = 10
-#: Sparse planes with myocardium (all inputs) from which a fit uses :data:`DENSE_MODES`: on the real
+#: Sparse planes with myocardium (all inputs) from which a fit uses :data:`MANY_PLANES_MODES`: on the real
 #: cases (``bench_real.py``) 81 modes gained 0.006-0.016 Dice with 8-11 planes (a 10 mm stack, 6
 #: short-axis + 5 long-axis planes) and lost 0.01-0.03 with 5-6 (the data no longer pin the extra modes).
 MANY_PLANES = 8
-#: Faces of the canonical template, and with the vertex quadrature.
+#: Faces of the canonical template, and with the vertex quadrature or a dense volume.
 DEFAULT_FACES, VERTEX_QUADRATURE_FACES = 2000, 4000
+DENSE_FACES = 4000
 
 
-def choose_faces(options) -> tuple:
-    """``(faces, reason)``: the canonical template's face count for ``options`` (see the module notes)."""
+def choose_faces(options, dense: bool = False) -> tuple:
+    """``(faces, reason)``: the canonical template's face count for ``options`` (see the module notes);
+    ``dense``: an input is a dense volume (:func:`is_dense`)."""
     if options.faces is not None:
         return int(options.faces), "given"
     if options.occupancy == "vertex":
         return VERTEX_QUADRATURE_FACES, (f"{VERTEX_QUADRATURE_FACES}: the vertex quadrature (its dipoles at the "
                                          f"vertices, off the faces by an edge's sagitta; {DEFAULT_FACES} otherwise)")
-    return DEFAULT_FACES, f"{DEFAULT_FACES}: the default ({VERTEX_QUADRATURE_FACES} with the vertex quadrature)"
+    if dense:
+        return DENSE_FACES, (f"{DENSE_FACES}: a dense volume (its {DENSE_MODES} modes need the vertices; "
+                             f"{DEFAULT_FACES} otherwise)")
+    return DEFAULT_FACES, (f"{DEFAULT_FACES}: the default ({VERTEX_QUADRATURE_FACES} with the vertex quadrature or a "
+                           "dense volume)")
 
 
 @dataclass(frozen=True)
@@ -143,13 +155,13 @@ def choose_capacity(volumes, options, positives: int) -> Capacity:
         Labelled myocardial voxels over all inputs (the full sample set's positives).
     """
     dense = any(is_dense(v) for v in volumes)
-    reasons = {"faces": choose_faces(options)[1] if options.template == "lv" else "the template file's"}
+    reasons = {"faces": choose_faces(options, dense)[1] if options.template == "lv" else "the template file's"}
     planes = sum(myocardial_planes(v, options.myo) for v in volumes)
     if options.modes is None:
-        modes = DENSE_MODES if dense or planes >= MANY_PLANES else SPARSE_MODES
+        modes = DENSE_MODES if dense else MANY_PLANES_MODES if planes >= MANY_PLANES else SPARSE_MODES
         what = "a dense volume" if dense else f"{planes} image planes with myocardium"
         reasons["modes"] = (f"{modes}: {what} ({DENSE_MODES} for a volume of {DENSE_MIN_SLICES}+ slices under twice "
-                            f"the pixel apart or {MANY_PLANES}+ planes, {SPARSE_MODES} otherwise)")
+                            f"the pixel apart, {MANY_PLANES_MODES} for {MANY_PLANES}+ planes, {SPARSE_MODES} otherwise)")
     else:
         modes, reasons["modes"] = int(options.modes), "given"
     if options.max_points is None:

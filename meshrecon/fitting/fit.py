@@ -41,14 +41,15 @@ from ..dvs.sampling import sample_labels
 from ..ghd.model import GHDParams, similarity
 from ..lv.template import LVShape, Template, load_template, lv_template
 from .align import anatomical_frame, initial_pose
-from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, TILT_RANGE_WARN_DEG, BasePlane, base_field,
-                         base_plane, base_samples, initial_lift, on_base_plane, pixel_count)
-from .capacity import Capacity, choose_capacity, choose_faces
+from .base_plane import (BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT, RIM_PRIOR_WEIGHT, UNSEEN_RISE, TILT_RANGE_WARN_DEG, BasePlane, base_field,
+                         base_plane, base_samples, initial_lift, on_base_plane, pixel_count, rim_vertices)
+from .capacity import Capacity, choose_capacity, choose_faces, is_dense
 from .blocks import BaseBlock, ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
 from .objective import (
     AngleQualityTerm,
     BasePriorTerm,
+    RimHeightTerm,
     CavityBoundConstraint,
     CavityDataTerm,
     CavityVolumeTerm,
@@ -138,7 +139,7 @@ def _template(options: FitOptions) -> Template:
 
 
 def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseBlock, shape, shifts=None, base=None,
-                    base_prior=None):
+                    base_prior=None, rim_prior=None):
     """The objective (and MMA constraints) of one stage, from its blocks and the options.
 
     Returns
@@ -197,6 +198,9 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose: PoseB
         terms += shifts.terms()
     if base is not None and base.free and base_prior is not None:
         terms.append(base_prior)
+    if rim_prior is not None and isinstance(shape, ModesBlock) and bounds is None:
+        # a cavity band given says more about an unseen base's extent than the generic prior does
+        terms.append(rim_prior)
     objective = Objective(shape, pose if isinstance(shape, ModesBlock) else None, terms,
                           shifts.block if shifts is not None else None, base=base)
     constraints = [Constraint(objective.constraint(c), c.name, tol=1e-4 if isinstance(c, MinThicknessConstraint)
@@ -229,6 +233,7 @@ class FitSetup:
     base_prior: object = None
     base_shown: bool = False
     capacity: Capacity | None = None
+    rim_prior: object = None
 
 
 @dataclass
@@ -260,7 +265,7 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
     """
     volumes = check_inputs(volumes, options)
     given = options
-    options = replace(options, faces=choose_faces(options)[0])
+    options = replace(options, faces=choose_faces(options, any(is_dense(v) for v in volumes))[0])
     template = pre.template if pre is not None and _same_template(pre.template, options) else _template(options)
     full = sample_labels(volumes, options.myo, margin_mm=options.margin_mm, seed=options.seed)
     capacity = choose_capacity(volumes, given, full.n_positive)
@@ -268,7 +273,7 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
     samples = full.subsample(options.max_points, options.seed, positive_fraction=POSITIVE_FRACTION)
     frame = anatomical_frame(volumes, options.myo, options.cavity, options.rv)
     warnings = reader_warnings(volumes)
-    plane = field = prior = None
+    plane = field = prior = rim_prior = None
     shown = False
     if options.base == "fit" and options.model == "ghd" and template.anatomy is not None:
         field = base_field(template)
@@ -278,12 +283,20 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
         if plane is not None:
             frame = on_base_plane(frame, plane)
             rng = plane.tilt_range_deg
-            if not shown and rng is not None and rng[1] - rng[0] > TILT_RANGE_WARN_DEG:
+            if plane.unseen:
+                warnings.append(f"base: the stack's last slice holds the wall all round, so the base lies somewhere "
+                                f"above it; the basal rim is held {UNSEEN_RISE * plane.step_mm:.1f} mm above that "
+                                "slice (a third of its step), square to the long axis: a long-axis plane would show "
+                                "it (report.json 'base')")
+            elif not shown and rng is not None and rng[1] - rng[0] > TILT_RANGE_WARN_DEG:
                 warnings.append(f"base: the inputs do not determine the base plane's tilt (planes tilted "
                                 f"{rng[0]:g}-{rng[1]:g} degrees to the long axis all fit them); the basal rim "
                                 f"is held at the estimate of {plane.tilt_deg(frame.long_axis):.1f} degrees: a "
                                 "long-axis plane would show it (report.json 'base')")
         prior = BasePriorTerm(initial_lift(template, plane), BASE_PRIOR_SIGMA_MM, BASE_PRIOR_WEIGHT)
+        if plane is not None and plane.unseen:
+            rim_prior = RimHeightTerm(rim_vertices(template), plane.centre, plane.normal,
+                                      plane.step_mm / np.sqrt(12.0), RIM_PRIOR_WEIGHT)
     if pre is None or pre.template is not template or pre.basis.n_modes != min(options.modes, template.n_vertices - 1):
         pre = template_precompute(template, options.modes)
     if pre.basis.n_modes < options.modes:
@@ -293,7 +306,7 @@ def fit_setup(volumes, options: FitOptions, pre=None) -> FitSetup:
     shift_model = ShiftModel.build(volumes, samples, options, notes=shift_notes)
     warnings += shift_notes + (shift_model.notes if shift_model is not None else [])
     return FitSetup(options, volumes, template, samples, frame, pre, warnings, shift_model, plane, field, prior, shown,
-                    capacity)
+                    capacity, rim_prior)
 
 
 def initial_state(setup: FitSetup, start: GHDParams | None = None, start_lift=None) -> FitState:
@@ -341,7 +354,7 @@ def stage_problem(setup: FitSetup, k: int, stage: Stage, state: FitState) -> Sta
         # stacks alone gained up to 0.004 Dice, and the vertex quadrature's 5-slice phantom fit lost 0.005)
         base = state.base = BaseBlock(state.base.B, state.base.lift, free=setup.base_shown)
     objective, constraints, method = stage_objective(setup.pre, sub, options, stage, state.pose, shape, shifts, base,
-                                                     setup.base_prior)
+                                                     setup.base_prior, setup.rim_prior)
     return StageProblem(objective, constraints, method, sub, shifts)
 
 

@@ -38,6 +38,7 @@ from .terms import (
     closest_thickness,
     laplacian_term,
     min_thickness_constraint,
+    plane_height_penalty,
     thickness_penalty,
     volume_term,
 )
@@ -56,6 +57,7 @@ __all__ = [
     "AngleQualityTerm",
     "ShiftPriorTerm",
     "BasePriorTerm",
+    "RimHeightTerm",
     "SmoothnessTerm",
     "MinThicknessConstraint",
     "CavityBoundConstraint",
@@ -265,6 +267,29 @@ class BasePriorTerm:
         d = state["base"] - self.centre
         k = self.weight / self.sigma_mm**2
         return k * float(d @ d), {"base": 2.0 * k * d}
+
+
+@dataclass(frozen=True)
+class RimHeightTerm:
+    """Prior on the basal rim's mean height above the labels' base plane (world mm):
+    ``weight * h^2 / sigma^2`` (:func:`meshrecon.fitting.terms.plane_height_penalty`).
+
+    Where no input shows the base (a short-axis stack whose top slice holds the wall all round),
+    the base lies somewhere above that slice; this holds the rim where it is expected
+    (:attr:`meshrecon.fitting.base_plane.BasePlane.unseen`) instead of wherever the similarity
+    and the modes happen to leave the unseen part of the template.
+    """
+
+    rim: np.ndarray
+    centre: np.ndarray
+    normal: np.ndarray
+    sigma_mm: float
+    weight: float
+    reads = ("V",)
+
+    def __call__(self, state):
+        v, g = plane_height_penalty(state["V"], self.rim, self.centre, self.normal, self.sigma_mm, self.weight)
+        return v, {"V": g}
 
 
 @dataclass(frozen=True)

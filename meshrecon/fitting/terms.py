@@ -34,6 +34,7 @@ __all__ = [
     "edge_term",
     "QUALITY_RANGE_DEG",
     "angle_quality_penalty",
+    "plane_height_penalty",
 ]
 
 #: Corner angles a fit keeps its triangles within (degrees), a little inside the good-angle
@@ -304,3 +305,21 @@ def angle_quality_penalty(V, F, range_deg=QUALITY_RANGE_DEG, weight: float = 1.0
     m = max(1, np.shape(F)[0])
     value = weight * float(np.sum(a * a) + np.sum(b * b)) / m
     return value, triangle_angles_vjp(V, F, weight * (2.0 * b - 2.0 * a) / m)
+
+
+def plane_height_penalty(V, idx, centre, normal, sigma_mm: float, weight: float = 1.0):
+    """Gaussian prior on the mean height of the vertices ``idx`` above a plane.
+
+    ``h = mean_i (V_i - centre) . n`` (mm, ``n`` the plane's unit normal) and
+    ``value = weight * h^2 / sigma^2``; ``dV_i = 2 weight h / sigma^2 * n / |idx|`` on ``idx``, 0 elsewhere.
+    """
+    V = as_finite_array(V, "V", shape=(None, 3))
+    idx = np.asarray(idx, np.int64)
+    n = np.asarray(normal, float)
+    n = n / np.linalg.norm(n)
+    sigma = as_positive_float(sigma_mm, "sigma_mm")
+    h = float(np.mean((V[idx] - np.asarray(centre, float)) @ n))
+    k = weight / sigma**2
+    g = np.zeros_like(V)
+    np.add.at(g, idx, (2.0 * k * h / idx.size) * n)
+    return k * h * h, g
