@@ -6,16 +6,22 @@ Every term reads named quantities of the current state and returns ``value, cota
 * ``"V"`` the vertices, ``"P"`` the sample points (from the blocks),
 * a block's name (``"modes"``, ``"shifts"``, ...) for its own slice of ``x`` (priors).
 
-:class:`Objective` evaluates, for an optimisation vector ``x``,
+:class:`Objective` evaluates, for an optimisation vector ``x``, every block in the dependency order of
+what it declares it ``reads`` and ``writes`` (:func:`chain_order`; a fit's blocks give)
 
-    Y = base(x_base, modes(x_modes));  V = pose(x_pose, Y)  (or V = vertices(x_vertices));  P = shifts(x_shifts)
+    Y = modes(x_modes);  Y = base(x_base, Y);  V = pose(x_pose, Y)  (or V = vertices(x_vertices));  P = shifts(x_shifts)
     f = sum_terms term(V, P, x_blocks)
 
-and assembles the gradient by the chain rule, by hand, in one place (:meth:`Objective.gradient`):
+and assembles the gradient by the chain rule, by hand, in one place (:meth:`Objective.gradient`): the
+blocks in reverse order, each pulling back the cotangent of what it wrote to its own slice and to
+what it read,
 
     g_pose, dY = pose.pullback(x_pose, Y, df/dV);   g_base, dY = base.pullback(x_base, Y, dY)
     g_modes = modes.pullback(x_modes, dY) + df/dx_modes
     g_shifts = shifts.pullback(x_shifts, df/dP) + df/dx_shifts
+
+A new block is added by declaring ``name``, ``reads``, ``writes`` and its forward and pull-back
+(:meth:`Objective.of_blocks`); a new term by reading named quantities and returning their cotangents.
 
 Constraints have the same shape and the sign convention of the optimiser adapter:
 ``c(x) <= 0`` is feasible (:class:`meshrecon.fitting.optimize.Constraint`).
@@ -62,6 +68,7 @@ __all__ = [
     "MinThicknessConstraint",
     "CavityBoundConstraint",
     "Objective",
+    "chain_order",
 ]
 
 
@@ -342,8 +349,56 @@ class CavityBoundConstraint:
         return self.sign * (v - b) / b, {"V": (self.sign / b) * g}
 
 
+def chain_order(blocks) -> list:
+    """``blocks`` in the dependency order of what they read and write (stable otherwise).
+
+    For every named quantity, its producer (a block writing it from something else, or from nothing)
+    runs first, then the blocks that rewrite it in place (reading and writing the same name, e.g. the
+    basal rim's block on ``Y``) in the order given, then the blocks that read it to write something
+    else. Pull-backs run in the reverse order.
+
+    Raises
+    ------
+    ValueError
+        If a block reads a quantity no block writes, two blocks produce the same quantity, or the
+        declarations form a cycle.
+    """
+    blocks = [b for b in blocks if b is not None]
+    producers = {}
+    for b in blocks:
+        if b.reads != b.writes:
+            if b.writes in producers:
+                raise ValueError(f"blocks {producers[b.writes].name!r} and {b.name!r} both produce {b.writes!r}")
+            producers[b.writes] = b
+    after = {id(b): set() for b in blocks}  # id(b) -> ids of the blocks that must run before b
+    for b in blocks:
+        if b.reads is None:
+            continue
+        if b.reads not in producers:
+            raise ValueError(f"block {b.name!r} reads {b.reads!r}, which no block writes")
+        after[id(b)].add(id(producers[b.reads]))
+        rewriters = [r for r in blocks if r.reads == r.writes == b.reads]
+        if b.reads == b.writes:  # a rewriter: after the producer and the rewriters given before it
+            after[id(b)] |= {id(r) for r in rewriters[:rewriters.index(b)]}
+        else:  # a reader: after every rewrite
+            after[id(b)] |= {id(r) for r in rewriters}
+    out, done = [], set()
+    while len(out) < len(blocks):
+        ready = [b for b in blocks if id(b) not in done and after[id(b)] <= done]
+        if not ready:
+            raise ValueError("blocks: their reads and writes form a cycle: "
+                             + ", ".join(b.name for b in blocks if id(b) not in done))
+        out.append(ready[0])
+        done.add(id(ready[0]))
+    return out
+
+
 class Objective:
     """``f(x), df/dx`` of blocks and terms (see the module notes); what the optimiser sees.
+
+    The blocks run in the dependency order of their ``reads`` / ``writes`` (:func:`chain_order`),
+    each writing a named quantity (``Y``, ``V``, ``P``, ...) of the state the terms read, and pull
+    cotangents back in the reverse order: nothing here knows which blocks a fit has.
 
     Parameters
     ----------
@@ -360,14 +415,36 @@ class Objective:
     def __init__(self, shape, pose, terms, shifts=None, base=None):
         self.shape, self.pose, self.shifts = shape, pose, shifts
         self.base = base if pose is not None else None
+        self._setup([shape, self.base, pose, shifts], terms)
+
+    @classmethod
+    def of_blocks(cls, blocks, terms) -> "Objective":
+        """The objective of any blocks that declare ``name``, ``reads``, ``writes``, ``free``, ``size``,
+        ``x0``, ``forward``, ``pullback`` and ``update`` (:mod:`meshrecon.fitting.blocks`)."""
+        obj = cls.__new__(cls)
+        named = {b.name: b for b in blocks if b is not None}
+        obj.shape = named.get("modes", named.get("vertices"))
+        obj.pose, obj.shifts, obj.base = named.get("pose"), named.get("shifts"), named.get("base")
+        obj._setup(blocks, terms)
+        return obj
+
+    def _setup(self, blocks, terms):
         self.terms = list(terms)
-        self.blocks = [b for b in (shape, self.base, pose, shifts) if b is not None]
+        self.blocks = chain_order(blocks)
         self.slices, k = {}, 0
         for b in self.blocks:
             if b.free:
                 self.slices[b.name] = slice(k, k + b.size)
                 k += b.size
         self.size = k
+        # what varies with x: the outputs of free blocks and of the blocks downstream of them
+        self._varies = {}
+        varying = set()
+        for b in self.blocks:
+            self._varies[b.name] = b.free or (b.reads in varying)
+            if self._varies[b.name]:
+                varying.add(b.writes)
+        self.varying = frozenset(varying)
 
     def x0(self) -> np.ndarray:
         return np.concatenate([b.x0() for b in self.blocks if b.free] or [np.zeros(0)])
@@ -378,18 +455,15 @@ class Objective:
         return x[sl] if sl is not None else np.zeros(0)
 
     def state(self, x) -> dict:
-        """Every named quantity at ``x``: ``Y`` (modes), ``V``, ``P`` (shifts) and each block's slice."""
+        """Every named quantity at ``x``: each block's output (``Y``, ``V``, ``P``, ...) and its slice of ``x``;
+        ``inputs`` holds what each block read (its pull-back needs it)."""
         s = {b.name: self.part(x, b) for b in self.blocks}
-        if self.pose is not None:
-            s["Y"] = self.shape.forward(self.part(x, self.shape))
-            if self.base is not None:
-                s["Y"] = self.base.forward(self.part(x, self.base), s["Y"])
-            s["V"] = self.pose.forward(self.part(x, self.pose), s["Y"])
-        else:
-            s["V"] = self.shape.forward(self.part(x, self.shape))
-        if self.shifts is not None:
-            s["P"] = self.shifts.forward(self.part(x, self.shifts))
-        s["varying"] = {"V"} | ({"P"} if self.shifts is not None and self.shifts.free else set())
+        inputs = {}
+        for b in self.blocks:
+            inputs[b.name] = s[b.reads] if b.reads is not None else None
+            s[b.writes] = b.forward(s[b.name], inputs[b.name])
+        s["inputs"] = inputs
+        s["varying"] = set(self.varying)
         return s
 
     def _sum(self, terms, s):
@@ -402,24 +476,20 @@ class Objective:
         return value, cot
 
     def gradient(self, x, s, cot) -> np.ndarray:
-        """Pull the cotangents ``cot`` of the named quantities back to ``x`` (the chain rule)."""
+        """Pull the cotangents ``cot`` of the named quantities back to ``x`` (the chain rule): through the
+        blocks in reverse order, each consuming the cotangent of what it wrote and adding to that of what
+        it read; then the terms on a block's own slice (priors)."""
         g = np.zeros(self.size)
-        dV = cot.get("V", np.zeros_like(s["V"]))
-        if self.pose is not None:
-            g_pose, dY = self.pose.pullback(self.part(x, self.pose), s["Y"], dV)
-            if self.base is not None:
-                g_base, dY = self.base.pullback(self.part(x, self.base), s["Y"], dY)
-                if self.base.free:
-                    g[self.slices["base"]] += g_base
-            g_shape, _ = self.shape.pullback(self.part(x, self.shape), None, dY)
-            if self.pose.free:
-                g[self.slices["pose"]] += g_pose
-        else:
-            g_shape, _ = self.shape.pullback(self.part(x, self.shape), None, dV)
-        if self.shape.free:
-            g[self.slices[self.shape.name]] += g_shape
-        if self.shifts is not None and self.shifts.free and "P" in cot:
-            g[self.slices["shifts"]] += self.shifts.pullback(self.part(x, self.shifts), None, cot["P"])[0]
+        cot = dict(cot)
+        for b in reversed(self.blocks):
+            G = cot.pop(b.writes, None)
+            if G is None or not self._varies[b.name]:
+                continue  # nothing reaches it, or nothing upstream of it is free
+            g_b, G_in = b.pullback(s[b.name], s["inputs"][b.name], G)
+            if b.free:
+                g[self.slices[b.name]] += g_b
+            if b.reads is not None:
+                cot[b.reads] = cot[b.reads] + G_in if b.reads in cot else G_in
         for b in self.blocks:  # terms on a block's own parameters (priors)
             if b.free and b.name in cot:
                 g[self.slices[b.name]] += cot[b.name]

@@ -10,8 +10,8 @@ import sys
 import pytest
 
 import meshrecon
+from _paths import ROOT
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOCS = os.path.join(ROOT, "docs")
 
 

@@ -2,8 +2,9 @@
 
 import os
 import re
+from _paths import ROOT
 
-README = os.path.join(os.path.dirname(__file__), "..", "README.md")
+README = os.path.join(ROOT, "README.md")
 
 
 def _read(path):

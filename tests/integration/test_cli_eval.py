@@ -6,6 +6,7 @@ import pytest
 from meshrecon.cli import main
 from meshrecon.io.meshes import read_mesh
 from meshrecon.lv.sample_data import sample_paths
+from _paths import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +87,7 @@ def _documented_comparison_rows() -> dict:
     """``{(case, method): {column: value}}`` of the comparison table in ``docs/benchmarks.md``."""
     import os
 
-    with open(os.path.join(os.path.dirname(__file__), os.pardir, "docs", "benchmarks.md"), encoding="utf-8") as fh:
+    with open(os.path.join(ROOT, "docs", "benchmarks.md"), encoding="utf-8") as fh:
         text = fh.read()
     head = "| case | method | 3-D Dice | SAX Dice | LAX Dice |"
     lines = text[text.index(head):].splitlines()[2:]

@@ -14,8 +14,9 @@ from meshrecon.lv.template import (
     lv_template,
 )
 from meshrecon.geometry.topology import mesh_report
+from _paths import ROOT
 
-SAMPLES = os.path.join(os.path.dirname(__file__), "..", "data_samples")
+SAMPLES = os.path.join(ROOT, "data_samples")
 
 
 @pytest.mark.parametrize("n", [800, 2000, 4000, 8000])

@@ -11,8 +11,8 @@ import os
 import re
 import subprocess
 import sys
+from _paths import ROOT, TESTS
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: import name -> distribution name, where they differ
 DIST = {"igl": "libigl", "skimage": "scikit-image", "mpl_toolkits": "matplotlib", "distributed": "dask",
         "skfem": "scikit-fem"}
@@ -73,7 +73,7 @@ def test_version_floors_admit_the_apis_used():
 def test_dev_extras_cover_the_tests():
     dev = _requirements("options.extras_require", "dev")
     declared = set(_requirements()) | set(dev)
-    here = os.path.dirname(os.path.abspath(__file__))
+    here = TESTS
     local = {f[:-3] for f in os.listdir(here) if f.startswith("_") and f.endswith(".py")} | {"conftest"}
     for name in sorted(_imports("tests") - local - OPTIONAL):
         dist = DIST.get(name, name).lower()

@@ -6,9 +6,10 @@ import subprocess
 import sys
 
 import pytest
+from _paths import ROOT
 
 
-BENCH = os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks")
+BENCH = os.path.join(ROOT, "benchmarks")
 
 
 def _lines(script, *args):
