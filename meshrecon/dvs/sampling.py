@@ -31,7 +31,8 @@ import numpy as np
 from .._validate import as_int_in_range, as_positive_float
 from ..io.volumes import LabelVolume, label_values_text
 
-__all__ = ["SampleSet", "sample_labels", "slice_axis", "check_overlap", "near_positives", "NEAR_MM", "FAR_SHARE"]
+__all__ = ["SampleSet", "sample_labels", "slice_axis", "slice_step", "in_plane_pixel", "sparse_planes", "is_stack",
+           "STACK_GAP_PIXELS", "check_overlap", "near_positives", "NEAR_MM", "FAR_SHARE"]
 
 #: Negatives this close (mm) to a positive are "near": the band where the labels change, which
 #: subsampling favours over the far margin (a dense volume's margin is mostly far negatives).
@@ -47,6 +48,32 @@ def slice_axis(volume: LabelVolume) -> int:
         return ones[-1]
     sp = volume.spacing
     return int(np.flatnonzero(sp >= sp.max() - 1e-9)[-1])
+
+
+#: Image planes at least this many in-plane pixels apart make a volume a stack of planes (MRI-like: its
+#: slices are separate images), closer ones a dense volume (CT-like). The one rule every module uses.
+STACK_GAP_PIXELS = 2.0
+
+
+def slice_step(volume: LabelVolume) -> float:
+    """The spacing (mm) between ``volume``'s image planes (its nominal thickness for a single plane)."""
+    return float(volume.spacing[slice_axis(volume)])
+
+
+def in_plane_pixel(volume: LabelVolume) -> float:
+    """The larger in-plane pixel size (mm) of ``volume``'s image planes."""
+    return float(np.delete(volume.spacing, slice_axis(volume)).max())
+
+
+def sparse_planes(volume: LabelVolume) -> bool:
+    """Whether ``volume``'s planes are :data:`STACK_GAP_PIXELS` pixels or more apart (separate images, like
+    an MRI stack or a single plane), rather than a dense volume."""
+    return slice_step(volume) >= STACK_GAP_PIXELS * in_plane_pixel(volume)
+
+
+def is_stack(volume: LabelVolume, min_slices: int = 3) -> bool:
+    """Whether ``volume`` is a stack of sparse planes with at least ``min_slices`` of them (:func:`sparse_planes`)."""
+    return volume.shape[slice_axis(volume)] >= min_slices and sparse_planes(volume)
 
 
 @dataclass(frozen=True)

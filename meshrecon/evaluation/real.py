@@ -122,10 +122,9 @@ def score_fit(r, case, truths: _Truths) -> dict:
 
 
 def _is_sparse_stack(volume) -> bool:
-    from ..fitting.capacity import is_dense
-    from ..dvs.sampling import slice_axis
+    from ..dvs.sampling import is_stack
 
-    return volume.shape[slice_axis(volume)] >= 3 and not is_dense(volume)
+    return is_stack(volume)
 
 
 def _shift_error(r, true: dict, stack_index: int, gauge: bool):

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..io.volumes import LabelVolume
 from ..ghd.rotation import quaternion_from_matrix
-from ..dvs.sampling import slice_axis
+from ..dvs.sampling import is_stack, slice_axis
 from ..lv.template import AnatomicalFrame, Template
 
 __all__ = ["AnatomicalFrame", "anatomical_frame", "initial_pose", "slice_ring", "trusted_rings", "RING_SECTORS", "RING_MIN_COVERAGE",
@@ -115,13 +115,9 @@ def _stack_axis(volumes, values):
     or None; ``values[0]`` is the myocardium."""
     best = None
     for v in volumes:
+        if not is_stack(v):
+            continue
         ax = slice_axis(v)
-        if v.shape[ax] < 3:
-            continue
-        sp = v.spacing
-        inplane = np.delete(sp, ax).max()
-        if sp[ax] < 2.0 * inplane:
-            continue
         e1, e2 = (_unit(v.affine[:3, (ax + i) % 3]) for i in (1, 2))
         e2 = _unit(e2 - e1 * (e1 @ e2))
         cents, weights = [], []

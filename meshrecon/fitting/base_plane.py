@@ -67,7 +67,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..dvs.sampling import slice_axis
+from ..dvs.sampling import slice_axis, sparse_planes
 from ..lv.template import REGION_BASE, AnatomicalFrame, Template
 
 __all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "tilt_range", "TILT_TOLERANCE_MM",
@@ -200,7 +200,7 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
         bins = np.floor((np.arctan2(y, x) + np.pi) / (2 * np.pi) * _SECTORS).astype(np.int64) % _SECTORS
         n_bins = _SECTORS
         censor = volume.shape[ax] - 1 if (volume.affine[:3, ax] @ ez) > 0 else 0
-        sparse = step >= 2.0 * inplane
+        sparse = sparse_planes(volume)
         lift, sigma = (0.5 * step, step) if sparse else (0.0, max(inplane, step))
     out = []
     for s in range(n_bins):
@@ -210,7 +210,7 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
         top = m[np.argmax(t[m])]
         censored = censor is not None and ijk[top, ax] == censor
         out.append((x[top], y[top], t[top] + lift, sigma, float(censored), 0.0))
-    if volume.shape[ax] > 1 and step >= 2.0 * inplane:
+    if volume.shape[ax] > 1 and sparse_planes(volume):
         out += _crossings(x, y, t, ijk[:, ax], inplane)
     return out
 

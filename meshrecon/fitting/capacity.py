@@ -46,7 +46,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..dvs.sampling import slice_axis
+from ..dvs.sampling import slice_axis, sparse_planes
 
 __all__ = ["Capacity", "choose_capacity", "choose_faces", "is_dense", "DEFAULT_MAX_POINTS", "SPARSE_MODES",
            "MANY_PLANES_MODES", "DENSE_MODES", "DENSE_FACES", "POSITIVES_PER_SCALE", "MAX_POINT_SCALE", "DENSE_MIN_SLICES", "DEFAULT_FACES",
@@ -137,10 +137,8 @@ def myocardial_planes(volume, myo: int) -> int:
 
 
 def is_dense(volume) -> bool:
-    """A volume of at least :data:`DENSE_MIN_SLICES` slices whose step is under twice its pixel."""
-    ax = slice_axis(volume)
-    sp = volume.spacing
-    return volume.shape[ax] >= DENSE_MIN_SLICES and sp[ax] < 2.0 * float(np.delete(sp, ax).max())
+    """A volume of at least :data:`DENSE_MIN_SLICES` slices closer than a stack's (:func:`meshrecon.dvs.sampling.sparse_planes`)."""
+    return volume.shape[slice_axis(volume)] >= DENSE_MIN_SLICES and not sparse_planes(volume)
 
 
 def choose_capacity(volumes, options, positives: int) -> Capacity:

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..dvs.sampling import SampleSet, slice_axis
+from ..dvs.sampling import SampleSet, slice_axis, sparse_planes
 from .align import slice_ring, trusted_rings
 from .blocks import ShiftsBlock
 from .crossings import crossing_shifts
@@ -111,13 +111,6 @@ def _centre_curve_shifts(C, h, axes, trusted=None, deg: int = 1):
     return out, float(np.sqrt(np.sum(out[trusted] ** 2) / dof)), dof
 
 
-def _sparse(volume) -> bool:
-    """A slice stack (planes at least twice the pixel size apart), not a dense volume like CT."""
-    ax = slice_axis(volume)
-    sp = volume.spacing
-    return bool(sp[ax] >= 2.0 * np.delete(sp, ax).max())
-
-
 @dataclass
 class _StageShifts:
     block: ShiftsBlock
@@ -169,7 +162,7 @@ class ShiftModel:
         slice_input = np.array([i for i, _, _ in samples.slices])
         in_stack = np.isin(slice_input, stacks)
         planes = [int(np.sum(has_myo & (slice_input == i))) for i in stacks]
-        if mode == "auto" and not any(n >= 3 and _sparse(volumes[i]) for n, i in zip(planes, stacks)):
+        if mode == "auto" and not any(n >= 3 and sparse_planes(volumes[i]) for n, i in zip(planes, stacks)):
             return None
         movable = has_myo & (in_stack | bool(options.shift_lax))
         if int(movable.sum()) < 2:

@@ -122,3 +122,19 @@ def test_bad_inputs(lv_phantom):
         sample_labels(vols, target=2, max_points=100, positive_fraction=1.5)
     with pytest.raises(ValueError, match="margin_mm"):
         sample_labels(vols, target=2, margin_mm=-1.0)
+
+
+def test_one_rule_tells_a_stack_of_planes_from_a_dense_volume(ed):
+    """Planes two pixels or more apart are separate images (a stack, or one plane); closer ones a dense volume.
+    Capacity, alignment, the shifts and the base plane all ask :func:`sparse_planes` / :func:`is_stack`."""
+    from meshrecon.dvs.sampling import in_plane_pixel, is_stack, slice_step, sparse_planes
+    from meshrecon.fitting.capacity import is_dense
+    from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
+
+    sax, lax, dense = sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), dense_stack(ed, spacing=(1.25, 1.25, 2.0))
+    assert slice_step(sax) == pytest.approx(16.0) and in_plane_pixel(sax) == pytest.approx(1.5)
+    assert sparse_planes(sax) and is_stack(sax) and not is_dense(sax)
+    assert sparse_planes(lax) and not is_stack(lax) and not is_dense(lax)  # one plane: separate, not a stack
+    assert not sparse_planes(dense) and not is_stack(dense) and is_dense(dense)
+    two = sax_stack(ed, n_slices=2)
+    assert not is_stack(two) and is_stack(two, min_slices=2)
