@@ -64,29 +64,26 @@ faster until both sides reach tens of thousands.
 
 from __future__ import annotations
 
-import ctypes
-import importlib.util
 import warnings
 
 import numpy as np
 
 from .._validate import as_choice, as_finite_array, as_points, as_positive_float
+from .compiled import check_core, compiled_available, compiled_info, library, soa as _soa
+from .tree import DEFAULT_THETA, DipoleTree, check_theta
 
 __all__ = [
-    "check_core",
     "check_method",
     "chosen_method",
     "DENSE_MAX_PAIRS",
-    "compiled_available",
-    "compiled_info",
     "DEFAULT_EPS",
-    "DEFAULT_THETA",
     "TREE_MIN_PAIRS",
     "TREE_MIN_SOURCES",
     "dipole_plan",
     "dipole_sum",
     "dipole_sum_vjp",
     "dipole_sum_points_vjp",
+    "tree_error",
 ]
 
 #: Source-query pairs up to which ``method="auto"`` sums directly.
@@ -98,8 +95,6 @@ DEFAULT_EPS = 1e-6
 #: from 6e6 pairs at 2 000 sources and 3e7 at 1 000, never below 1 000 sources).
 TREE_MIN_PAIRS = 10_000_000
 TREE_MIN_SOURCES = 1_500
-#: Default opening angle of the tree code (``meshrecon.dvs.tree.DEFAULT_THETA``).
-DEFAULT_THETA = 0.3
 #: :func:`dipole_plan` reuses the last tree built for the same sizes and angle while no
 #: source or query moved more than this fraction of the sources' extent since.
 PLAN_REUSE_TOL = 1e-3
@@ -109,69 +104,9 @@ _CHUNK_ELEMENTS = 2_000_000  # pairs per dense chunk (about 16 MB a temporary)
 
 
 METHODS = ("auto", "dense", "compiled", "fmm", "tree")
-_ABI_VERSION = 4  # must match MR_ABI_VERSION in _dipole_kernels.c
-_LIB = None
-
-
-def _load(path: str):
-    lib = ctypes.CDLL(path)
-    lib.mr_abi_version.restype = ctypes.c_int
-    found = int(lib.mr_abi_version())
-    if found != _ABI_VERSION:
-        raise OSError(f"interface version {found}, expected {_ABI_VERSION}")
-    dp, n = np.ctypeslib.ndpointer(np.float64, flags="C_CONTIGUOUS"), ctypes.c_ssize_t
-    c = ctypes.c_double  # the squared core radius, last
-    lib.mr_dipole_forward.argtypes = [dp] * 6 + [n] + [dp] * 3 + [n, dp, c]
-    lib.mr_dipole_forward.restype = None
-    lib.mr_dipole_adjoint.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, dp, dp, c]
-    lib.mr_dipole_adjoint.restype = None
-    lib.mr_dipole_points_vjp.argtypes = [dp] * 6 + [n] + [dp] * 4 + [n, dp, c]
-    lib.mr_dipole_points_vjp.restype = None
-    for name in ("mr_num_threads", "mr_simd_width"):
-        getattr(lib, name).argtypes = []
-        getattr(lib, name).restype = ctypes.c_int
-    return lib
-
-
-def _library():
-    """The compiled kernels through ctypes, or ``None`` if they were not built (or are stale)."""
-    global _LIB
-    if _LIB is None:
-        spec = importlib.util.find_spec("meshrecon.dvs._dipole_kernels")
-        if spec is None or not spec.origin or not spec.origin.endswith((".so", ".pyd", ".dylib")):
-            _LIB = False
-        else:
-            try:
-                _LIB = _load(spec.origin)
-            except (OSError, AttributeError) as exc:  # a build from an older source tree
-                warnings.warn(f"{spec.origin}: unusable compiled dipole kernels ({exc}); using NumPy/FMM3D. "
-                              "Rebuild them with: pip install -e .", RuntimeWarning, stacklevel=3)
-                _LIB = False
-    return _LIB or None
-
-
-def compiled_available() -> bool:
-    """Whether the compiled direct sums (``method="compiled"``) were built at install time."""
-    return _library() is not None
-
-
-def compiled_info() -> dict:
-    """How the compiled sums run here: ``available``, ``threads`` (per call) and ``simd_width``
-    (doubles a vector: 8 AVX-512, 4 AVX2 + FMA, 1 portable; ``MESHRECON_SIMD`` caps it)."""
-    lib = _library()
-    if lib is None:
-        return {"available": False, "threads": 0, "simd_width": 0}
-    return {"available": True, "threads": int(lib.mr_num_threads()), "simd_width": int(lib.mr_simd_width())}
-
-
 def check_method(method: str) -> str:
     """``method`` if it names a strategy, else a ValueError listing them."""
     return as_choice(method, "method", METHODS)
-
-
-def check_core(core) -> float:
-    """``core`` (mm) as a float >= 0, else a ValueError naming it."""
-    return as_positive_float(core, "core", allow_zero=True)
 
 
 def chosen_method(method: str, n_sources: int, n_queries: int, core: float = 0.0) -> str:
@@ -249,29 +184,23 @@ def _dense_points_vjp(X, M, Q, w, c2):
     return out / _FOUR_PI
 
 
-def _soa(A):
-    """``(k, 3)`` -> three contiguous columns."""
-    T = np.ascontiguousarray(A.T)
-    return T[0], T[1], T[2]
-
-
 def _compiled_forward(X, M, Q, c2):
     out = np.empty(Q.shape[0])
-    _library().mr_dipole_forward(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), Q.shape[0], out, c2)
+    library().mr_dipole_forward(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), Q.shape[0], out, c2)
     return out
 
 
 def _compiled_vjp(X, M, Q, w, c2):
     ns = X.shape[0]
     gX, gM, scratch = np.empty(3 * ns), np.empty(3 * ns), np.empty(7 * ns)
-    _library().mr_dipole_adjoint(*_soa(X), *_soa(M), ns, *_soa(Q), np.ascontiguousarray(w), Q.shape[0],
+    library().mr_dipole_adjoint(*_soa(X), *_soa(M), ns, *_soa(Q), np.ascontiguousarray(w), Q.shape[0],
                                  gX, gM, scratch, c2)
     return gX.reshape(3, ns).T.copy(), gM.reshape(3, ns).T.copy()
 
 
 def _compiled_points_vjp(X, M, Q, w, c2):
     out = np.empty(3 * Q.shape[0])
-    _library().mr_dipole_points_vjp(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), np.ascontiguousarray(w), Q.shape[0], out,
+    library().mr_dipole_points_vjp(*_soa(X), *_soa(M), X.shape[0], *_soa(Q), np.ascontiguousarray(w), Q.shape[0], out,
                                     c2)
     return out.reshape(3, -1).T.copy()
 
@@ -385,7 +314,6 @@ def _tree_plan(X, Q, theta):
     positions stay within ``PLAN_REUSE_TOL`` of the extent keeps the sum a smooth function
     over a gradient check's steps and a fit's small late steps (which also skip the build).
     """
-    from .tree import DipoleTree, check_theta
 
     theta = check_theta(theta)
     key = (X.shape[0], Q.shape[0], theta)
@@ -480,3 +408,26 @@ def dipole_sum_points_vjp(X, M, Q, w, method: str = "auto", eps: float = DEFAULT
     if Q.shape[0] == 0 or X.shape[0] == 0 or not np.any(w):
         return np.zeros_like(Q)
     return dipole_plan(X, Q, method, eps, theta, core).points_vjp(X, M, Q, w)
+
+
+def tree_error(X, M, Q, w=None, theta: float = DEFAULT_THETA, core: float = 0.0) -> dict:
+    """Relative errors of the tree code against the exact compiled direct sum.
+
+    Returns
+    -------
+    dict
+        ``value``: ``max|o_tree - o| / max|o|``; ``sources``, ``moments`` and ``points``: the
+        same for the three gradients of ``<w, o>`` (Frobenius: ``|g_tree - g| / |g|``), with
+        ``w`` standard normal (seed 0) unless given.
+    """
+    X = as_finite_array(X, "sources", shape=(None, 3))
+    Q = as_points(Q, "points")
+    w = np.random.default_rng(0).normal(size=Q.shape[0]) if w is None else w
+    tree = DipoleTree(X, Q, theta)
+    o, ot = dipole_sum(X, M, Q, "compiled", core=core), tree.forward(X, M, Q, core)
+    exact = (*dipole_sum_vjp(X, M, Q, w, "compiled", core=core), dipole_sum_points_vjp(X, M, Q, w, "compiled", core=core))
+    approx = (*tree.vjp(X, M, Q, w, core), tree.points_vjp(X, M, Q, w, core))
+    out = {"value": float(np.abs(ot - o).max() / np.abs(o).max())}
+    for name, a, b in zip(("sources", "moments", "points"), approx, exact):
+        out[name] = float(np.linalg.norm(a - b) / np.linalg.norm(b))
+    return out

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validate import as_choice, as_finite_array, as_positive_float
 
-__all__ = ["soft_dice_loss", "bce_loss", "slice_dice_loss", "dvs_loss", "LOSSES"]
+__all__ = ["soft_dice_loss", "bce_loss", "slice_dice_loss", "dvs_loss", "LOSSES", "hard_dice"]
 
 
 def _inputs(o, y, w):
@@ -126,3 +126,9 @@ def dvs_loss(V, F, samples, occupancy, loss: str = "dice"):
     else:
         value, g = LOSSES[loss](o, samples.labels, samples.weights)
     return value, vjp(g)
+
+
+def hard_dice(a: np.ndarray, b: np.ndarray):
+    """Dice ``2 |a & b| / (|a| + |b|)`` of two boolean arrays (None when both are empty)."""
+    den = int(a.sum()) + int(b.sum())
+    return float(2.0 * np.sum(a & b) / den) if den else None

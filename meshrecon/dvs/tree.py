@@ -43,7 +43,7 @@ pull-back apply, evaluated there.
 
 **Cost and accuracy.** Building is ``O(S log S + N log N)`` plus the lists; an evaluation is
 ``O(N log S)`` far terms plus the near pairs. The truncation error of a far node is of relative
-order ``theta^3``; :func:`tree_error` measures it against the exact direct sum.
+order ``theta^3``; :func:`meshrecon.dvs.dipoles.tree_error` measures it against the exact direct sum.
 """
 
 from __future__ import annotations
@@ -54,9 +54,12 @@ import weakref
 import numpy as np
 
 from .._validate import as_finite_array, as_points, as_positive_float
-from .dipoles import DEFAULT_THETA, _library, _soa, check_core
+from .compiled import check_core, library as _library, soa as _soa
 
-__all__ = ["DipoleTree", "DEFAULT_THETA", "tree_error", "check_theta"]
+__all__ = ["DipoleTree", "DEFAULT_THETA", "check_theta"]
+
+#: Default opening angle of the tree code (the note below).
+DEFAULT_THETA = 0.3
 
 # DEFAULT_THETA (0.3): a node is expanded when its radius is below theta times its distance
 # to the query group; ``bench_occupancy.py`` reports the error it gives.
@@ -189,28 +192,3 @@ class DipoleTree:
 
 def _core2(core) -> float:
     return check_core(core) ** 2
-
-
-def tree_error(X, M, Q, w=None, theta: float = DEFAULT_THETA, core: float = 0.0) -> dict:
-    """Relative errors of the tree code against the exact compiled direct sum.
-
-    Returns
-    -------
-    dict
-        ``value``: ``max|o_tree - o| / max|o|``; ``sources``, ``moments`` and ``points``: the
-        same for the three gradients of ``<w, o>`` (Frobenius: ``|g_tree - g| / |g|``), with
-        ``w`` standard normal (seed 0) unless given.
-    """
-    from .dipoles import dipole_sum, dipole_sum_points_vjp, dipole_sum_vjp
-
-    X = as_finite_array(X, "sources", shape=(None, 3))
-    Q = as_points(Q, "points")
-    w = np.random.default_rng(0).normal(size=Q.shape[0]) if w is None else w
-    tree = DipoleTree(X, Q, theta)
-    o, ot = dipole_sum(X, M, Q, "compiled", core=core), tree.forward(X, M, Q, core)
-    exact = (*dipole_sum_vjp(X, M, Q, w, "compiled", core=core), dipole_sum_points_vjp(X, M, Q, w, "compiled", core=core))
-    approx = (*tree.vjp(X, M, Q, w, core), tree.points_vjp(X, M, Q, w, core))
-    out = {"value": float(np.abs(ot - o).max() / np.abs(o).max())}
-    for name, a, b in zip(("sources", "moments", "points"), approx, exact):
-        out[name] = float(np.linalg.norm(a - b) / np.linalg.norm(b))
-    return out

@@ -23,13 +23,13 @@ import numpy as np
 from .._validate import as_int_in_range, as_mesh
 from ..geometry import enclosed_volume, good_angle_ratio, surface_points, triangle_angles
 from ..io.volumes import LabelVolume
+from ..dvs.losses import hard_dice
 from ..dvs.rasterize import inside_mask
 from ..dvs.sampling import slice_axis
 from ..dvs.slicing import slice_plane
 from ..geometry.topology import mesh_report
 
 __all__ = [
-    "hard_dice",
     "self_intersections",
     "mesh_dice",
     "slice_dices",
@@ -38,12 +38,6 @@ __all__ = [
     "mesh_quality",
     "evaluation_report",
 ]
-
-
-def hard_dice(a: np.ndarray, b: np.ndarray):
-    """Dice ``2 |a & b| / (|a| + |b|)`` of two boolean arrays (None when both are empty)."""
-    den = int(a.sum()) + int(b.sum())
-    return float(2.0 * np.sum(a & b) / den) if den else None
 
 
 def mesh_dice(V, F, volume: LabelVolume, label: int, margin_mm: float = 5.0) -> float:

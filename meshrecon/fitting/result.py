@@ -8,7 +8,7 @@ import numpy as np
 
 from ..dvs.rasterize import inside_mask
 from ..dvs.sampling import SampleSet
-from ..evaluation.metrics import hard_dice
+from ..dvs.losses import hard_dice
 from ..ghd.harmonics import HarmonicBasis
 from ..ghd.model import GHDParams
 from ..lv.template import Template

@@ -285,7 +285,7 @@ class ShiftModel:
         """Every slice's estimated shift (world mm and image axes), and per-slice Dice before/after
         (``closed``: the mesh is a GHD fit of the closed template, see :func:`inside_mask`)."""
         from ..dvs.rasterize import inside_mask
-        from ..evaluation.metrics import hard_dice
+        from ..dvs.losses import hard_dice
 
         W = self.world()
         y = samples.labels > 0.5

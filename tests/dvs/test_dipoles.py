@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import _meshes
+from meshrecon.dvs import compiled
 from meshrecon import geometry as G
 import os
 import subprocess
@@ -168,7 +169,7 @@ def test_auto_crossover(monkeypatch):
     assert chosen_method("auto", 8000, 10**6) == "tree"  # above TREE_MIN_PAIRS and TREE_MIN_SOURCES
     assert chosen_method("auto", 10**6, 10**6) == "tree"  # the tree also beats FMM3D at these sizes
     assert chosen_method("dense", 10**6, 10**6) == "dense"
-    monkeypatch.setattr(dipoles, "_LIB", False)  # as if installed without a C compiler
+    monkeypatch.setattr(compiled, "_LIB", False)  # as if installed without a C compiler
     assert not compiled_available() and compiled_info() == {"available": False, "threads": 0, "simd_width": 0}
     assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000) == "dense"
     assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000 + 1) == "fmm"
@@ -195,15 +196,17 @@ def test_bad_inputs(rng):
 
 
 def test_a_stale_build_is_refused_with_a_warning(monkeypatch, tmp_path):
-    built = dipoles._ABI_VERSION
-    monkeypatch.setattr(dipoles, "_LIB", None)
-    monkeypatch.setattr(dipoles, "_ABI_VERSION", 999)  # as if the Python side were newer than the build
+    from meshrecon.dvs import compiled
+
+    built = compiled._ABI_VERSION
+    monkeypatch.setattr(compiled, "_LIB", None)
+    monkeypatch.setattr(compiled, "_ABI_VERSION", 999)  # as if the Python side were newer than the build
     with pytest.warns(RuntimeWarning, match=f"unusable compiled dipole kernels.*interface version {built}, expected 999"
                                             ".*pip install -e"):
         assert not compiled_available()
     assert chosen_method("auto", 100, 100) == "dense"
-    monkeypatch.setattr(dipoles, "_LIB", None)
-    monkeypatch.setattr(dipoles, "_ABI_VERSION", built)
+    monkeypatch.setattr(compiled, "_LIB", None)
+    monkeypatch.setattr(compiled, "_ABI_VERSION", built)
     assert compiled_available()
 
 
@@ -277,6 +280,6 @@ def test_core_refuses_fmm_and_bad_values(rng):
 
 
 def test_core_auto_never_picks_fmm(monkeypatch):
-    monkeypatch.setattr(dipoles, "_LIB", False)  # without the compiled kernel
+    monkeypatch.setattr(compiled, "_LIB", False)  # without the compiled kernel
     assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000 + 1) == "fmm"
     assert chosen_method("auto", 1000, DENSE_MAX_PAIRS // 1000 + 1, core=1.0) == "dense"

@@ -7,9 +7,11 @@ import pytest
 
 import _meshes
 
+from meshrecon.dvs import compiled
 from meshrecon.dvs import dipoles
 from meshrecon.dvs.dipoles import DEFAULT_THETA, TREE_MIN_PAIRS, chosen_method, dipole_plan, dipole_sum
-from meshrecon.dvs.tree import DipoleTree, check_theta, tree_error
+from meshrecon.dvs.dipoles import tree_error
+from meshrecon.dvs.tree import DipoleTree, check_theta
 from meshrecon.testing import check_vjp
 
 
@@ -95,7 +97,7 @@ def test_plan_is_shared_and_auto_picks_the_tree(layer, monkeypatch):
     gX, gM = plan.vjp(X, M, Q, w)
     np.testing.assert_array_equal(gX, dipoles.dipole_sum_vjp(X, M, Q, w, "tree")[0])
     assert np.array_equal(plan.vjp(X, M, Q, np.zeros(Q.shape[0]))[0], np.zeros_like(X))
-    monkeypatch.setattr(dipoles, "_LIB", False)  # as if installed without a C compiler
+    monkeypatch.setattr(compiled, "_LIB", False)  # as if installed without a C compiler
     assert chosen_method("auto", 1000, TREE_MIN_PAIRS) == "fmm"
     with pytest.raises(RuntimeError, match="method='tree'.*not built.*C compiler"):
         dipole_sum(X, M, Q, "tree")
