@@ -94,7 +94,7 @@ def _edges(V, F):
 
 def fit_row(name, inputs, labels, edge_mm, folder):
     from meshrecon.fitting import FitOptions, fit_labels
-    from meshrecon.io.fit_outputs import write_fit_outputs
+    from meshrecon.outputs import write_fit_outputs
     from meshrecon.io.volumes import read_label_volumes
     from meshrecon.volume import volume_from_fit, write_volume_outputs
     from meshrecon.volume.tetmesh import dihedral_angles
@@ -170,7 +170,7 @@ def main(argv=None):
             cycle_dir = args.cycle_dir
             if cycle_dir is None:
                 from meshrecon.cycle import fit_cycle
-                from meshrecon.cycle.outputs import write_cycle_outputs
+                from meshrecon.outputs import write_cycle_outputs
                 from meshrecon.fitting import FitOptions
                 from meshrecon.io.cine import read_cine_inputs
 

@@ -104,7 +104,7 @@ def _run_fit(inputs, options, out, force, truth=None, render=False, corrected=Fa
 
     from .fitting import fit_labels
     from .io.volumes import read_label_volumes
-    from .io.fit_outputs import write_fit_outputs
+    from .outputs.fit import write_fit_outputs
 
     t0 = time.perf_counter()
     _check_out(out, "folder", force)
@@ -174,7 +174,7 @@ def _cmd_cycle(args) -> int:
     import time
 
     from .cycle import fit_cycle
-    from .cycle.outputs import write_cycle_outputs
+    from .outputs.cycle import write_cycle_outputs
     from .io.cine import frames_text, read_cine_inputs, select_frames
 
     t0 = time.perf_counter()
@@ -294,7 +294,7 @@ def _view(text: str) -> tuple:
 
 
 def _write_json_or_print(obj, out=None):
-    from .io.fit_outputs import json_safe
+    from .io.atomic import json_safe
 
     text = json.dumps(json_safe(obj), indent=2, allow_nan=False)
     if out:
@@ -352,32 +352,23 @@ def _cmd_baseline(args) -> int:
     return 0
 
 
-def _load_fit(folder):
-    from .io.meshes import read_mesh
-
-    path = os.path.join(folder, "mesh.ply")
-    m = read_mesh(path)
-    if "region" not in m.vertex_attributes:
-        raise ValueError(f"{path}: has no vertex 'region' property; clinical measures need a meshrecon fit")
-    return m
-
-
 def _cmd_clinical(args) -> int:
     from .lv.clinical import clinical_measures
+    from .outputs.folder import read_fit_folder
 
     if args.csv:
         _check_out(args.csv, "file", args.force, "--csv")
     if os.path.realpath(args.ed) == os.path.realpath(args.es):
         raise ValueError(f"--ed and --es: both name {args.ed}; give the end-diastole and the end-systole fit")
-    ed, es = _load_fit(args.ed), _load_fit(args.es)
+    ed, es = (read_fit_folder(f, need_regions="clinical measures") for f in (args.ed, args.es))
     if ed.F.shape != es.F.shape or not np.array_equal(ed.F, es.F):
         raise ValueError(f"{args.ed} and {args.es}: the two fits do not share the template connectivity")
     if np.array_equal(ed.V, es.V):
         raise ValueError(f"{args.ed} and {args.es}: the two meshes are identical; give the end-diastole and the "
                          "end-systole fit")
-    reg = np.asarray(ed.vertex_attributes["region"], dtype=np.int64)
+    reg = ed.regions
     frames = tv = None
-    tpl = _fit_template(args.ed)
+    tpl = ed.template()
     if tpl is not None and tpl.F.shape == ed.F.shape and np.array_equal(tpl.F, ed.F):
         frames, tv = tpl.frames, tpl.V
     out = clinical_measures(ed.V, es.V, ed.F, reg, frames, tv)
@@ -391,21 +382,6 @@ def _cmd_clinical(args) -> int:
                 fh.write(",".join(out) + "\n" + ",".join(str(v) for v in out.values()) + "\n")
     _write_json_or_print(out)
     return 0
-
-
-def _fit_template(folder):
-    """The template a fit folder's params.npz records (None if it records none)."""
-    from .lv.template import template_from_recipe
-
-    path = os.path.join(folder, "params.npz")
-    if not os.path.exists(path):
-        return None
-    try:
-        with np.load(path) as p:
-            recipe = str(p["template_recipe"]) if "template_recipe" in p.files else ""
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: not a readable fit parameter file ({exc})") from exc
-    return template_from_recipe(json.loads(recipe)) if recipe else None
 
 
 def _cmd_benchmark(args) -> int:

@@ -158,7 +158,8 @@ def process_subject(row: dict, out_dir: str, mode: str = "edes") -> dict:
 def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
     from .. import __version__
     from ..fitting import FitOptions, fit_labels
-    from ..io.fit_outputs import replace_path, write_fit_outputs
+    from ..io.atomic import replace_path
+    from ..outputs.fit import write_fit_outputs
     from ..io.volumes import read_label_volumes
     from ..lv.clinical import clinical_measures
     from ..report.figures import thumbnail

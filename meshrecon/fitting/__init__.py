@@ -5,7 +5,7 @@ data (label volumes) -> samples (:mod:`meshrecon.dvs.sampling`) -> blocks
 (:mod:`.blocks`: pose, modes, the basal rim (:mod:`.base_plane`), vertices, slice shifts) -> terms (:mod:`.objective`: data,
 thickness, cavity volume, priors) -> :class:`.objective.Objective` (the chain rule, in
 one place) -> the optimiser (:mod:`.optimize`: nlopt L-BFGS / MMA, scipy) -> outputs
-(:mod:`meshrecon.io.fit_outputs`).
+(:mod:`meshrecon.outputs`).
 
 Derivative vocabulary, everywhere: maps have ``f(x)`` and ``f_vjp(x, cotangent)`` (or,
 where the forward is costly, ``forward(x) -> (y, vjp)``); scalar functions return

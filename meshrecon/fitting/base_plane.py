@@ -71,7 +71,7 @@ from ..dvs.sampling import slice_axis, sparse_planes
 from ..lv.template import REGION_BASE, AnatomicalFrame, Template
 
 __all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "tilt_range", "TILT_TOLERANCE_MM",
-           "TILT_RANGE_WARN_DEG", "on_base_plane", "base_field", "rim_vertices", "rim_radius", "initial_lift", "plane_normal", "rim_normal", "base_summary", "BASE_MODES", "TAPER",
+           "TILT_RANGE_WARN_DEG", "on_base_plane", "base_field", "rim_vertices", "template_axes", "rim_radius", "initial_lift", "plane_normal", "rim_normal", "BASE_MODES", "TAPER",
            "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT", "UNSEEN_RISE", "UNSEEN_SECTORS", "RIM_PRIOR_WEIGHT", "unseen_base"]
 
 #: ``fit``: the base block is free in every GHD stage (started from :func:`base_plane`);
@@ -403,7 +403,8 @@ def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
                                         f"({plane.pixel_samples} to a pixel)",))
 
 
-def _template_axes(template: Template):
+def template_axes(template: Template):
+    """The template's base centre and its unit septal, anterior and long axes."""
     return (template.anatomy.base_centre, *_frame_axes(template.anatomy))
 
 
@@ -417,7 +418,7 @@ def rim_vertices(template: Template) -> np.ndarray:
 def rim_radius(template: Template) -> float:
     """Mean distance (template mm) of the basal rim's vertices from the long axis (without regions: the
     largest distance of any vertex)."""
-    c, ex, ey, _ = _template_axes(template)
+    c, ex, ey, _ = template_axes(template)
     X = template.V - c
     if template.face_regions is None:
         return float(np.max(np.hypot(X @ ex, X @ ey)))
@@ -437,7 +438,7 @@ def base_field(template: Template, taper: float = TAPER) -> np.ndarray:
         raise ValueError(f"template {template.name!r}: has no anatomical frame; its base cannot be tilted")
     if not 0.0 < taper <= 1.0:
         raise ValueError(f"taper: expected a fraction of the template's length in (0, 1], got {taper!r}")
-    c, ex, ey, ez = _template_axes(template)
+    c, ex, ey, ez = template_axes(template)
     X = template.V - c
     z = X @ ez
     R = rim_radius(template)
@@ -464,24 +465,3 @@ def plane_normal(P) -> np.ndarray:
 def rim_normal(V, template: Template) -> np.ndarray:
     """Unit normal (sign arbitrary) of the least-squares plane through the basal rim's vertices of ``V``."""
     return plane_normal(np.asarray(V, float)[rim_vertices(template)])
-
-
-def base_summary(result) -> dict | None:
-    """The report's ``base`` entry of a fit (None without a base block): the rim's fitted lift and
-    tilt to the fitted long axis, and the labels' base plane it started from."""
-    if result.base_lift is None or result.template.face_regions is None:
-        return None
-    from ..ghd.rotation import rotation_matrix
-
-    axis = rotation_matrix(result.params.q) @ _template_axes(result.template)[3]
-    n = rim_normal(result.V, result.template)
-    tilt = float(np.degrees(np.arccos(min(1.0, abs(float(n @ axis))))))
-    out = {"lift_mm": np.round(result.base_lift, 3).tolist(), "rim_tilt_deg": round(tilt, 2), "estimate": None}
-    p = result.base_plane
-    if p is not None:
-        out["estimate"] = {"tilt_deg": round(p.tilt_deg(result.frame.long_axis), 2),
-                           "tilt_range_deg": list(p.tilt_range_deg) if p.tilt_range_deg is not None else None,
-                           "samples": p.n_samples, "unseen": bool(p.unseen),
-                           "pixel_samples": p.pixel_samples, "residual_mm": round(p.residual_mm, 2),
-                           "centre_mm": np.round(p.centre, 3).tolist(), "normal": np.round(p.normal, 5).tolist()}
-    return out

@@ -72,7 +72,7 @@ class FitResult:
         return {"overall": hard_dice(inside, y), "per_input": per}
 
     def report(self) -> dict:
-        """Everything a reader needs to trust (or distrust) the fit (:func:`meshrecon.io.fit_outputs.fit_report`)."""
-        from ..io.fit_outputs import fit_report
+        """Everything a reader needs to trust (or distrust) the fit (:func:`meshrecon.outputs.fit_report`)."""
+        from ..outputs.fit import fit_report
 
         return fit_report(self)

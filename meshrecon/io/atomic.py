@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
+import shutil
 import tempfile
 
-__all__ = ["atomic_path", "check_writable", "check_output"]
+import numpy as np
+
+__all__ = ["atomic_path", "check_writable", "check_output", "replace_path", "json_safe", "output_folder", "write_report"]
 
 
 def _umask() -> int:
@@ -106,3 +111,68 @@ def atomic_path(path: str, force: bool = True):
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
         raise
+
+
+def replace_path(tmp: str, target: str) -> None:
+    """Move the finished ``tmp`` (file or folder) to ``target``, removing what was there.
+
+    The old ``target`` (a file or a folder) is first renamed aside and deleted only after
+    the new one is in place, so an interruption leaves either the old or the new output.
+    """
+    if not os.path.lexists(target):
+        os.rename(tmp, target)
+        return
+    old = f"{tmp}.old"
+    os.rename(target, old)
+    try:
+        os.rename(tmp, target)
+    except BaseException:
+        os.rename(old, target)
+        raise
+    if os.path.isdir(old) and not os.path.islink(old):
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.remove(old)
+
+
+def json_safe(obj, reason: str = "not a finite number"):
+    """Replace NaN/inf by None (JSON has no NaN) and numpy scalars by Python ones."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+@contextlib.contextmanager
+def output_folder(out_dir, force: bool = False):
+    """Build an output folder under a hidden temporary name next to ``out_dir``; when the block
+    succeeds, it replaces ``out_dir`` (:func:`replace_path`), otherwise it is removed.
+
+    ``out_dir`` is checked first (:func:`meshrecon.io.atomic.check_output`), so nothing is
+    done for an output that could not be written.
+    """
+    out_dir = check_output(out_dir, kind="folder", force=force)
+    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=os.path.dirname(out_dir))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o755)
+        replace_path(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def write_report(path, report: dict) -> None:
+    """A report as indented JSON (finite numbers only: :func:`json_safe` first)."""
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(report, fh, indent=2, allow_nan=False)

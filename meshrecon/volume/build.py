@@ -100,22 +100,26 @@ def is_cycle_folder(source) -> bool:
 def volume_from_fit(source, edge_mm: float = 1.5, fibres: str = "ldrb", **angles) -> VolumeResult:
     """:func:`volume_from_surface` of a fit folder (``mesh.ply`` + ``params.npz``) or a mesh file."""
     from ..io.meshes import read_mesh
+    from ..outputs.folder import MESH_FILE, FitFolder, read_fit_folder
 
     source = os.fspath(source)
-    path = os.path.join(source, "mesh.ply") if os.path.isdir(source) else source
-    if os.path.isdir(source) and not os.path.isfile(path):
-        raise ValueError(f"{source}: expected a fit folder (mesh.ply, params.npz) or a cycle folder (cycle.npz), "
-                         f"found neither")
-    m = read_mesh(path)
-    if "region" not in m.vertex_attributes:
+    if os.path.isdir(source):
+        if not os.path.isfile(os.path.join(source, MESH_FILE)):
+            raise ValueError(f"{source}: expected a fit folder (mesh.ply, params.npz) or a cycle folder (cycle.npz), "
+                             f"found neither")
+        m = read_fit_folder(source)
+        path = os.path.join(source, MESH_FILE)
+    else:
+        path, mesh = source, read_mesh(source)
+        r = mesh.vertex_attributes.get("region")
+        m = FitFolder(source, mesh.V, mesh.F, None if r is None else np.asarray(r, np.int64), None)
+    if m.regions is None:
         raise ValueError(f"{path}: has no vertex 'region' property (endocardium, epicardium, base); a volume mesh "
                          "needs a meshrecon fit or template")
-    regions = np.asarray(m.vertex_attributes["region"], np.int64)
+    regions = m.regions
     notes = []
-    params = os.path.join(source, "params.npz") if os.path.isdir(source) else None
-    if params and os.path.isfile(params):
-        with np.load(params) as p:
-            frame = CanonicalFrame.of_pose(p["q"], float(p["s"]), p["t"])
+    if m.pose is not None:
+        frame = CanonicalFrame.of_pose(*m.pose)
     else:
         frame = _frame_of_bare_mesh(m.V, m.F, regions)
         notes.append("no params.npz: long axis from the base facets; the septum is unknown, so the circumferential "
@@ -133,7 +137,7 @@ def write_volume_outputs(result, out_dir: str, formats=("vtu",), force: bool = F
     fibres), ``myocardium.pvd`` (the frames as one ParaView time series) and ``cycle_volume.npz``
     (``nodes`` of every frame, ``tets``, ``frames``).
     """
-    from ..io.fit_outputs import json_safe, output_folder, write_report
+    from ..io.atomic import json_safe, output_folder, write_report
     from .export import write_moving_volume, write_volume
 
     t0 = time.perf_counter()

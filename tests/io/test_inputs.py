@@ -10,7 +10,7 @@ import pytest
 
 from meshrecon.io.atomic import check_output
 from meshrecon.io.cine import read_cine
-from meshrecon.io.fit_outputs import _write_corrected
+from meshrecon.outputs.fit import _write_corrected
 from meshrecon.io.volumes import MAX_VOXELS, read_labels, write_labels
 
 from _cli import LABELS, SAMPLES, entries, mk, one_line_error, run

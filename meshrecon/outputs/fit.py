@@ -1,4 +1,4 @@
-"""Writing a fit's outputs: mesh, report, parameters and overlay, all or nothing.
+"""A fit's outputs: the report, and the folder of files (mesh, report, parameters, overlay, QC page), all or nothing.
 
 Everything goes into a temporary folder next to the target first; only when every file
 is written is it renamed into place, so an error or Ctrl-C leaves no half-written output.
@@ -6,19 +6,15 @@ is written is it renamed into place, so an error or Ctrl-C leaves no half-writte
 
 from __future__ import annotations
 
-import contextlib
 import json
-import math
 import os
-import shutil
-import tempfile
 
 import numpy as np
 
-from .atomic import check_output
-from .meshes import write_mesh
+from ..io.atomic import json_safe, output_folder, write_report
+from ..io.meshes import write_mesh
 
-__all__ = ["write_fit_outputs", "fit_report", "json_safe", "replace_path", "output_folder", "write_report"]
+__all__ = ["write_fit_outputs", "fit_report"]
 
 
 def _slice_shifts(result) -> dict:
@@ -32,7 +28,7 @@ def _slice_shifts(result) -> dict:
 def _write_corrected(volumes, shifts: dict, folder: str) -> list:
     """Each input with its slices moved back by their shifts (nearest neighbour), as NIfTI in ``folder``."""
     from ..fitting.misregistration import shift_slices
-    from .volumes import write_labels
+    from ..io.volumes import write_labels
 
     names = []
     for i, vol in enumerate(volumes):
@@ -59,7 +55,7 @@ def fit_report(result) -> dict:
 
     from .. import __version__
     from ..evaluation.metrics import self_intersections
-    from ..fitting.base_plane import base_summary
+    from .base import base_summary
     from ..fitting.options import options_dict
     from ..fitting.terms import cavity_volume
     from ..geometry import enclosed_volume, good_angle_ratio
@@ -104,46 +100,6 @@ def fit_report(result) -> dict:
     if getattr(result, "capacity", None) is not None:
         rep["capacity"] = result.capacity.report(result.template.n_faces)
     return rep
-
-
-def replace_path(tmp: str, target: str) -> None:
-    """Move the finished ``tmp`` (file or folder) to ``target``, removing what was there.
-
-    The old ``target`` (a file or a folder) is first renamed aside and deleted only after
-    the new one is in place, so an interruption leaves either the old or the new output.
-    """
-    if not os.path.lexists(target):
-        os.rename(tmp, target)
-        return
-    old = f"{tmp}.old"
-    os.rename(target, old)
-    try:
-        os.rename(tmp, target)
-    except BaseException:
-        os.rename(old, target)
-        raise
-    if os.path.isdir(old) and not os.path.islink(old):
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.remove(old)
-
-
-def json_safe(obj, reason: str = "not a finite number"):
-    """Replace NaN/inf by None (JSON has no NaN) and numpy scalars by Python ones."""
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return json_safe(obj.tolist())
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bool = True,
@@ -207,28 +163,3 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
             write_fit_page(tmp, volumes=volumes, plotly_js=page,
                            title=page_title or f"meshrecon fit: {os.path.basename(os.path.abspath(out_dir))}")
     return report
-
-
-@contextlib.contextmanager
-def output_folder(out_dir, force: bool = False):
-    """Build an output folder under a hidden temporary name next to ``out_dir``; when the block
-    succeeds, it replaces ``out_dir`` (:func:`replace_path`), otherwise it is removed.
-
-    ``out_dir`` is checked first (:func:`meshrecon.io.atomic.check_output`), so nothing is
-    done for an output that could not be written.
-    """
-    out_dir = check_output(out_dir, kind="folder", force=force)
-    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=os.path.dirname(out_dir))
-    try:
-        yield tmp
-        os.chmod(tmp, 0o755)
-        replace_path(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def write_report(path, report: dict) -> None:
-    """A report as indented JSON (finite numbers only: :func:`json_safe` first)."""
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(report, fh, indent=2, allow_nan=False)

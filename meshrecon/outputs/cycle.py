@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from ..io.fit_outputs import json_safe, output_folder, write_report
+from ..io.atomic import json_safe, output_folder, write_report
 from ..io.meshes import write_mesh
 
 __all__ = ["write_cycle_outputs", "curves_table", "curves_plot", "cycle_animation"]
@@ -130,7 +130,7 @@ def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = 
                  template_recipe=json.dumps(t.recipe) if t.recipe is not None else "")
         curves_table(report).to_csv(os.path.join(tmp, "curves.csv"), index=False)
         curves_plot(report, os.path.join(tmp, "curves.png"))
-        from .segments import bullseye_plot
+        from ..cycle.segments import bullseye_plot
 
         thick = [np.nan if row["thickening_pct"] is None else row["thickening_pct"] for row in report["aha"]]
         bullseye_plot(thick, os.path.join(tmp, "bullseye.png"), label="thickening ED to ES (%)", cmap="viridis",
