@@ -58,11 +58,15 @@ def test_the_base_block_does_no_harm_on_a_stack_that_stops_below_the_base():
     """The UK Biobank-style ES 10 mm stack: 3 of 24 sectors end below its last slice (the outflow tract's notch).
     Before, the censored fit read them as a 16-degree tilt and the base block cost 0.0037 (0.9769 against
     0.9806 with --base none)."""
-    rows = _rows(["ukbb_ES_10mm"], ablations=True, shift_rms=())
-    summary = next(r for r in rows if r["name"].endswith("/ablation"))
-    assert summary["default_dice"] >= summary["base_none_dice"] - NO_HARM_TOLERANCE and summary["no_harm"], summary
-    assert summary["default_dice"] > 0.9746, summary  # 0.9796
-    fit = next(r for r in rows if r["setting"] == "default")
+    from meshrecon.evaluation.real import _Truths, fit_case, score_fit
+
+    case = next(c for c in read_cases(REAL) if c["name"] == "ukbb_ES_10mm")
+    vols = [read_labels(p) for p in case["inputs"]]
+    truths = _Truths()
+    fit = score_fit(fit_case(vols, case)[0], case, truths)
+    flat = score_fit(fit_case(vols, case, base="none")[0], case, truths)
+    assert fit["dice_3d"] >= flat["dice_3d"] - NO_HARM_TOLERANCE, (fit, flat)  # 0.9796 against 0.9805
+    assert fit["dice_3d"] > 0.9746, fit  # 0.9796
     assert abs(fit["cavity_error_pct"]) < 1.5, fit  # +0.53 % (was -1.2)
 
 
