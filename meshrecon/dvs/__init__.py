@@ -8,7 +8,8 @@ Dice), ``slicing`` (mesh cross-sections on image planes), ``rasterize`` (exact i
 """
 
 from .closest import ClosestPoints, closest_on_triangles, closest_points, scatter_barycentric
-from .dipoles import compiled_available, compiled_info, dipole_sum, dipole_sum_vjp
+from .compiled import compiled_available, compiled_info
+from .dipoles import dipole_sum, dipole_sum_vjp
 from .losses import LOSSES, bce_loss, dvs_loss, slice_dice_loss, soft_dice_loss
 from .occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, WindingNumber, sharpen
 from .rasterize import inside_mask, mesh_labels

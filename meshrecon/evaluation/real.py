@@ -27,6 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..dvs.sampling import is_stack
 from ..geometry import good_angle_ratio
 from ..io.volumes import read_labels
 from .metrics import label_surface, mesh_dice, surface_distances
@@ -121,12 +122,6 @@ def score_fit(r, case, truths: _Truths) -> dict:
             "shift_rms_mm": r.shifts["rms_mm"] if r.shifts else None}
 
 
-def _is_sparse_stack(volume) -> bool:
-    from ..dvs.sampling import is_stack
-
-    return is_stack(volume)
-
-
 def _shift_error(r, true: dict, stack_index: int, gauge: bool):
     """RMS (mm) of estimated minus true world shift over the stack's shifted slices (the mean and linear
     trend removed from both without a long-axis reference: a stack alone cannot show them)."""
@@ -178,7 +173,7 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
     yield from _ef_rows(cases, results, settings)
     for case in cases:
         vols = inputs[case["name"]]
-        stack = next((i for i, v in enumerate(vols) if _is_sparse_stack(v)), None)
+        stack = next((i for i, v in enumerate(vols) if is_stack(v)), None)
         if stack is None or not shift_rms:
             continue
         lax = len(vols) > 1

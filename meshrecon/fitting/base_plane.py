@@ -361,7 +361,9 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
         S = np.hstack([S, np.zeros((S.shape[0], 1))])
     A, C = S[S[:, 4] == 0], S[S[:, 4] == 1]
     tops = A[A[:, 5] == 0]
-    unseen = unseen_base(S) and pixel_count(S, volumes) == 0
+    pixels = pixel_count(S, volumes)
+    unseen = unseen_base(S) and pixels == 0
+    step = None
     if unseen:
         # the wall reaches the stack's last slice nearly all round: the base lies above it, somewhere in the
         # next step, at a tilt nothing shows: a plane square to the frame's axis at the censored tops' mean
@@ -369,13 +371,13 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
         # 0.0006-0.0032 Dice higher, the 5-slice phantom, whose base is square to its axis and stack tilted
         # 4 degrees, 0.004 lower.)
         used = C[C[:, 5] == 0]
-        h = float(np.mean(used[:, 2]))
+        h, step = float(np.mean(used[:, 2])), float(np.median(used[:, 3]))
         rms = float(np.sqrt(np.mean((used[:, 2] - h) ** 2)))  # how far the last slice is from square to the axis
-        coef = np.array([h + (UNSEEN_RISE - 0.5) * float(np.median(used[:, 3])), 0.0, 0.0])
+        coef = np.array([h + (UNSEEN_RISE - 0.5) * step, 0.0, 0.0])
     elif _enough(tops):  # the wall's ends in a slice lie on one level line: they do not make it enough
         used = A
         coef, rms = _plane_fit(A)
-    elif len(tops) >= 3 and _enough(S[S[:, 5] == 0]) and pixel_count(S, volumes) == 0:
+    elif len(tops) >= 3 and _enough(S[S[:, 5] == 0]) and pixels == 0:
         # censored: without the wall's ends (with them the plane pivots on the top slice's level line
         # and the midpoints of the sectors below flatten it: tilt errors 0-9.1 vs 1.1-6.8 degrees on the
         # realistic stacks)
@@ -387,9 +389,8 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
     h, alpha, beta = (float(c) for c in coef)
     normal = ez - alpha * ex - beta * ey
     return BasePlane(centre=frame.base_centre + h * ez, normal=normal / np.linalg.norm(normal),
-                     slopes=np.array([alpha, beta]), n_samples=len(used), pixel_samples=pixel_count(S, volumes),
-                     residual_mm=rms, tilt_range_deg=tilt_range(S), unseen=unseen,
-                     step_mm=float(np.median(used[:, 3])) if unseen else None)
+                     slopes=np.array([alpha, beta]), n_samples=len(used), pixel_samples=pixels,
+                     residual_mm=rms, tilt_range_deg=tilt_range(S), unseen=unseen, step_mm=step)
 
 
 def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:

@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from ..dvs.dipoles import compiled_available
+from ..dvs.compiled import compiled_available
 from ..dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from ..geometry import face_area_vectors
 from ..dvs.sampling import sample_labels

@@ -413,24 +413,20 @@ class Objective:
     """
 
     def __init__(self, shape, pose, terms, shifts=None, base=None):
-        self.shape, self.pose, self.shifts = shape, pose, shifts
-        self.base = base if pose is not None else None
-        self._setup([shape, self.base, pose, shifts], terms)
+        self._setup([shape, base if pose is not None else None, pose, shifts], terms)
 
     @classmethod
     def of_blocks(cls, blocks, terms) -> "Objective":
         """The objective of any blocks that declare ``name``, ``reads``, ``writes``, ``free``, ``size``,
         ``x0``, ``forward``, ``pullback`` and ``update`` (:mod:`meshrecon.fitting.blocks`)."""
         obj = cls.__new__(cls)
-        named = {b.name: b for b in blocks if b is not None}
-        obj.shape = named.get("modes", named.get("vertices"))
-        obj.pose, obj.shifts, obj.base = named.get("pose"), named.get("shifts"), named.get("base")
         obj._setup(blocks, terms)
         return obj
 
     def _setup(self, blocks, terms):
         self.terms = list(terms)
         self.blocks = chain_order(blocks)
+        self.named = {b.name: b for b in self.blocks}
         self.slices, k = {}, 0
         for b in self.blocks:
             if b.free:
@@ -445,6 +441,11 @@ class Objective:
             if self._varies[b.name]:
                 varying.add(b.writes)
         self.varying = frozenset(varying)
+
+    @property
+    def shifts(self):
+        """The slice-shift block, or None (what the cycle's shared shifts map across frames)."""
+        return self.named.get("shifts")
 
     def x0(self) -> np.ndarray:
         return np.concatenate([b.x0() for b in self.blocks if b.free] or [np.zeros(0)])

@@ -356,4 +356,4 @@ def test_blocks_run_in_the_order_their_declarations_give(template_small, pre):
     with pytest.raises(ValueError, match="reads 'Y', which no block writes"):
         chain_order([_Inflate()])
     with pytest.raises(ValueError, match="both produce"):
-        chain_order([ref.shape, ref.shape.__class__(pre.basis, np.zeros((pre.basis.n_modes, 3)), 9)])
+        chain_order([ref.named["modes"], ref.named["modes"].__class__(pre.basis, np.zeros((pre.basis.n_modes, 3)), 9)])
