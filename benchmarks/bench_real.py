@@ -16,17 +16,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
+
+from _timing import add_real_root
 
 from meshrecon.evaluation.real import run_real_benchmark
-
-ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "real")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--root", default=os.environ.get("MESHRECON_REAL", ROOT),
-                    help="folder with cases.json (default ../shared/real beside the checkout, or $MESHRECON_REAL)")
+    add_real_root(ap)
     ap.add_argument("--cases", nargs="+", default=None, help="case names (default: all)")
     ap.add_argument("--no-ablations", action="store_true", help="the defaults and --shifts none only")
     ap.add_argument("--shift-rms", nargs="*", type=float, default=[1.0, 2.0, 4.0])

@@ -7,7 +7,8 @@ Units are millimetres in scanner (world) coordinates at every public boundary.
 
 from importlib.metadata import PackageNotFoundError, version as _version
 
-from . import geometry, testing
+from . import biv, geometry, testing
+from .biv import BivResult, biv_template, fit_biv, fit_biv_cycle
 from .dvs import (
     FaceQuadrature,
     SampleSet,
@@ -87,6 +88,11 @@ except PackageNotFoundError:  # running from a source tree without installation
 
 __all__ = [
     "__version__",
+    "biv",
+    "BivResult",
+    "biv_template",
+    "fit_biv",
+    "fit_biv_cycle",
     "geometry",
     "testing",
     "GHDParams",

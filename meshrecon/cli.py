@@ -45,18 +45,31 @@ def _cmd_template(args) -> int:
     from .geometry.topology import mesh_report
 
     _check_out(args.out, "file", args.force)
-    t = lv_template(args.faces)
-    write_mesh(args.out, t.V, t.F, {"region": t.vertex_regions} if args.out.lower().endswith(".ply") else None,
-               force=args.force)
-    r = mesh_report(t.V, t.F)
+    if args.kind == "biv":
+        from .biv.template import biv_template
+
+        b = biv_template(args.faces, args.faces)
+        V, F, reg = b.mesh()
+        extra = {"lv_faces": b.lv.n_faces, "rv_faces": b.rv.n_faces,
+                 "rv_cavity_ml": round(mesh_report(b.rv.V, b.rv.F).signed_volume / 1000.0, 2)}
+        lv_r = mesh_report(b.lv.V, b.lv.F)
+    else:
+        t = lv_template(args.faces)
+        V, F, reg, extra, lv_r = t.V, t.F, t.vertex_regions, {}, None
+    write_mesh(args.out, V, F, {"region": reg} if args.out.lower().endswith(".ply") else None, force=args.force)
+    from .geometry import good_angle_ratio
+
+    r = lv_r or mesh_report(V, F)
     info = {
         "out": args.out,
-        "vertices": t.n_vertices,
-        "faces": t.n_faces,
-        "gar": round(t.good_angle_ratio(), 4),
-        "watertight": r.watertight,
+        "kind": args.kind,
+        "vertices": int(V.shape[0]),
+        "faces": int(F.shape[0]),
+        "gar": round(good_angle_ratio(V, F), 4),
+        "watertight": r.watertight and mesh_report(V, F).closed,
         "genus": r.genus,
         "myocardial_volume_ml": round(r.signed_volume / 1000.0, 2),
+        **extra,
     }
     if args.json:
         print(json.dumps(info))
@@ -99,19 +112,28 @@ def _print_summary(report, out, seconds, truth_dice=None):
     print(f"  time {seconds:.1f} s")
 
 
-def _run_fit(inputs, options, out, force, truth=None, render=False, corrected=False):
+def _run_fit(inputs, options, out, force, truth=None, render=False, corrected=False, biv=False):
     import time
 
-    from .fitting import fit_labels
     from .io.volumes import read_label_volumes
-    from .outputs.fit import write_fit_outputs
 
     t0 = time.perf_counter()
     _check_out(out, "folder", force)
     volumes = read_label_volumes(_nifti_inputs(inputs))
-    result = fit_labels(volumes, options)
+    if biv:
+        from .biv import fit_biv as fit
+    else:
+        from .fitting import fit_labels as fit
+    result = fit(volumes, options)
     for w in result.warnings:
         print(f"meshrecon: warning: {w}", file=sys.stderr)
+    if biv:
+        from .biv.outputs import write_biv_outputs
+
+        _print_biv_summary(write_biv_outputs(result, volumes, out, force=force), out, time.perf_counter() - t0)
+        return 0
+    from .outputs.fit import write_fit_outputs
+
     report = write_fit_outputs(result, volumes, out, force=force, render=render, corrected=corrected)
     truth_dice = None
     if truth is not None:
@@ -120,6 +142,18 @@ def _run_fit(inputs, options, out, force, truth=None, render=False, corrected=Fa
         truth_dice = mesh_dice(result.V, result.F, truth, options.myo)
     _print_summary(report, out, time.perf_counter() - t0, truth_dice)
     return 0
+
+
+def _print_biv_summary(rep: dict, out, seconds: float) -> None:
+    v, th = rep["volumes"], rep["thickness_mm"]
+    print(f"wrote {out}/ (mesh.ply, lv_myocardium.ply, lv_endo.ply, rv_endo.ply, epi.ply, report.json, params.npz, "
+          "overlay.png, report.html)")
+    print(f"  Dice on the labelled points: LV myocardium {rep['lv']['dice']['overall']:.3f}, RV cavity "
+          f"{rep['rv']['dice']:.3f}; GAR LV {rep['lv']['gar']:.3f}, RV {rep['rv']['mesh']['gar']:.3f}")
+    print(f"  LV cavity {v['lv_cavity_ml']:.1f} ml, LV myocardium {v['lv_myocardium_ml']:.1f} ml, RV cavity "
+          f"{v['rv_cavity_ml']:.1f} ml; septum {th['septum_median']:.1f} mm (median), RV free wall "
+          f"{th['rv_free_wall']:.1f} mm ({'fitted' if th['rv_free_wall_fitted'] else 'prior'})")
+    print(f"  time {seconds:.1f} s (LV {rep['seconds']['lv']:.1f} s, RV {rep['seconds']['rv']:.1f} s)")
 
 
 def _nifti_inputs(paths, option="INPUT"):
@@ -138,7 +172,7 @@ _OPTION_OF_FIELD = {"faces": "--faces", "modes": "--modes", "max_points": "--poi
                     "spacing_range_mm": "--spacing-range", "shift_sigma_mm": "--shift-sigma", "template": "--template",
                     "optimizer": "--optimizer", "occupancy": "--occupancy", "model": "--model", "shifts": "--shifts",
                     "base": "--base", "smoothness_weight": "--smoothness", "volume_band_pct": "--volume-band",
-                    "ed": "--ed", "es": "--es", "ed and es": "--ed and --es", "labels": "--myo, --cavity and --rv"}
+                    "ed": "--ed", "es": "--es", "ed and es": "--ed and --es", "labels": "--myo, --cavity and --rv", "rv_wall_mm": "--rv-wall"}
 
 
 def _named_for_the_command_line(exc):
@@ -159,15 +193,29 @@ def _fit_options(**kw):
         raise _named_for_the_command_line(exc) from None
 
 
+def _is_biv(args, rv, what: str) -> bool:
+    """Whether ``args`` ask for both ventricles (``--template biv``), with the labels that needs."""
+    biv = args.template == "biv"
+    if biv and rv is None:
+        raise ValueError(f"--template biv: the biventricular {what} needs the RV cavity's label value; give --rv V or "
+                         "a --preset")
+    if not biv and args.rv_myo is not None:
+        raise ValueError(f"--rv-myo: the RV myocardium is fitted by the biventricular {what}; add --template biv")
+    return biv
+
+
 def _cmd_fit(args) -> int:
     myo, cavity, rv = _labels(args)
-    options = _fit_options(myo=myo, cavity=cavity, rv=rv, template=args.template, faces=args.faces,
+    biv = _is_biv(args, rv, "fit")
+    options = _fit_options(myo=myo, cavity=cavity, rv=rv, rv_myo=args.rv_myo, rv_wall_mm=tuple(args.rv_wall),
+                           template="biv" if biv else args.template, faces=args.faces,
                            modes=args.modes, max_points=args.points, optimizer=args.optimizer,
                            occupancy=args.occupancy, seed=args.seed, allow_border=args.allow_border,
                            progress=not args.quiet, model=args.model, check=not args.skip_checks,
                            spacing_range_mm=tuple(args.spacing_range), shifts=args.shifts,
                            shift_sigma_mm=args.shift_sigma, shift_lax=args.shift_lax, base=args.base)
-    return _run_fit(args.inputs, options, args.out, args.force, render=args.render, corrected=args.write_corrected)
+    return _run_fit(args.inputs, options, args.out, args.force, render=args.render, corrected=args.write_corrected,
+                    biv=biv)
 
 
 def _cmd_cycle(args) -> int:
@@ -179,8 +227,9 @@ def _cmd_cycle(args) -> int:
 
     t0 = time.perf_counter()
     myo, cavity, rv = _labels(args)
-    options = _fit_options(myo=myo, cavity=cavity, rv=rv, faces=args.faces, modes=args.modes, seed=args.seed,
-                           shifts=args.shifts, check=not args.skip_checks)
+    options = _fit_options(myo=myo, cavity=cavity, rv=rv, rv_myo=args.rv_myo, faces=args.faces, modes=args.modes,
+                           seed=args.seed, shifts=args.shifts, check=not args.skip_checks)
+    biv = _is_biv(args, rv, "cycle")
     if not (np.isfinite(args.smoothness) and args.smoothness >= 0):
         raise ValueError(f"--smoothness: expected a weight >= 0 (0: no temporal smoothness), got {args.smoothness:g}")
     if args.volume_band is not None and not (np.isfinite(args.volume_band) and 0 < args.volume_band < 50):
@@ -207,17 +256,33 @@ def _cmd_cycle(args) -> int:
             if not w.startswith("shifts: no long-axis reference"):
                 print(f"meshrecon: warning: frame {frames[k]}: {w}", file=sys.stderr)
 
+    cycle_args = dict(frames=frames, ed=args.ed, es=args.es, time_step_ms=step, progress=progress, joint=not args.no_joint,
+                      periodic=args.periodic, smoothness_weight=args.smoothness, volume_band_pct=args.volume_band)
     try:
-        result = fit_cycle(views, options, frames=frames, ed=args.ed, es=args.es, time_step_ms=step,
-                           progress=progress, joint=not args.no_joint, periodic=args.periodic,
-                           smoothness_weight=args.smoothness, volume_band_pct=args.volume_band)
+        if biv:
+            from .biv.cycle import fit_biv_cycle
+            from .biv.outputs import write_biv_cycle_outputs
+
+            lv_progress = cycle_args.pop("progress")
+
+            def rv_progress(k, n, rv):
+                if not args.quiet:
+                    print(f"  RV frame {frames[k]} ({k + 1}/{n}): {sum(st['n_evals'] for st in rv.stages)} evaluations, "
+                          f"{rv.seconds:.1f} s", file=sys.stderr)
+
+            result = fit_biv_cycle(views, options, progress=rv_progress, lv_progress=lv_progress, **cycle_args)
+        else:
+            result = fit_cycle(views, options, **cycle_args)
     except ValueError as exc:
         raise _named_for_the_command_line(exc) from None
     if not args.quiet:
-        for note in result.notes:
+        for note in result.notes if not biv else result.lv.notes:
             if note.startswith("joint refinement"):
                 print(f"  {note}", file=sys.stderr)
-    rep = write_cycle_outputs(result, out, force=args.force, animation=not args.no_animation)
+    if biv:
+        rep = write_biv_cycle_outputs(result, out, force=args.force, animation=not args.no_animation)
+    else:
+        rep = write_cycle_outputs(result, out, force=args.force, animation=not args.no_animation)
     bad = [row for row in rep["frames"] if row["self_intersections"]]
     if bad:
         print(f"meshrecon cycle: warning: the fitted surface intersects itself in frame(s) "
@@ -228,6 +293,11 @@ def _cmd_cycle(args) -> int:
           + (", animation.gif" if not args.no_animation else "") + ")")
     print(f"  ED frame {rep['ed_frame']}, ES frame {rep['es_frame']}: EDV {rep['edv_ml']:.1f} ml, ESV {rep['esv_ml']:.1f} ml, "
           f"SV {rep['sv_ml']:.1f} ml, EF {rep['ef_pct']:.1f} %")
+    if biv:
+        r = rep["rv"]
+        print(f"  RV: RVEDV {r['rvedv_ml']:.1f} ml (frame {r['rv_ed_frame']}), RVESV {r['rvesv_ml']:.1f} ml (frame "
+              f"{r['rv_es_frame']}), RVSV {r['rvsv_ml']:.1f} ml, RVEF {r['rvef_pct']:.1f} %, free-wall GLS "
+              f"{r['rv_gls_pct']:.1f} %; frames/rv_*.ply, rv_cycle.npz")
     print(f"  peak GLS {rep['gls_pct']:.1f} %, peak GCS {rep['gcs_pct']:.1f} % (endocardial); myocardial volume varies "
           f"{rep['myocardium_ml_range_pct']:.1f} % over the cycle")
     print(f"  {rep['evaluations']} objective evaluations, time {time.perf_counter() - t0:.1f} s")
@@ -361,17 +431,24 @@ def _cmd_clinical(args) -> int:
     if os.path.realpath(args.ed) == os.path.realpath(args.es):
         raise ValueError(f"--ed and --es: both name {args.ed}; give the end-diastole and the end-systole fit")
     ed, es = (read_fit_folder(f, need_regions="clinical measures") for f in (args.ed, args.es))
-    if ed.F.shape != es.F.shape or not np.array_equal(ed.F, es.F):
+    if ed.is_biv != es.is_biv:
+        raise ValueError(f"{args.ed} and {args.es}: one is a biventricular fit and the other is not; give two fits "
+                         "of the same template")
+    (V_ed, F, reg), (V_es, F_es, _) = ed.part("lv"), es.part("lv")
+    if F.shape != F_es.shape or not np.array_equal(F, F_es):
         raise ValueError(f"{args.ed} and {args.es}: the two fits do not share the template connectivity")
-    if np.array_equal(ed.V, es.V):
+    if np.array_equal(V_ed, V_es):
         raise ValueError(f"{args.ed} and {args.es}: the two meshes are identical; give the end-diastole and the "
                          "end-systole fit")
-    reg = ed.regions
     frames = tv = None
     tpl = ed.template()
-    if tpl is not None and tpl.F.shape == ed.F.shape and np.array_equal(tpl.F, ed.F):
+    if tpl is not None and tpl.F.shape == F.shape and np.array_equal(tpl.F, F):
         frames, tv = tpl.frames, tpl.V
-    out = clinical_measures(ed.V, es.V, ed.F, reg, frames, tv)
+    out = clinical_measures(V_ed, V_es, F, reg, frames, tv)
+    if ed.is_biv:
+        from .biv.function import rv_clinical
+
+        out.update(rv_clinical(ed, es))
     if frames is None:
         out["strain_unavailable"] = "the fits do not record a canonical template, whose frames give the directions"
     if args.csv:
@@ -518,8 +595,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"meshrecon {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    t = sub.add_parser("template", help="write the canonical LV myocardium template mesh")
-    t.add_argument("--faces", type=int, default=4000, help=f"approximate face count ({MIN_FACES}..{MAX_FACES}; default 4000)")
+    t = sub.add_parser("template", help="write the canonical LV myocardium (or biventricular) template mesh")
+    t.add_argument("--kind", choices=("lv", "biv"), default="lv",
+                   help="lv: the LV myocardium (default); biv: the LV myocardium and the closed RV cavity beside it "
+                        "(per-vertex regions 0-5 in a .ply)")
+    t.add_argument("--faces", type=int, default=4000,
+                   help=f"approximate face count ({MIN_FACES}..{MAX_FACES}; default 4000; with --kind biv, of each "
+                        "of the two surfaces, up to 8000)")
     t.add_argument("--out", required=True, help="output mesh file (.ply keeps vertex regions; .obj, .off, .stl)")
     t.add_argument("--force", action="store_true", help="overwrite an existing output file")
     t.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -531,7 +613,15 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--cavity", type=int, help="LV cavity label value (orientation and volumes)")
     f.add_argument("--rv", type=int, help="right-ventricle label value (septal orientation)")
     f.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
-    f.add_argument("--template", default="lv", help="'lv' (canonical, default) or a mesh file (.ply .obj .off .stl)")
+    f.add_argument("--rv-myo", type=int, metavar="V",
+                   help="--template biv: the RV myocardium's label value, when the labels show the RV free wall (its "
+                        "thickness is then fitted within --rv-wall)")
+    f.add_argument("--rv-wall", nargs=2, type=float, default=[3.0, 4.0], metavar=("LO", "HI"),
+                   help="--template biv: the plausible band of the RV free wall's thickness in mm, a constraint of its fit "
+                        "(MMA) with --rv-myo, its centre the thickness without (default 3 4)")
+    f.add_argument("--template", default="lv",
+                   help="'lv' (canonical, default), 'biv' (the LV and the RV cavity: needs the RV label, --rv or a "
+                        "--preset; writes mesh.ply, lv_endo.ply, rv_endo.ply, epi.ply) or a mesh file (.ply .obj .off .stl)")
     f.add_argument("--faces", type=int, default=None,
                    help="face count of the canonical template (default: 2000, 4000 with --occupancy vertex)")
     f.add_argument("--modes", type=int, default=None,
@@ -581,6 +671,11 @@ def build_parser() -> argparse.ArgumentParser:
     cy.add_argument("--es", type=int, help="end-systole frame (default: the smallest fitted cavity)")
     cy.add_argument("--faces", type=int, default=None,
                     help="face count of the canonical template (default: 2000, 4000 with --occupancy vertex)")
+    cy.add_argument("--template", choices=("lv", "biv"), default="lv",
+                    help="lv: the LV myocardium (default); biv: also the RV cavity in every frame (needs the RV label: "
+                         "--rv or a --preset): RV volume curve, RVEDV, RVESV, RVEF, RV free-wall GLS")
+    cy.add_argument("--rv-myo", type=int, metavar="V",
+                    help="--template biv: the RV myocardium's label value (the free wall's thickness is fitted, every frame)")
     cy.add_argument("--modes", type=int, default=None,
                     help="GHD modes (default: from the inputs, 49 for planes, 81 for a dense volume)")
     cy.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
@@ -645,7 +740,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True, help="mc: mesh file; coord: output folder")
     b.set_defaults(func=_cmd_baseline)
 
-    c = sub.add_parser("clinical", help="EDV, ESV, EF, mass and global strains from an ED and an ES fit")
+    c = sub.add_parser("clinical", help="EDV, ESV, EF, mass and global strains from an ED and an ES fit (of "
+                                        "biventricular fits also RVEDV, RVESV, RVSV, RVEF and RV free-wall GLS)")
     c.add_argument("--ed", required=True, help="output folder of the end-diastole fit")
     c.add_argument("--es", required=True, help="output folder of the end-systole fit")
     c.add_argument("--csv", help="also write one CSV row here")

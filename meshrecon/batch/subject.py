@@ -26,7 +26,7 @@ __all__ = ["SUMMARY_COLUMNS", "RESERVED_NAMES", "process_subject", "completed_ro
            "temporaries", "output_checksums"]
 
 SUMMARY_COLUMNS = ("subject", "status", "reason", "edv_ml", "esv_ml", "sv_ml", "ef_pct", "lv_mass_g", "gls_pct",
-                   "gcs_pct", "dice_ed", "dice_es", "gar", "seconds")
+                   "gcs_pct", "rvedv_ml", "rvesv_ml", "rvef_pct", "dice_ed", "dice_es", "gar", "seconds")
 DONE = "done.json"
 #: What a batch writes in its output folder itself: no subject may be called so (any case).
 RESERVED_NAMES = ("summary.csv", "summary.parquet", "summary.png", "index.html", "plotly.min.js")
@@ -174,30 +174,48 @@ def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
     tmp = tempfile.mkdtemp(prefix=f".{subject}.", suffix=TEMP_SUFFIX, dir=out_dir)
     try:
         options = FitOptions(**subject_options(row))
+        biv = options.template == "biv"  # the options column's {"template": "biv"}: both ventricles
         fits, dice = {}, {}
         for phase in ("ed", "es"):
             files = subject_files(row, phase)
             if not files:
                 raise ValueError(f"no {phase.upper()} label files")
             vols = read_label_volumes(files)
-            r = fit_labels(vols, options)
-            rep = write_fit_outputs(r, vols, os.path.join(tmp, phase), page="../../" + PLOTLY_FILE,
-                                    page_title=f"meshrecon fit: {subject} {phase.upper()}")
-            if not rep["converged"]:
-                raise RuntimeError(f"{phase.upper()} fit did not converge (optimizer code {rep['optimizer_code']})")
-            fits[phase], dice[phase] = (r, rep), rep["dice"]["overall"]
+            title = f"meshrecon fit: {subject} {phase.upper()}"
+            if biv:
+                from ..biv import fit_biv, write_biv_outputs
+
+                r = fit_biv(vols, options)
+                rep = write_biv_outputs(r, vols, os.path.join(tmp, phase), page="../../" + PLOTLY_FILE,
+                                        page_title=title)
+                lv, lv_rep = r.lv, rep["lv"]
+            else:
+                r = lv = fit_labels(vols, options)
+                rep = lv_rep = write_fit_outputs(r, vols, os.path.join(tmp, phase), page="../../" + PLOTLY_FILE,
+                                                 page_title=title)
+            if not lv_rep["converged"]:
+                raise RuntimeError(f"{phase.upper()} fit did not converge (optimizer code {lv_rep['optimizer_code']})")
+            fits[phase], dice[phase] = (r, lv_rep), lv_rep["dice"]["overall"]
             if phase == "ed":  # the batch index's picture of the subject
                 with open(os.path.join(tmp, "thumb.png"), "wb") as fh:
-                    fh.write(thumbnail(r.V, r.F, vols))
+                    fh.write(thumbnail(lv.V, lv.F, vols))
         (ed, rep_ed), (es, _) = fits["ed"], fits["es"]
+        rv = {}
+        if biv:
+            from ..biv.function import rv_function
+
+            rv = rv_function([(ed.rv.V, ed.rv.F), (es.rv.V, es.rv.F)], ed.template.rv, ed=0, es=1)
+            rv = {k: rv[k] for k in ("rvedv_ml", "rvesv_ml", "rvsv_ml", "rvef_pct", "rv_gls_pct")}
+            ed, es = ed.lv, es.lv
         t = ed.template
         frames = (t.frames, t.V) if t.frames is not None else (None, None)
-        m = clinical_measures(ed.V, es.V, t.F, t.vertex_regions, *frames)
+        m = {**clinical_measures(ed.V, es.V, t.F, t.vertex_regions, *frames), **rv}
         with open(os.path.join(tmp, "clinical.json"), "w", encoding="utf-8") as fh:
             json.dump(m, fh, indent=2)
         summary = {"subject": subject, "status": "ok", "reason": "", "edv_ml": m["edv_ml"], "esv_ml": m["esv_ml"],
                    "sv_ml": m["sv_ml"], "ef_pct": m["ef_pct"], "lv_mass_g": m["lv_mass_ed_g"],
-                   "gls_pct": m.get("gls_pct"), "gcs_pct": m.get("gcs_pct"), "dice_ed": dice["ed"],
+                   "gls_pct": m.get("gls_pct"), "gcs_pct": m.get("gcs_pct"), "rvedv_ml": m.get("rvedv_ml"),
+                   "rvesv_ml": m.get("rvesv_ml"), "rvef_pct": m.get("rvef_pct"), "dice_ed": dice["ed"],
                    "dice_es": dice["es"], "gar": rep_ed["gar"], "seconds": round(time.perf_counter() - t0, 2),
                    "meshrecon": __version__, "numpy": np.__version__}
         summary = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in summary.items()}

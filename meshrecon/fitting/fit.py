@@ -133,6 +133,9 @@ def _same_template(template: Template, options: FitOptions) -> bool:
 
 
 def _template(options: FitOptions) -> Template:
+    if options.template == "biv":
+        raise ValueError("template: 'biv' is the biventricular fit, two surfaces: meshrecon.biv.fit_biv (CLI: fit "
+                         "--template biv); fit_labels fits one template surface ('lv' or a mesh file)")
     if options.template == "lv":
         return lv_template(options.faces)
     return load_template(options.template)

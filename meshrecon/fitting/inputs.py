@@ -31,7 +31,7 @@ def check_inputs(volumes, options: FitOptions) -> list:
         for v in volumes:
             check_spacing(v, options.spacing_range_mm)
     present = [set(v.values.tolist()) for v in volumes]
-    for name, val in (("myo", options.myo), ("cavity", options.cavity), ("rv", options.rv)):
+    for name, val in (("myo", options.myo), ("cavity", options.cavity), ("rv", options.rv), ("rv-myo", options.rv_myo)):
         if val is not None and not any(val in p for p in present):
             found = "; ".join(f"{v.name}: {label_values_text(sorted(p))}" for v, p in zip(volumes, present))
             raise ValueError(f"--{name}: label value {val} not present in any input; values found: {found}")

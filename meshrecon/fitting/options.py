@@ -72,11 +72,18 @@ class FitOptions:
 
     ``faces``, ``modes`` and ``max_points`` None (the default): chosen from the inputs and the
     occupancy (:mod:`meshrecon.fitting.capacity`; the report's ``capacity`` says what and why).
+
+    The biventricular fit (``template="biv"``, :func:`meshrecon.biv.fit_biv`) reads ``rv`` (the RV
+    cavity's label), ``rv_myo`` (the RV myocardium's, when the labels have one: the free wall's
+    thickness is then fitted) and ``rv_wall_mm`` (the plausible band of that thickness, mm; its
+    centre is the thickness where no label shows the wall).
     """
 
     myo: int
     cavity: int | None = None
     rv: int | None = None
+    rv_myo: int | None = None
+    rv_wall_mm: tuple = (3.0, 4.0)
     template: str = "lv"
     faces: int | None = None
     modes: int | None = None
@@ -128,7 +135,7 @@ class FitOptions:
         as_positive_float(self.quality_weight, "quality_weight", allow_zero=True)
         as_positive_float(self.cavity_weight, "cavity_weight", allow_zero=True)
         as_positive_float(self.margin_mm, "margin_mm", allow_zero=True)
-        for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv")):
+        for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv"), (self.rv_myo, "rv_myo")):
             if v is not None and (isinstance(v, bool) or not float(v).is_integer()):
                 raise TypeError(f"{name}: expected an integer label value, got {v!r}")
         if self.myocardial_volume_ml is not None:
@@ -141,9 +148,14 @@ class FitOptions:
         lo, hi = self.spacing_range_mm
         if not 0 < float(lo) < float(hi):
             raise ValueError(f"spacing_range_mm: expected 0 < low < high (mm), got {self.spacing_range_mm}")
-        vals = [v for v in (self.myo, self.cavity, self.rv) if v is not None]
+        vals = [v for v in (self.myo, self.cavity, self.rv, self.rv_myo) if v is not None]
         if len(set(vals)) != len(vals):
-            raise ValueError(f"labels: myo, cavity and rv must differ, got {self.myo}, {self.cavity}, {self.rv}")
+            raise ValueError(f"labels: myo, cavity, rv and rv_myo must differ, got {self.myo}, {self.cavity}, {self.rv}, "
+                             f"{self.rv_myo}")
+        lo, hi = (float(v) for v in self.rv_wall_mm)
+        if not 0 < lo <= hi <= 15:
+            raise ValueError(f"rv_wall_mm: expected a band 0 < low <= high <= 15 (mm) of the RV free wall's thickness, "
+                             f"got {self.rv_wall_mm}")
 
 
 def options_dict(o: FitOptions) -> dict:

@@ -71,6 +71,14 @@ class FitResult:
         per = {name: hard_dice(inside[s.source_ids == i], y[s.source_ids == i]) for i, name in enumerate(s.sources)}
         return {"overall": hard_dice(inside, y), "per_input": per}
 
+    def slice_shifts(self) -> dict:
+        """``{(input index, slice index): world shift (3,)}`` of the shifted slices (empty if none):
+        where each slice's content really was is its header's position plus its shift."""
+        if self.shifts is None:
+            return {}
+        return {(i, k): np.asarray(row["shift_world_mm"], float)
+                for (i, _, k), row in zip(self.samples.slices, self.shifts["slices"]) if row["shifted"]}
+
     def report(self) -> dict:
         """Everything a reader needs to trust (or distrust) the fit (:func:`meshrecon.outputs.fit_report`)."""
         from ..outputs.fit import fit_report

@@ -39,6 +39,7 @@ __all__ = [
     "cavity_mesh",
     "CavityPre",
     "cavity_precompute",
+    "closed_region_precompute",
     "spheroid_cap_volume",
     "template_from_recipe",
     "MIN_FACES",
@@ -437,22 +438,32 @@ class CavityPre:
 
 def cavity_precompute(template: Template) -> CavityPre:
     """The endocardial map, basal ring and cap of a template's cavity (validated once)."""
+    return closed_region_precompute(template, REGION_ENDO, flip=True)
+
+
+def closed_region_precompute(template: Template, region: int, flip: bool = False) -> CavityPre:
+    """One region of a template (e.g. the epicardium) closed by a fan over its basal ring.
+
+    ``flip``: reverse the region's faces (the endocardium faces the myocardium; its cavity
+    faces out of the blood pool). The fan is oriented consistently with the region's faces.
+    """
     import igl
 
+    what = REGION_NAMES.get(region, f"region {region}")
     if template.face_regions is None:
-        raise ValueError(f"template {template.name!r}: has no face regions; the cavity needs the endocardium")
-    endo = template.F[template.face_regions == REGION_ENDO]
-    used = np.unique(endo)
+        raise ValueError(f"template {template.name!r}: has no face regions; closing the {what} needs them")
+    part = template.F[template.face_regions == region]
+    used = np.unique(part)
     remap = np.full(template.n_vertices, -1, dtype=np.int64)
     remap[used] = np.arange(used.size)
-    Fe = remap[endo][:, ::-1]
-    loop = np.asarray(igl.boundary_loop(np.ascontiguousarray(Fe)), dtype=np.int64)
+    Fe = remap[part][:, ::-1] if flip else remap[part]
+    loop = np.asarray(igl.boundary_loop(np.ascontiguousarray(Fe)), dtype=np.int64) if part.size else np.zeros(0, int)
     if loop.size < 3:
-        raise ValueError(f"template {template.name!r}: the endocardium has no basal boundary loop")
+        raise ValueError(f"template {template.name!r}: the {what} has no basal boundary loop")
     c = used.size
     fan = np.stack([loop, np.roll(loop, -1), np.full(loop.size, c)], axis=1)
-    # orient the fan consistently with the flipped endocardium: a boundary edge (a, b) of
-    # Fe must appear as (b, a) in the cap
+    # orient the fan consistently with the region's faces: a boundary edge (a, b) of Fe must
+    # appear as (b, a) in the cap
     edges = {(int(x), int(y)) for f in Fe for x, y in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0]))}
     if (int(fan[0, 0]), int(fan[0, 1])) in edges:
         fan = fan[:, [1, 0, 2]]

@@ -23,17 +23,23 @@ import numpy as np
 from ..io.atomic import json_safe, output_folder, write_report
 from ..io.meshes import write_mesh
 
-__all__ = ["write_cycle_outputs", "curves_table", "curves_plot", "cycle_animation"]
+__all__ = ["write_cycle_outputs", "curves_table", "curves_plot", "cycle_animation", "CURVE_COLUMNS", "RV_CURVE_COLUMNS"]
 
 CURVE_COLUMNS = ("frame", "time_ms", "cavity_ml", "myocardium_ml", "gls_endo_pct", "gcs_endo_pct", "gls_mid_pct",
                  "gcs_mid_pct", "dice", "evaluations", "seconds")
 
 
+#: The RV's curves, in a biventricular cycle's report (:class:`meshrecon.biv.cycle.BivCycleResult`).
+RV_CURVE_COLUMNS = ("rv_ml", "rv_gls_pct")
+
+
 def curves_table(report: dict):
-    """The per-frame curves of a cycle report as a pandas DataFrame (the ``curves.csv`` columns)."""
+    """The per-frame curves of a cycle report as a pandas DataFrame (the ``curves.csv`` columns, and the
+    RV's of a biventricular cycle)."""
     import pandas as pd
 
-    return pd.DataFrame([{k: row.get(k) for k in CURVE_COLUMNS} for row in report["frames"]], columns=CURVE_COLUMNS)
+    cols = CURVE_COLUMNS + (RV_CURVE_COLUMNS if "rv" in report else ())
+    return pd.DataFrame([{k: row.get(k) for k in cols} for row in report["frames"]], columns=cols)
 
 
 def curves_plot(report: dict, path, dpi: int = 90) -> str:
@@ -47,6 +53,8 @@ def curves_plot(report: dict, path, dpi: int = 90) -> str:
     fig, (a, b) = plt.subplots(1, 2, figsize=(9.5, 3.4))
     a.plot(x, [r["cavity_ml"] for r in rows], "o-", ms=3, label="cavity")
     a.plot(x, [r["myocardium_ml"] for r in rows], "s-", ms=3, label="myocardium")
+    if "rv" in report:
+        a.plot(x, [r["rv_ml"] for r in rows], "^-", ms=3, label=f"RV cavity (RVEF {report['rv']['rvef_pct']:.1f} %)")
     for name, style in (("ed", "--"), ("es", ":")):
         f = report[f"{name}_frame"]
         xe = next(xx for xx, r in zip(x, rows) if r["frame"] == f)
@@ -107,13 +115,18 @@ def cycle_animation(vertices, F, path, fps: float = 10.0, dpi: int = 60, titles=
     return path
 
 
-def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = True) -> dict:
+def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = True, report: dict | None = None,
+                        extra=None) -> dict:
     """Write a :class:`~meshrecon.cycle.CycleResult` to ``out_dir`` (see the module notes).
+
+    ``report``: the report to write (default ``result.report()``; a biventricular cycle's adds the
+    RV); ``extra(folder, report)``: writes more files into the folder before the report is written
+    (and names them in ``report["outputs"]``).
 
     Returns the report (as written).
     """
     with output_folder(out_dir, force) as tmp:
-        report = json_safe(result.report())
+        report = json_safe(result.report() if report is None else report)
         t = result.results[0].template
         attrs = {"region": t.vertex_regions} if t.vertex_regions is not None else None
         os.mkdir(os.path.join(tmp, "frames"))
@@ -142,6 +155,8 @@ def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = 
                             titles=[f"frame {f}" + (" (ED)" if f == report["ed_frame"] else " (ES)"
                                                     if f == report["es_frame"] else "") for f in result.frames])
             report["outputs"]["animation"] = "animation.gif"
+        if extra is not None:
+            extra(tmp, report)
         report["outputs"]["page"] = "report.html"
         write_report(os.path.join(tmp, "report.json"), report)
         from ..report import write_cycle_page

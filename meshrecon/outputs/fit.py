@@ -17,14 +17,6 @@ from ..io.meshes import write_mesh
 __all__ = ["write_fit_outputs", "fit_report"]
 
 
-def _slice_shifts(result) -> dict:
-    """``{(input index, slice index): world shift (3,)}`` of a fit's shifted slices (empty if none)."""
-    if result.shifts is None:
-        return {}
-    return {(i, k): np.asarray(row["shift_world_mm"], float)
-            for (i, _, k), row in zip(result.samples.slices, result.shifts["slices"]) if row["shifted"]}
-
-
 def _write_corrected(volumes, shifts: dict, folder: str) -> list:
     """Each input with its slices moved back by their shifts (nearest neighbour), as NIfTI in ``folder``."""
     from ..fitting.misregistration import shift_slices
@@ -134,7 +126,7 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
             template=t.name, faces=t.n_faces, model=result.options.model,
             template_recipe=json.dumps(t.recipe) if t.recipe is not None else "",
         )
-        shifts = _slice_shifts(result)
+        shifts = result.slice_shifts()
         if overlay:
             from ..viz.overlay import slice_overlay
 

@@ -124,8 +124,11 @@ def _convergence_traces(stages) -> list:
 
 
 def write_fit_page(folder: str, volumes=None, plotly_js: str = "inline", name: str = "report.html",
-                   title: str | None = None) -> str:
+                   title: str | None = None, report: dict | None = None) -> str:
     """``report.html`` of a fit folder (``report.json``, ``mesh.ply``).
+
+    ``report``: the fit's report (default: the folder's ``report.json``; a biventricular fit gives its
+    LV's, with ``rv``: the RV cavity's ``cavity_ml`` and ``dice``).
 
     The overlays (every input slice cropped to the heart, a scale bar, before/after the slice shifts),
     the 3-D mesh, Dice per input and per slice, volumes, quality, the stages and their convergence,
@@ -134,7 +137,7 @@ def write_fit_page(folder: str, volumes=None, plotly_js: str = "inline", name: s
     from ..evaluation.metrics import slice_dices
     from ..io.meshes import read_mesh
 
-    report = _read_json(os.path.join(folder, "report.json"))
+    report = _read_json(os.path.join(folder, "report.json")) if report is None else report
     mesh = read_mesh(os.path.join(folder, "mesh.ply"))
     notes = []
     if volumes is None:

@@ -84,8 +84,9 @@ def test_run_failures_become_rows_and_rerun_reuses(cohort, capsys):
     cap = capsys.readouterr()
     assert "Dask dashboard at http://" in cap.out and "2 of 4 subjects ok (4 computed, 0 already done)" in cap.out
     t = pd.read_csv(out / "summary.csv")
-    cols = "subject,status,reason,edv_ml,esv_ml,sv_ml,ef_pct,lv_mass_g,gls_pct,gcs_pct,dice_ed,dice_es,gar,seconds"
-    assert list(t.columns[:14]) == cols.split(",")
+    cols = ("subject,status,reason,edv_ml,esv_ml,sv_ml,ef_pct,lv_mass_g,gls_pct,gcs_pct,rvedv_ml,rvesv_ml,rvef_pct,dice_ed,"
+            "dice_es,gar,seconds")
+    assert list(t.columns[:17]) == cols.split(",")
     assert list(t["status"]) == ["ok", "ok", "failed", "failed"]
     assert "seg_sa_ES.nii.gz: not a readable NIfTI file" in t["reason"][2]
     assert "label value 2 not present" in t["reason"][3]
