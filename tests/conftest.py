@@ -99,3 +99,31 @@ def lv_label_volumes(template, sax_spacing=(1.5, 1.5, 8.0), n_sax=11, with_lax=T
 @pytest.fixture(scope="session")
 def lv_phantom(template_small):
     return lv_label_volumes(template_small)
+
+
+# --- both ventricles: the biventricular phantom's fit, made once per session (it takes seconds) ---
+
+
+@pytest.fixture(scope="session")
+def biv_ed():
+    from meshrecon.biv.phantom import biv_phantom
+
+    return biv_phantom()
+
+
+@pytest.fixture(scope="session")
+def biv_options():
+    from meshrecon.fitting import FitOptions
+
+    return FitOptions(myo=2, cavity=1, rv=3, template="biv", progress=False)
+
+
+@pytest.fixture(scope="session")
+def biv_fit_ed(biv_ed, biv_options):
+    """``(result, volumes)``: both ventricles fitted to the phantom's 10 mm stack and 4ch and 2ch planes."""
+    from meshrecon.biv import fit_biv
+
+    from _biv import phantom_inputs
+
+    vols = phantom_inputs(biv_ed)
+    return fit_biv(vols, biv_options), vols

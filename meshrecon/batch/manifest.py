@@ -20,10 +20,12 @@ import os
 
 from ..fitting.options import PRESETS, FitOptions
 
-__all__ = ["MANIFEST_COLUMNS", "read_manifest", "write_manifest", "subject_options", "subject_files"]
+__all__ = ["MANIFEST_COLUMNS", "RESERVED_NAMES", "read_manifest", "write_manifest", "subject_options", "subject_files"]
 
 MANIFEST_COLUMNS = ("subject", "ed_sax", "es_sax", "ed_lax", "es_lax", "sax_4d", "preset", "myo", "cavity", "rv",
                     "options")
+#: What a batch writes in its output folder itself: no subject may be called so (any case).
+RESERVED_NAMES = ("summary.csv", "summary.parquet", "summary.png", "index.html", "plotly.min.js")
 _FIT_FIELDS = set(FitOptions.__dataclass_fields__) - {"myo", "cavity", "rv", "progress", "stages"}
 
 
@@ -70,8 +72,6 @@ def read_manifest(manifest):
     dup = df["subject"][df["subject"].duplicated()].tolist()
     if dup:
         raise ValueError(f"manifest: subject(s) listed twice (after removing surrounding spaces): {sorted(set(dup))}")
-    from .subject import RESERVED_NAMES
-
     for _, row in df.iterrows():
         s = row["subject"]
         if not s or s.startswith(".") or os.sep in s or (os.altsep and os.altsep in s):

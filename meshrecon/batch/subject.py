@@ -22,14 +22,12 @@ import time
 
 import numpy as np
 
-__all__ = ["SUMMARY_COLUMNS", "RESERVED_NAMES", "process_subject", "completed_row", "row_signature",
+__all__ = ["SUMMARY_COLUMNS", "process_subject", "completed_row", "row_signature",
            "temporaries", "output_checksums"]
 
 SUMMARY_COLUMNS = ("subject", "status", "reason", "edv_ml", "esv_ml", "sv_ml", "ef_pct", "lv_mass_g", "gls_pct",
                    "gcs_pct", "rvedv_ml", "rvesv_ml", "rvef_pct", "dice_ed", "dice_es", "gar", "seconds")
 DONE = "done.json"
-#: What a batch writes in its output folder itself: no subject may be called so (any case).
-RESERVED_NAMES = ("summary.csv", "summary.parquet", "summary.png", "index.html", "plotly.min.js")
 TEMP_SUFFIX = ".meshrecon-tmp"
 _TEMP = re.compile(r"^\.(?P<subject>.+)\.[a-z0-9_]{8}" + re.escape(TEMP_SUFFIX) + r"(\.old)?$")
 #: One thread per worker for every library that would start its own: meshrecon's kernels,
@@ -183,7 +181,8 @@ def _process_subject(row: dict, out_dir: str, mode: str) -> dict:
             vols = read_label_volumes(files)
             title = f"meshrecon fit: {subject} {phase.upper()}"
             if biv:
-                from ..biv import fit_biv, write_biv_outputs
+                from ..biv import fit_biv
+                from ..outputs.biv import write_biv_outputs
 
                 r = fit_biv(vols, options)
                 rep = write_biv_outputs(r, vols, os.path.join(tmp, phase), page="../../" + PLOTLY_FILE,

@@ -126,7 +126,7 @@ class BivResult:
         return self.rv.wall.thickness if self.rv.wall is not None else self.rv_wall_mm
 
     def report(self) -> dict:
-        from .outputs import biv_report
+        from ..outputs.biv import biv_report
 
         return biv_report(self)
 

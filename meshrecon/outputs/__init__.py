@@ -3,8 +3,10 @@
 :mod:`meshrecon.io.atomic`."""
 
 from .base import base_summary
+from .biv import biv_report, write_biv_cycle_outputs, write_biv_outputs
 from .cycle import write_cycle_outputs
 from .fit import fit_report, write_fit_outputs
 from .folder import FitFolder, read_fit_folder
 
-__all__ = ["base_summary", "fit_report", "write_fit_outputs", "write_cycle_outputs", "FitFolder", "read_fit_folder"]
+__all__ = ["base_summary", "fit_report", "write_fit_outputs", "write_cycle_outputs", "biv_report", "write_biv_outputs",
+           "write_biv_cycle_outputs", "FitFolder", "read_fit_folder"]

@@ -1,4 +1,4 @@
-"""What a biventricular fit writes: the surfaces (PLY, world mm), its report and parameters."""
+"""What a biventricular fit or cycle writes: the surfaces (PLY, world mm), its report and parameters."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 
 from ..io.atomic import json_safe, output_folder, write_report
 from ..io.meshes import write_mesh
-from .surfaces import MYOCARDIUM_DENSITY_G_ML, biv_surfaces, septal_thickness
-from .template import BIV_REGION_NAMES
+from ..biv.surfaces import MYOCARDIUM_DENSITY_G_ML, biv_surfaces, septal_thickness
+from ..biv.template import BIV_REGION_NAMES
 
 __all__ = ["biv_report", "write_biv_outputs", "write_biv_cycle_outputs", "BIV_FILES"]
 
@@ -37,7 +37,7 @@ def _wall_summary(result) -> dict:
                                      "RV's epicardium is its endocardium moved out by it"}
     from ..dvs.losses import hard_dice
     from ..dvs.rasterize import inside_mask
-    from .wall import wall_surface
+    from ..biv.wall import wall_surface
 
     t = w.thickness[w.weights > 0.5]
     s = w.samples
@@ -146,7 +146,7 @@ def write_biv_cycle_outputs(result, out_dir, force: bool = False, animation: boo
 
     Returns the report (as written).
     """
-    from ..outputs.cycle import write_cycle_outputs
+    from .cycle import write_cycle_outputs
 
     t = result.template
 

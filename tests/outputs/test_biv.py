@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from meshrecon.biv.outputs import BIV_FILES, write_biv_outputs
+from meshrecon.outputs.biv import BIV_FILES, write_biv_outputs
 from meshrecon.biv.template import REGION_RV_SEPTUM
 from meshrecon.geometry import enclosed_volume
 from meshrecon.geometry.topology import mesh_report

@@ -1,5 +1,5 @@
-"""Both ventricles on the real patient (the shipped ``data_samples/real`` end-diastole, its 6 + 5 planes), scored
-by the benchmark script against biv-me's RV endocardium and the dense labels."""
+"""The biventricular benchmark (:mod:`meshrecon.evaluation.biv`, ``benchmarks/bench_biv.py``) on the real patient: the
+shipped ``data_samples/real`` end-diastole, its 6 + 5 planes, against biv-me's RV endocardium and the dense labels."""
 
 import json
 import os
