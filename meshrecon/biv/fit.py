@@ -36,13 +36,14 @@ from ..fitting.objective import AngleQualityTerm, DataTerm, ModePriorTerm, Objec
 from ..fitting.optimize import Constraint, minimize
 from ..fitting.options import FTOL_REL, FitOptions, Stage
 from ..fitting.result import FitResult
-from ..lv.template import REGION_EPI, closed_region_precompute
 from .template import RV_MIN_FACES, BivTemplate, biv_template
+from .surfaces import lv_outer_surface
 from .terms import SEPARATION_WEIGHT, SeparationTerm
 from .wall import RVWallBlock, WallBandConstraint, WallDataTerm, free_wall_weights, thickness_fields
 
-__all__ = ["RV_WALL_MM", "RV_FACES", "RV_POINTS", "RV_QUALITY", "RV_MARGIN_MM", "RVFit", "BivResult", "fit_biv", "fit_rv",
-           "rv_basis", "rv_samples", "fit_rv_wall", "wall_objective", "WallFit", "WALL_STAGES", "rv_faces_for", "rv_stage_objective", "lv_outer_surface"]
+__all__ = ["RV_WALL_MM", "RV_FACES", "RV_POINTS", "RV_QUALITY", "RV_MARGIN_MM", "RVFit", "BivResult", "fit_biv",
+           "fit_rv", "rv_basis", "rv_samples", "fit_rv_wall", "wall_objective", "WallFit", "WALL_STAGES", "rv_faces_for",
+           "rv_stage_objective"]
 
 #: The RV free wall's thickness (mm) where no label shows it: the centre of the default band of
 #: ``FitOptions.rv_wall_mm`` (3-4 mm, a typical adult's).
@@ -131,12 +132,6 @@ class BivResult:
         return biv_report(self)
 
 
-def lv_outer_surface(lv: FitResult):
-    """The LV's closed outer surface (epicardium and the cap over its basal ring), world mm: ``V, F``."""
-    pre = closed_region_precompute(lv.template, REGION_EPI)
-    return pre.vertices(lv.V), pre.faces
-
-
 def rv_samples(volumes, lv: FitResult, rv_label: int, margin_mm: float = RV_MARGIN_MM):
     """The sample points of a label (the RV cavity's), moved by the slice shifts the LV fit ``lv``
     estimated (same images, same misregistration): each slice's points go to where its content really was."""
@@ -151,8 +146,10 @@ def rv_samples(volumes, lv: FitResult, rv_label: int, margin_mm: float = RV_MARG
 def rv_stage_objective(F, basis: HarmonicBasis, samples, options: FitOptions, stage: Stage, pose: PoseBlock,
                        modes: ModesBlock, outer, contact=None) -> Objective:
     """The RV's objective of one stage (module notes): data, separation from the LV, quality, prior."""
-    start = Objective(modes, pose, [])
-    spacing = None if options.occupancy == "sdf" else dipole_spacing(start.state(start.x0())["V"], F, options.occupancy)
+    spacing = None
+    if options.occupancy != "sdf":  # the dipoles' spacing on the stage's starting mesh
+        start = Objective(modes, pose, [])
+        spacing = dipole_spacing(start.state(start.x0())["V"], F, options.occupancy)
     terms = [DataTerm(samples, occupancy_model(options.occupancy, stage.softness, spacing), F),
              SeparationTerm(outer[0], outer[1], SEPARATION_WEIGHT, idx=contact)]
     if modes.free and options.quality_weight > 0:
@@ -169,6 +166,13 @@ def _rv_problem(basis, samples, options, k: int, stage: Stage, pose: PoseBlock, 
     sub = samples.subsample(max(1, int(round(RV_POINTS * stage.max_points))), options.seed + k,
                             positive_fraction=POSITIVE_FRACTION)
     return modes, sub
+
+
+def _stage_record(st: Stage, samples, res, **extra) -> dict:
+    """What an RV or wall stage did, for the report (``extra``: e.g. its modes, after its name)."""
+    return {"name": st.name, **extra, "points": samples.n_points, "softness_mm": st.softness, "n_evals": res.nfev,
+            "code": res.status, "converged": res.success, "seconds": round(res.seconds, 3),
+            "loss_start": round(float(res.history[0]), 6) if res.history else None, "loss_end": round(float(res.fun), 6)}
 
 
 def _centroid_offset(samples, V) -> np.ndarray:
@@ -219,7 +223,7 @@ def fit_rv(template: BivTemplate, lv: FitResult, samples, options: FitOptions, s
     t0 = time.perf_counter()
     rv = template.rv
     basis = rv_basis(template, options.modes) if basis is None else basis
-    outer = lv_outer_surface(lv)
+    outer = lv_outer_surface(lv.template, lv.V)
     p = _start(template, lv, samples, basis) if start is None else start
     if np.shape(p.phi) != (basis.n_modes, 3):
         raise ValueError(f"start: expected RV coefficients of shape {(basis.n_modes, 3)}, got {np.shape(p.phi)}")
@@ -236,14 +240,9 @@ def fit_rv(template: BivTemplate, lv: FitResult, samples, options: FitOptions, s
                        progress=f"rv {st.name}" if options.progress else False)
         objective.update(res.x)
         phi = modes.phi
-        records.append({"name": st.name, "modes": basis.n_modes if st.modes < 0 else min(st.modes, basis.n_modes),
-                        "points": sub.n_points, "softness_mm": st.softness, "n_evals": res.nfev, "code": res.status,
-                        "converged": res.success, "seconds": round(res.seconds, 3),
-                        "loss_start": round(float(res.history[0]), 6) if res.history else None,
-                        "loss_end": round(float(res.fun), 6)})
-    q = pose.q / np.linalg.norm(pose.q)
-    params = GHDParams(phi, q, pose.s, pose.t.copy())
-    V = similarity(basis.V0 + basis.U @ phi, q, pose.s, pose.t)
+        records.append(_stage_record(st, sub, res, modes=basis.n_modes if st.modes < 0 else min(st.modes, basis.n_modes)))
+    params = GHDParams(phi, pose.q.copy(), pose.s, pose.t.copy())  # the pose block keeps q normalised
+    V = similarity(basis.V0 + basis.U @ phi, pose.q, pose.s, pose.t)
     return RVFit(V=V, F=rv.F, basis=basis, params=params, samples=samples, stages=records,
                  seconds=time.perf_counter() - t0)
 
@@ -327,9 +326,6 @@ def fit_rv_wall(template: BivTemplate, rv: RVFit, samples, options: FitOptions, 
         res = minimize(objective, objective.x0(), method="mma", maxeval=st.maxeval, ftol_rel=FTOL_REL, constraints=cons)
         objective.update(res.x)
         values = dict(res.constraint_values or {})
-        records.append({"name": st.name, "points": sub.n_points, "softness_mm": st.softness, "n_evals": res.nfev,
-                        "code": res.status, "converged": res.success, "seconds": round(res.seconds, 3),
-                        "loss_start": round(float(res.history[0]), 6) if res.history else None,
-                        "loss_end": round(float(res.fun), 6)})
+        records.append(_stage_record(st, sub, res))
     return WallFit(t0=wall.t0, c=wall.c.copy(), thickness=wall.thickness(), weights=weights, band=(lo, hi),
                    samples=samples, stages=records, seconds=time.perf_counter() - t0, constraint_values=values)

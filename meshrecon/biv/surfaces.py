@@ -2,9 +2,9 @@
 
 * ``lv_endo``: the LV cavity (endocardium and the cap over its basal ring);
 * ``rv_endo``: the RV cavity (the fitted closed RV endocardium);
-* ``epi``: the epicardium over both ventricles, the union (manifold3d, exact mesh Booleans) of
-  the LV's outer surface and the RV's outer surface, remeshed isotropically (gpytoolbox), the RV endocardium with its free wall moved
-  out by the wall's thickness (:func:`rv_epicardium`).
+* ``epi``: the epicardium over both ventricles, remeshed isotropically (gpytoolbox): the union
+  (manifold3d, exact mesh Booleans) of the LV's outer surface and the RV's, which is the RV
+  endocardium with its free wall moved out by the wall's thickness (:func:`rv_epicardium`).
 
 The myocardium of both ventricles is inside ``epi`` and outside both cavities.
 """
@@ -19,9 +19,10 @@ from ..geometry.topology import mesh_report
 from ..geometry.vertices import vertex_normals
 from ..lv.template import REGION_EPI, cavity_mesh, closed_region_precompute
 from .template import REGION_RV_BASE, REGION_RV_EPI, REGION_RV_FREE, REGION_RV_SEPTUM
-from .wall import TAPER_PASSES
+from .wall import tapered
 
-__all__ = ["SEPTAL_BRIDGE_MM", "rv_epicardium", "epicardium", "epicardium_regions", "biv_surfaces", "septal_thickness", "MYOCARDIUM_DENSITY_G_ML"]
+__all__ = ["SEPTAL_BRIDGE_MM", "MYOCARDIUM_DENSITY_G_ML", "lv_outer_surface", "rv_epicardium", "epicardium",
+           "epicardium_regions", "biv_surfaces", "septal_thickness"]
 
 #: Myocardial density (g/ml), the value of the UK Biobank and biv-me pipelines.
 MYOCARDIUM_DENSITY_G_ML = 1.05
@@ -33,7 +34,8 @@ def rv_epicardium(V, F, vertex_regions, thickness_mm) -> np.ndarray:
     """The RV's outer surface: the RV endocardium's free wall moved out along its normals.
 
     The offset is ``thickness_mm`` (a number, or one per vertex: a fitted thickness field) on the
-    free wall and zero on the basal plane (the valves), tapered over a few rings between them. The septum, which is the LV's wall, is moved
+    free wall and zero on the basal plane (the valves), tapered over a few rings between them. The
+    septum, which is the LV's wall, is moved
     :data:`SEPTAL_BRIDGE_MM` into the LV, so that the union with the LV's outer surface is one
     closed surface even where the fit leaves a gap between the two.
 
@@ -42,18 +44,17 @@ def rv_epicardium(V, F, vertex_regions, thickness_mm) -> np.ndarray:
     (n, 3) float ndarray
         Vertices with the RV template's connectivity ``F``.
     """
-    import igl
-
     reg = np.asarray(vertex_regions)
     t = np.broadcast_to(np.asarray(thickness_mm, float), reg.shape)
     target = np.where(reg == REGION_RV_FREE, t, np.where(reg == REGION_RV_SEPTUM, SEPTAL_BRIDGE_MM, 0.0))
-    A = igl.adjacency_matrix(np.ascontiguousarray(F, np.int64)).tocsr()
-    deg = np.asarray(A.sum(axis=1)).ravel()
-    w = target.copy()
-    for _ in range(TAPER_PASSES):
-        w = 0.5 * w + 0.5 * (A @ w) / deg
-        w[reg == REGION_RV_BASE] = 0.0
-    return V + w[:, None] * vertex_normals(V, F)
+    return V + tapered(F, target, reg == REGION_RV_BASE)[:, None] * vertex_normals(V, F)
+
+
+def lv_outer_surface(template, V):
+    """The LV's closed outer surface, world mm: its epicardium and the cap over the epicardium's basal ring
+    (``V``: the fitted vertices of the LV ``template``). Returns ``V, F``."""
+    pre = closed_region_precompute(template, REGION_EPI)
+    return pre.vertices(V), pre.faces
 
 
 def _manifold(V, F):
@@ -107,8 +108,7 @@ def biv_surfaces(result) -> dict:
     """The closed surfaces ``(V, F)`` of a :class:`BivResult`: ``lv_endo``, ``rv_endo``, ``epi`` (with ``epi_regions``
     per vertex), and the LV's and the RV's outer surfaces ``lv_outer``, ``rv_outer``."""
     lv, rv, t = result.lv, result.rv, result.template
-    pre = closed_region_precompute(t.lv, REGION_EPI)
-    lv_outer = (pre.vertices(lv.V), pre.faces)
+    lv_outer = lv_outer_surface(t.lv, lv.V)
     rv_outer = (rv_epicardium(rv.V, rv.F, t.rv.vertex_regions, result.rv_thickness()), rv.F)
     epi = epicardium(lv_outer, rv_outer)
     return {"lv_endo": cavity_mesh(t.lv, lv.V), "rv_endo": (rv.V, rv.F), "rv_outer": rv_outer,

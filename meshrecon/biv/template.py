@@ -150,7 +150,8 @@ def _rv_solid(shape: RVShape, lv: LVShape):
     hi = np.array([shape.centre_x + shape.radius_x, shape.radius_y, 0.0]) + pad
     axes = [np.arange(lo[i], hi[i] + h, h) for i in range(3)]
     X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    outer = ((X - shape.centre_x) / shape.radius_x) ** 2 + (Y / shape.radius_y) ** 2 + ((Z - shape.centre_z) / shape.length) ** 2
+    outer = (((X - shape.centre_x) / shape.radius_x) ** 2 + (Y / shape.radius_y) ** 2
+             + ((Z - shape.centre_z) / shape.length) ** 2)
     P = np.stack([X, Y, Z], axis=-1)
     occ = (outer < 1.0) & (_lv_epi_excess(P, lv, shape.septal_gap) > 0) & (Z < 0.0)
     return occ.astype(np.float64), lo
@@ -188,9 +189,8 @@ def _rv_regions(V, F, lv: LVShape):
     septal = (_lv_epi_excess(V, lv, 0.0) < _SEPTAL_MM) & ~base
     vreg = np.where(base, REGION_RV_BASE, np.where(septal, REGION_RV_SEPTUM, REGION_RV_FREE)).astype(np.int64)
     # a face takes its vertices' majority region (the free wall where all three differ)
-    fr = vreg[F]
-    freg = np.where(fr[:, 1] == fr[:, 2], fr[:, 1], fr[:, 0])
-    freg = np.where((fr[:, 0] != fr[:, 1]) & (fr[:, 1] != fr[:, 2]) & (fr[:, 0] != fr[:, 2]), REGION_RV_FREE, freg)
+    a, b, c = vreg[F].T
+    freg = np.where((a == b) | (a == c), a, np.where(b == c, b, REGION_RV_FREE))
     return vreg, freg.astype(np.int64)
 
 

@@ -26,8 +26,8 @@ from ..dvs.sampling import SampleSet
 from ..geometry.vertices import vertex_normals, vertex_normals_vjp
 from .template import REGION_RV_FREE
 
-__all__ = ["TAPER_PASSES", "WALL_FIELDS", "BAND_SHARPNESS", "free_wall_weights", "wall_surface", "thickness_fields", "RVWallBlock",
-           "WallDataTerm", "WallBandConstraint", "soft_extreme"]
+__all__ = ["TAPER_PASSES", "WALL_FIELDS", "BAND_SHARPNESS", "tapered", "free_wall_weights", "wall_surface",
+           "thickness_fields", "RVWallBlock", "WallDataTerm", "WallBandConstraint", "soft_extreme"]
 
 #: Neighbour-averaging passes that taper the free wall's weight to zero at the septum and base.
 TAPER_PASSES = 3
@@ -38,17 +38,24 @@ WALL_FIELDS = 8
 BAND_SHARPNESS = 40.0
 
 
-def free_wall_weights(F, vertex_regions) -> np.ndarray:
-    """``(n,)`` weights: 1 inside the free wall, 0 on the septum and the basal plane, tapered between."""
+def tapered(F, target, zero) -> np.ndarray:
+    """``target`` (per vertex) averaged with its neighbours :data:`TAPER_PASSES` times, held at 0 on ``zero``
+    after every pass: the step between two regions spread over a few rings."""
     import igl
 
-    reg = np.asarray(vertex_regions)
     A = igl.adjacency_matrix(np.ascontiguousarray(F, np.int64)).tocsr()
     deg = np.asarray(A.sum(axis=1)).ravel()
-    w = (reg == REGION_RV_FREE).astype(float)
+    w = np.array(target, float)
     for _ in range(TAPER_PASSES):
-        w = np.where(reg == REGION_RV_FREE, 0.5 * w + 0.5 * (A @ w) / deg, 0.0)
+        w = 0.5 * w + 0.5 * (A @ w) / deg
+        w[zero] = 0.0
     return w
+
+
+def free_wall_weights(F, vertex_regions) -> np.ndarray:
+    """``(n,)`` weights: 1 inside the free wall, 0 on the septum and the basal plane, tapered between."""
+    free = np.asarray(vertex_regions) == REGION_RV_FREE
+    return tapered(F, free.astype(float), ~free)
 
 
 def wall_surface(V, F, weights, thickness) -> np.ndarray:
