@@ -37,6 +37,8 @@ from meshrecon.cycle import fit as cycle_fit
 from meshrecon.cycle.fit import JOINT_SMOOTHNESS
 from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.lv.phantoms import breath_hold_shifts, cardiac_cycle, cine_lax, cine_stack, cycle_strains, end_diastole
+from meshrecon.outputs import fit_report
+from meshrecon.outputs.cycle import cycle_report
 
 
 SETTINGS = ("joint", "frame_by_frame", "free")
@@ -69,7 +71,7 @@ def main(argv=None):
         res = fit_cycle(views, options, incompressibility=setting != "free", joint=setting != "frame_by_frame",
                         periodic=True, smoothness_weight=args.smoothness)  # the phantom's frames: one whole cycle
         sec = time.perf_counter() - t0
-        rep = res.report()
+        rep = cycle_report(res)
         fitted = np.array([f["cavity_ml"] for f in rep["frames"]])
         shift_err = None
         if args.shift_mm > 0:  # RMS over the shifted slices and the frames of estimated minus true (absolute:
@@ -100,7 +102,7 @@ def main(argv=None):
                 "shifts_shared": any("shifts shared by all frames" in n for n in res.notes)} if args.shift_mm > 0 else {}),
         }), flush=True)
     print(json.dumps({"name": "cycle/cold_single_frame", "seconds": round(cold_s, 2),
-                      "evaluations": cold.report()["evaluations"]}), flush=True)
+                      "evaluations": fit_report(cold)["evaluations"]}), flush=True)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import numpy as np
 from _timing import best_of
 
 from meshrecon.dvs import dipoles
+from meshrecon.dvs.compiled import compiled_info
 
 
 def surface_points(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
@@ -42,7 +43,7 @@ def main():
     ap.add_argument("--eps", type=float, default=dipoles.DEFAULT_EPS)
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args()
-    info = dipoles.compiled_info()
+    info = compiled_info()
     rng = np.random.default_rng(0)
     for ns in args.sources:
         X, M = surface_points(ns, rng)

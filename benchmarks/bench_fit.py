@@ -28,6 +28,7 @@ from meshrecon.fitting.options import DEFAULT_STAGES, OCCUPANCIES, SHIFT_MODES
 from meshrecon.io.volumes import write_labels
 from meshrecon.lv.phantoms import dense_stack, end_diastole, lax_slice, sax_stack
 from meshrecon.lv.sample_data import sample_paths
+from meshrecon.outputs import fit_report
 
 CASES = ("sax5", "sax5+lax2", "dense")
 
@@ -55,7 +56,7 @@ def main(argv=None):
         r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts=args.shifts, occupancy=args.occupancy,
                                         faces=args.faces, stages=stages))
         sec = time.perf_counter() - t0
-        rep = r.report()
+        rep = fit_report(r)
         dice = round(mesh_dice(r.V, r.F, truth, 2), 4)
         versus = {}
         if args.occupancy != "sdf":  # the signed-distance fit of the same inputs, for the gap

@@ -24,7 +24,8 @@ import numpy as np
 from _timing import best_of
 
 from meshrecon.dvs import dipoles
-from meshrecon.dvs.dipoles import DEFAULT_THETA, compiled_info
+from meshrecon.dvs.compiled import compiled_info
+from meshrecon.dvs.dipoles import DEFAULT_THETA
 from meshrecon.dvs.losses import soft_dice_loss
 from meshrecon.dvs.occupancy import FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature
 from meshrecon.lv.template import lv_template
@@ -33,7 +34,7 @@ from meshrecon.lv.template import lv_template
 
 
 def value_and_gradient(model, V, F, P, y):
-    o, vjp = model._forward(V, F, P)  # validated once in main(), as a fit's precompute does
+    o, vjp = model.trusted_forward(V, F, P)  # validated once in main(), as a fit's precompute does
     value, g = soft_dice_loss(o, y)
     return value, vjp(g)
 
@@ -44,7 +45,7 @@ def tree_errors(V, F, P, y, beta):
     for name, cls in (("vertex", VertexQuadrature), ("face", FaceQuadrature)):
         dipoles._PLANS.clear()
         exact, tree = cls(method="compiled"), cls(method="tree")
-        o_e, o_t = exact._forward(V, F, P)[0], tree._forward(V, F, P)[0]
+        o_e, o_t = exact.trusted_forward(V, F, P)[0], tree.trusted_forward(V, F, P)[0]
         g_e = value_and_gradient(SoftOccupancy(exact, beta=beta), V, F, P, y)[1]
         g_t = value_and_gradient(SoftOccupancy(tree, beta=beta), V, F, P, y)[1]
         out[name] = {"relative_error_value": float(f"{np.abs(o_t - o_e).max() / np.abs(o_e).max():.3e}"),

@@ -37,9 +37,10 @@ import numpy as np
 
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, fit_labels
-from meshrecon.fitting.base_plane import plane_normal, rim_normal
+from meshrecon.fitting.base_rim import plane_normal, rim_normal
 from meshrecon.fitting.terms import cavity_volume
 from meshrecon.lv.phantoms import dense_stack, realistic_case
+from meshrecon.outputs import fit_report
 
 from bench_shifts import gauge_part
 
@@ -89,7 +90,7 @@ def main(argv=None):
             t0 = time.perf_counter()
             r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, base=args.base))
             sec = time.perf_counter() - t0
-            rep = r.report()
+            rep = fit_report(r)
             cav = cavity_volume(r.V, r.template)[0] / 1000.0
             n_fit = rim_normal(r.V, r.template)
             n_rim = plane_normal(ph.base_rim())

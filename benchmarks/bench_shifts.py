@@ -30,6 +30,7 @@ import numpy as np
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.lv.phantoms import breath_hold_shifts, dense_stack, end_diastole, lax_slice, sax_stack
+from meshrecon.outputs import fit_report
 
 
 def gauge_part(stack, true, slices=None):
@@ -92,8 +93,8 @@ def main(argv=None):
                     "prior_sigma_mm": corr.shifts["sigma_mm"],
                     "seconds_without": round(t_plain, 2), "seconds_with": round(t_corr, 2),
                     "time_ratio": round(t_corr / t_plain, 2),
-                    "evaluations_without": plain.report()["evaluations"],
-                    "evaluations_with": corr.report()["evaluations"],
+                    "evaluations_without": fit_report(plain)["evaluations"],
+                    "evaluations_with": fit_report(corr)["evaluations"],
                 }), flush=True)
 
 

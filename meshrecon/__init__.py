@@ -77,7 +77,7 @@ from .ghd import (
     unweighted_laplacian,
 )
 from .io import LabelVolume, Mesh, read_label_volumes, read_labels, read_mesh, write_labels, write_mesh
-from .outputs.fit import write_fit_outputs
+from .outputs.fit import fit_report, write_fit_outputs
 from .lv import LVShape, Template, cavity_mesh, clinical_measures, load_template, lv_template, phantoms, strains, volumes
 from .testing import check_gradient, check_vjp
 
@@ -145,6 +145,7 @@ __all__ = [
     "OptimizeResult",
     "minimize",
     "write_fit_outputs",
+    "fit_report",
     "phantoms",
     "terms",
     "bce_loss",

@@ -72,7 +72,7 @@ def lv_label_volumes(template, sax_spacing=(1.5, 1.5, 8.0), n_sax=11, with_lax=T
     """
     from meshrecon.dvs.rasterize import mesh_labels
     from meshrecon.ghd.rotation import quaternion_from_axis_angle, rotation_matrix
-    from meshrecon.lv.template import cavity_mesh
+    from meshrecon.lv.cavity import cavity_mesh
 
     R = rotation_matrix(quaternion_from_axis_angle([1.0, 0.4, 0.2], 0.5))
     Vw = template.V @ R.T + np.array([12.0, -30.0, 55.0])  # the phantom in world mm

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import os
 
-from ..fitting.options import PRESETS, FitOptions
+from ..fitting.options import PRESETS, option_fields
 
 __all__ = ["MANIFEST_COLUMNS", "RESERVED_NAMES", "read_manifest", "write_manifest", "subject_options", "subject_files"]
 
@@ -26,7 +26,9 @@ MANIFEST_COLUMNS = ("subject", "ed_sax", "es_sax", "ed_lax", "es_lax", "sax_4d",
                     "options")
 #: What a batch writes in its output folder itself: no subject may be called so (any case).
 RESERVED_NAMES = ("summary.csv", "summary.parquet", "summary.png", "index.html", "plotly.min.js")
-_FIT_FIELDS = set(FitOptions.__dataclass_fields__) - {"myo", "cavity", "rv", "progress", "stages"}
+#: What a manifest row's ``options`` may set: every option of the schema but the labels (columns), the
+#: progress bars and the stages (Python objects).
+_FIT_FIELDS = {f.name for f in option_fields()} - {"myo", "cavity", "rv", "progress", "stages"}
 
 
 def _blank(v) -> bool:

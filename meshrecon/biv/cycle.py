@@ -19,8 +19,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 
-import numpy as np
-
 from ..cycle.fit import CycleResult, fit_cycle
 from ..fitting.options import FitOptions
 from .fit import fit_rv, fit_rv_wall, rv_basis, rv_faces_for, rv_samples
@@ -47,29 +45,6 @@ class BivCycleResult:
     def rv_function(self) -> dict:
         """RV volumes, EF and free-wall GLS over the frames (:func:`meshrecon.biv.function.rv_function`)."""
         return rv_function([(r.V, r.F) for r in self.rv], self.template.rv)
-
-    def report(self) -> dict:
-        """The LV cycle's report with the RV's columns per frame and its function under ``"rv"``."""
-        rep = self.lv.report()
-        fn = self.rv_function()
-        for row, r, v, g in zip(rep["frames"], self.rv, fn["rv_ml"], fn["rv_gls_curve_pct"]):
-            row["rv_ml"] = round(float(v), 3)
-            row["rv_gls_pct"] = round(float(g), 3)
-            row["rv_evaluations"] = int(sum(st["n_evals"] for st in r.stages))
-            if r.wall is not None:
-                row["rv_free_wall_mm"] = round(float(np.median(r.wall.thickness[r.wall.weights > 0.5])), 3)
-        ed_lv, es_lv = self.lv.ed, self.lv.es
-        rep["rv"] = {
-            **{k: round(fn[k], 3) for k in ("rvedv_ml", "rvesv_ml", "rvsv_ml", "rvef_pct", "rv_gls_pct")},
-            "rv_ed_frame": int(self.frames[fn["rv_ed"]]), "rv_es_frame": int(self.frames[fn["rv_es"]]),
-            "rv_ml_at_lv_ed": round(float(fn["rv_ml"][ed_lv]), 3), "rv_ml_at_lv_es": round(float(fn["rv_ml"][es_lv]), 3),
-            "label": self.rv_label, "seconds": round(sum(r.seconds for r in self.rv), 3),
-            "evaluations": int(sum(st["n_evals"] for r in self.rv for st in r.stages)),
-            "notes": list(self.notes),
-        }
-        rep.update({k: rep["rv"][k] for k in ("rvedv_ml", "rvesv_ml", "rvsv_ml", "rvef_pct")})
-        rep["seconds"] = round(self.seconds, 3)
-        return rep
 
 
 def fit_biv_cycle(views, options: FitOptions, frames=None, progress=None, lv_progress=None, **cycle) -> BivCycleResult:

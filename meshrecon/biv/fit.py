@@ -31,8 +31,9 @@ from ..ghd.harmonics import HarmonicBasis, harmonic_basis
 from ..ghd.model import GHDParams, similarity
 from ..fitting.align import initial_pose
 from ..fitting.blocks import ModesBlock, PoseBlock
-from ..fitting.fit import POSITIVE_FRACTION, dipole_spacing, occupancy_model, stage_budget
-from ..fitting.objective import AngleQualityTerm, DataTerm, ModePriorTerm, Objective
+from ..fitting.objective import Objective
+from ..fitting.stages import POSITIVE_FRACTION, dipole_spacing, occupancy_model, stage_budget
+from ..fitting.terms import AngleQualityTerm, DataTerm, ModePriorTerm
 from ..fitting.optimize import Constraint, minimize
 from ..fitting.options import FTOL_REL, FitOptions, Stage
 from ..fitting.result import FitResult
@@ -125,11 +126,6 @@ class BivResult:
     def rv_thickness(self):
         """The RV free wall's thickness (mm): the fitted field per RV vertex, or the prior (a number)."""
         return self.rv.wall.thickness if self.rv.wall is not None else self.rv_wall_mm
-
-    def report(self) -> dict:
-        from ..outputs.biv import biv_report
-
-        return biv_report(self)
 
 
 def rv_samples(volumes, lv: FitResult, rv_label: int, margin_mm: float = RV_MARGIN_MM):

@@ -17,7 +17,8 @@ from ..dvs.closest import closest_points
 from ..geometry.remesh import isotropic_remesh
 from ..geometry.topology import mesh_report
 from ..geometry.vertices import vertex_normals
-from ..lv.template import REGION_EPI, cavity_mesh, closed_region_precompute
+from ..lv.template import REGION_EPI
+from ..lv.cavity import cavity_mesh, closed_region_precompute
 from .template import REGION_RV_BASE, REGION_RV_EPI, REGION_RV_FREE, REGION_RV_SEPTUM
 from .wall import tapered
 

@@ -134,8 +134,8 @@ class WallDataTerm:
 
     def __call__(self, state):
         P = self.samples.points
-        oW, vjp_W = self.occupancy._forward(state["W"], self.F, P)
-        oV, vjp_V = self.occupancy._forward(state["V"], self.F, P)
+        oW, vjp_W = self.occupancy.trusted_forward(state["W"], self.F, P)
+        oV, vjp_V = self.occupancy.trusted_forward(state["V"], self.F, P)
         value, g = soft_dice_loss(oW - oV, self.samples.labels, self.samples.weights)
         return value, {"W": vjp_W(g), "V": -vjp_V(g)}
 

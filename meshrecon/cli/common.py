@@ -5,18 +5,24 @@ from __future__ import annotations
 import argparse
 import json
 
-__all__ = ["add_label_flags", "check_out", "label_values", "nifti_inputs", "OPTION_OF_FIELD",
+__all__ = ["add_label_flags", "add_option_flags", "options_from_args", "check_out", "label_values", "nifti_inputs",
            "named_for_the_command_line", "fit_options", "is_biv", "write_json_or_print", "view_angles"]
 
 
 def add_label_flags(p) -> None:
     """``--myo``, ``--cavity``, ``--rv`` and ``--preset``: the label values of a command's inputs."""
-    from ..fitting.options import PRESETS
+    from ..fitting.options import OPTION_GROUPS, PRESETS
 
-    p.add_argument("--myo", type=int, help="myocardium label value")
-    p.add_argument("--cavity", type=int, help="LV cavity label value (orientation and volumes)")
-    p.add_argument("--rv", type=int, help="right-ventricle (cavity) label value (septal orientation; both ventricles)")
-    p.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
+    g = _group(p, OPTION_GROUPS["labels"])
+    g.add_argument("--myo", type=int, help="myocardium label value")
+    g.add_argument("--cavity", type=int, help="LV cavity label value (orientation and volumes)")
+    g.add_argument("--rv", type=int, help="right-ventricle (cavity) label value (septal orientation; both ventricles)")
+    g.add_argument("--preset", choices=sorted(PRESETS), help="label values of a public dataset")
+
+
+def _group(p, title: str):
+    """The argument group ``title`` of parser ``p`` (made if it has none)."""
+    return next((g for g in p._action_groups if g.title == title), None) or p.add_argument_group(title)
 
 
 def check_out(path, kind, force, name="--out"):
@@ -48,22 +54,54 @@ def nifti_inputs(paths, option="INPUT"):
     return paths
 
 
-#: FitOptions fields and the command-line options that set them: a refused value is reported
-#: under the option's name, not the Python field's.
-OPTION_OF_FIELD = {"faces": "--faces", "modes": "--modes", "max_points": "--points", "seed": "--seed",
-                   "spacing_range_mm": "--spacing-range", "shift_sigma_mm": "--shift-sigma", "template": "--template",
-                   "optimizer": "--optimizer", "occupancy": "--occupancy", "model": "--model", "shifts": "--shifts",
-                   "base": "--base", "smoothness_weight": "--smoothness", "volume_band_pct": "--volume-band",
-                   "ed": "--ed", "es": "--es", "ed and es": "--ed and --es",
-                   "labels": "--myo, --cavity, --rv and --rv-myo", "rv_wall_mm": "--rv-wall", "rv_myo": "--rv-myo"}
+def add_option_flags(p, names) -> None:
+    """The flags of the :class:`~meshrecon.fitting.FitOptions` fields ``names``, built from their schema
+    (:func:`meshrecon.fitting.options.option_fields`), one argparse group per option group."""
+    from ..fitting.options import OPTION_GROUPS, option_fields
+
+    for f in option_fields(names):
+        m = dict(f.metadata)
+        if m["flag"] is None:
+            raise ValueError(f"options: {f.name} has no command-line flag")
+        group = _group(p, OPTION_GROUPS[m.pop("group")])
+        flag, text = m.pop("flag"), m.pop("help")
+        kw = {"dest": f.name, "help": text}
+        if m.pop("inverse", False):
+            kw.update(action="store_false", default=f.default)
+        elif isinstance(f.default, bool):
+            kw.update(action="store_true", default=f.default)
+        else:
+            default = f.default
+            if isinstance(default, tuple):
+                kw.update(nargs=len(default), type=type(default[0]), default=list(default))
+            elif default is not None:
+                kw.update(type=type(default), default=default)
+            kw.update(m)
+        group.add_argument(flag, **kw)
+
+
+def options_from_args(args, names, **fixed):
+    """:class:`~meshrecon.fitting.FitOptions` from the parsed flags of the fields ``names`` and the values
+    ``fixed`` (labels, progress); a refused value is reported under its flag."""
+    kw = {n: tuple(v) if isinstance(v, list) else v for n, v in ((n, getattr(args, n)) for n in names)}
+    return fit_options(**kw, **fixed)
+
+
+def _option_of_field() -> dict:
+    from ..fitting.options import option_fields
+
+    flags = {f.name: f.metadata["flag"] for f in option_fields() if f.metadata["flag"]}
+    return {**flags, "smoothness_weight": "--smoothness", "volume_band_pct": "--volume-band", "ed": "--ed", "es": "--es",
+            "ed and es": "--ed and --es", "labels": "--myo, --cavity, --rv and --rv-myo"}
 
 
 def named_for_the_command_line(exc):
     """``exc`` (a ValueError) re-raised with its leading Python field name replaced by the CLI option."""
     text = str(exc)
     head, sep, rest = text.partition(": ")
-    if sep and head in OPTION_OF_FIELD:
-        return type(exc)(f"{OPTION_OF_FIELD[head]}: {rest}")
+    flags = _option_of_field()
+    if sep and head in flags:
+        return type(exc)(f"{flags[head]}: {rest}")
     return exc
 
 

@@ -8,7 +8,12 @@ import sys
 import numpy as np
 
 from .common import (
-    add_label_flags, check_out, label_values, nifti_inputs, named_for_the_command_line, fit_options, is_biv)
+    add_label_flags, check_out, label_values, nifti_inputs, named_for_the_command_line, add_option_flags, options_from_args, is_biv)
+
+
+#: The FitOptions fields ``cycle`` sets by flag, for every frame (flags and help from the options' schema).
+CYCLE_FLAGS = ("rv_myo", "faces", "modes", "base", "thickness_mm", "shifts", "shift_sigma_mm", "seed", "max_points",
+               "allow_border", "check", "spacing_range_mm")
 
 
 def _cmd_cycle(args) -> int:
@@ -20,8 +25,7 @@ def _cmd_cycle(args) -> int:
 
     t0 = time.perf_counter()
     myo, cavity, rv = label_values(args)
-    options = fit_options(myo=myo, cavity=cavity, rv=rv, rv_myo=args.rv_myo, faces=args.faces, modes=args.modes,
-                          seed=args.seed, shifts=args.shifts, check=not args.skip_checks)
+    options = options_from_args(args, CYCLE_FLAGS, myo=myo, cavity=cavity, rv=rv)
     biv = is_biv(args, rv, "cycle")
     if not (np.isfinite(args.smoothness) and args.smoothness >= 0):
         raise ValueError(f"--smoothness: expected a weight >= 0 (0: no temporal smoothness), got {args.smoothness:g}")
@@ -100,7 +104,6 @@ def _cmd_cycle(args) -> int:
 def register_cycle(sub) -> None:
     """The ``cycle`` sub-command's arguments."""
     from ..cycle.fit import JOINT_SMOOTHNESS
-    from ..fitting.options import SHIFT_MODES
 
     cy = sub.add_parser("cycle", help="fit every frame of cine (4-D) label files: meshes, volume and strain curves")
     cy.add_argument("inputs", nargs="+", metavar="INPUT",
@@ -111,18 +114,10 @@ def register_cycle(sub) -> None:
     cy.add_argument("--ed", type=int, help="end-diastole frame (default: frame 0 if its fitted cavity is within 2 %% "
                                            "of the largest, else the largest)")
     cy.add_argument("--es", type=int, help="end-systole frame (default: the smallest fitted cavity)")
-    cy.add_argument("--faces", type=int, default=None,
-                    help="face count of the canonical template (default: 2000, 4000 with --occupancy vertex)")
     cy.add_argument("--template", choices=("lv", "biv"), default="lv",
                     help="lv: the LV myocardium (default); biv: also the RV cavity in every frame (needs the RV label: "
                          "--rv or a --preset): RV volume curve, RVEDV, RVESV, RVEF, RV free-wall GLS")
-    cy.add_argument("--rv-myo", type=int, metavar="V",
-                    help="--template biv: the RV myocardium's label value (the free wall's thickness is fitted, every frame)")
-    cy.add_argument("--modes", type=int, default=None,
-                    help="GHD modes (default: from the inputs, 49 for planes, 81 for a dense volume)")
-    cy.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
-    cy.add_argument("--shifts", choices=SHIFT_MODES, default="auto", help="per-slice shift correction, every frame")
-    cy.add_argument("--skip-checks", action="store_true", help="skip the plausibility checks")
+    add_option_flags(cy, CYCLE_FLAGS)
     cy.add_argument("--no-joint", action="store_true",
                     help="fit frame by frame only (no joint refinement of all frames with temporal smoothness)")
     cy.add_argument("--periodic", action="store_true",

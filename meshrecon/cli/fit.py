@@ -6,7 +6,7 @@ import json
 import os
 import sys
 
-from .common import add_label_flags, check_out, label_values, nifti_inputs, fit_options, is_biv
+from .common import add_label_flags, add_option_flags, check_out, is_biv, label_values, nifti_inputs, options_from_args
 
 
 def _cmd_template(args) -> int:
@@ -119,13 +119,9 @@ def _print_biv_summary(rep: dict, out, seconds: float) -> None:
 def _cmd_fit(args) -> int:
     myo, cavity, rv = label_values(args)
     biv = is_biv(args, rv, "fit")
-    options = fit_options(myo=myo, cavity=cavity, rv=rv, rv_myo=args.rv_myo, rv_wall_mm=tuple(args.rv_wall),
-                          template="biv" if biv else args.template, faces=args.faces,
-                          modes=args.modes, max_points=args.points, optimizer=args.optimizer,
-                          occupancy=args.occupancy, seed=args.seed, allow_border=args.allow_border,
-                          progress=not args.quiet, model=args.model, check=not args.skip_checks,
-                          spacing_range_mm=tuple(args.spacing_range), shifts=args.shifts,
-                          shift_sigma_mm=args.shift_sigma, shift_lax=args.shift_lax, base=args.base)
+    if biv:
+        args.template = "biv"
+    options = options_from_args(args, FIT_FLAGS, myo=myo, cavity=cavity, rv=rv, progress=not args.quiet)
     return run_fit(args.inputs, options, args.out, args.force, render=args.render, corrected=args.write_corrected,
                     biv=biv)
 
@@ -168,56 +164,20 @@ def register_template(sub) -> None:
     t.set_defaults(func=_cmd_template)
 
 
+#: The FitOptions fields ``fit`` sets by flag (their flags and help come from the options' schema).
+FIT_FLAGS = ("rv_myo", "template", "faces", "modes", "model", "base", "rv_wall_mm", "thickness_mm", "cavity_volume_ml",
+             "myocardial_volume_ml", "shifts", "shift_sigma_mm", "shift_lax", "optimizer", "occupancy", "seed",
+             "max_points", "margin_mm", "allow_border", "check", "spacing_range_mm")
+
+
 def register_fit(sub) -> None:
     """The ``fit`` sub-command's arguments."""
-    from ..fitting.base_plane import BASE_MODES
-    from ..fitting.optimize import METHODS as OPTIMIZERS
-    from ..fitting.options import MODELS
-    from ..fitting.options import OCCUPANCIES
-    from ..fitting.options import SHIFT_MODES
-    from ..fitting.plausibility import SPACING_RANGE_MM
-
     f = sub.add_parser("fit", help="fit the template to label volumes (NIfTI) and write mesh, report, overlay")
     f.add_argument("inputs", nargs="+", metavar="INPUT", help="label files (.nii/.nii.gz) in one world frame")
     add_label_flags(f)
-    f.add_argument("--rv-myo", type=int, metavar="V",
-                   help="--template biv: the RV myocardium's label value, when the labels show the RV free wall (its "
-                        "thickness is then fitted within --rv-wall)")
-    f.add_argument("--rv-wall", nargs=2, type=float, default=[3.0, 4.0], metavar=("LO", "HI"),
-                   help="--template biv: the plausible band of the RV free wall's thickness in mm, a constraint of its fit "
-                        "(MMA) with --rv-myo, its centre the thickness without (default 3 4)")
-    f.add_argument("--template", default="lv",
-                   help="'lv' (canonical, default), 'biv' (the LV and the RV cavity: needs the RV label, --rv or a "
-                        "--preset; writes mesh.ply, lv_endo.ply, rv_endo.ply, epi.ply) or a mesh file (.ply .obj .off .stl)")
-    f.add_argument("--faces", type=int, default=None,
-                   help="face count of the canonical template (default: 2000, 4000 with --occupancy vertex)")
-    f.add_argument("--modes", type=int, default=None,
-                   help="GHD modes in the last stages (default: from the inputs, 49 for planes, 81 for a dense volume)")
-    f.add_argument("--points", type=int, default=None, metavar="N",
-                   help="sample points kept from the labels (default: from the inputs, 16000 up to 48000 with the "
-                        "labelled voxels; the stages use fewer)")
-    f.add_argument("--model", choices=MODELS, default="ghd", help="deformation model (coord: vertex-wise baseline)")
-    f.add_argument("--optimizer", choices=OPTIMIZERS, default="lbfgs",
-                   help="nlopt L-BFGS (default), nlopt MMA with a real minimum-thickness constraint, scipy L-BFGS-B")
-    f.add_argument("--occupancy", choices=OCCUPANCIES, default="sdf",
-                   help="occupancy model of the data term (default sdf; vertex/face: the paper's quadratures)")
-    f.add_argument("--seed", type=int, default=0, help="seed of the point subsampling (default 0)")
-    f.add_argument("--allow-border", action="store_true", help="fit even if the myocardium touches the image border")
-    f.add_argument("--spacing-range", nargs=2, type=float, default=list(SPACING_RANGE_MM), metavar=("LO", "HI"),
-                   help=f"plausible voxel sizes in mm (default {SPACING_RANGE_MM[0]:g} {SPACING_RANGE_MM[1]:g})")
-    f.add_argument("--shifts", choices=SHIFT_MODES, default="auto",
-                   help="per-slice breath-hold shift correction (auto: on for slice stacks with 3 or more slices)")
-    f.add_argument("--shift-sigma", type=float, default=None, metavar="MM",
-                   help="standard deviation of the Gaussian prior on each slice shift (default: from the data, "
-                        "twice the RMS of the pre-step's shifts, 0.1-5 mm)")
-    f.add_argument("--shift-lax", action="store_true", help="let long-axis slices shift too (default: the reference)")
-    f.add_argument("--base", choices=BASE_MODES, default="fit",
-                   help="the basal rim: fit (default; tilted and lifted to the base plane that long-axis images or "
-                        "dense volumes show, held at its start otherwise) or none (perpendicular to the long axis)")
+    add_option_flags(f, FIT_FLAGS)
     f.add_argument("--write-corrected", action="store_true",
                    help="also write the inputs moved by their estimated shifts (corrected/*.nii.gz)")
-    f.add_argument("--skip-checks", action="store_true",
-                   help="skip the plausibility checks (voxel size, heart size, label geometry)")
     f.add_argument("--quiet", action="store_true", help="no progress bars")
     f.add_argument("--force", action="store_true", help="replace an existing output folder")
     f.add_argument("--render", action="store_true",

@@ -30,15 +30,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._validate import as_positive_float
-from ..fitting.fit import fit_result, fit_setup, initial_state, run_stages, stage_problem, stage_record, state_vertices
-from ..fitting.optimize import minimize
-from ..fitting.options import FTOL_REL, FitOptions, Stage
+from ..fitting.fit import fit_result, fit_setup, initial_state, run_stages, state_vertices
+from ..fitting.options import FitOptions
 from ..fitting.terms import cavity_volume
 from ..geometry import enclosed_volume
 from ..ghd.model import GHDParams
-from .joint import CycleIncompressibilityTerm, CycleObjective, CycleVolumeBand, TemporalSmoothnessTerm
 from .segments import segmental_analysis
 from .strain import global_strains, wall_lengths
+from .warm import FAR_FRAME_LOSS_RATIO, WARM_STAGES, reach_far_frame, candidate_starts, warm_state
+from .refine import JOINT_SMOOTHNESS, JOINT_STAGE, peak, refine_jointly
 
 __all__ = ["WARM_STAGES", "JOINT_STAGE", "JOINT_SMOOTHNESS", "ED_FIRST_FRAME_TOLERANCE", "FAR_FRAME_LOSS_RATIO",
            "CycleResult", "fit_cycle"]
@@ -47,30 +47,6 @@ __all__ = ["WARM_STAGES", "JOINT_STAGE", "JOINT_SMOOTHNESS", "ED_FIRST_FRAME_TOL
 #: cavity is larger by more than this fraction (the fits' volume noise is about 1-2 %; in a
 #: full cycle the last frames come back to nearly the first one's volume).
 ED_FIRST_FRAME_TOLERANCE = 0.02
-
-#: The schedule of a warm-started frame: one stage at the finest band of the default continuation,
-#: every mode and the similarity free (the heart's scale and position change from frame to frame:
-#: with the pose held, the modes absorbed the radial contraction against their prior and the
-#: cavity lagged by 1-2 % near end-systole), started from the last two frames' solutions
-#: extrapolated. Measured on the 25-frame phantom (``bench_cycle.py``): 30 evaluations, largest
-#: cavity error 2.5 % frame by frame; the previous three-stage schedule (pose, then 60 + 80
-#: evaluations with the pose held) cost 4 times as much for 3.5 %. With the joint refinement
-#: after it: 22 evaluations (and 8 joint ones) 2.4 %, 25 (10) 2.2 %, 30 (15) 2.2 %.
-WARM_STAGES = (Stage("ghd-fine", -1, 0.4, 14000, 22, pose=True),)
-#: Points on which the candidate starts of a warm frame are compared (:func:`_warm_state`).
-PROBE_POINTS = 4000
-#: The joint refinement: all modes and the pose of every frame, from the frame-by-frame fits, at
-#: the same band and points; ``maxeval`` is the budget of the one joint run (its points scale with
-#: the fit's capacity like the stages').
-JOINT_STAGE = Stage("joint", -1, 0.4, 14000, 8, pose=True)
-#: Default weight of the temporal smoothness in the joint refinement.
-JOINT_SMOOTHNESS = 3e-3
-#: A warm-started frame whose loss ends above this multiple of the previous frame's final loss did not reach
-#: its labels (its start was too far: frames far apart in the motion, e.g. a file with ED and ES only): it is
-#: fitted again cold, the whole continuation from the template, and the better of the two kept. Neighbouring
-#: frames of a cine end within 0.8-1.25 times each other's loss; a warm start a third of a cycle away
-#: (ED to ES) ended at 2-3 times.
-FAR_FRAME_LOSS_RATIO = 1.5
 
 
 @dataclass
@@ -122,42 +98,8 @@ class CycleResult:
         """AHA 17-segment analysis (:func:`meshrecon.cycle.segments.segmental_analysis`)."""
         return segmental_analysis(self.vertices, self.results[0].template, self.ed)
 
-    def report(self) -> dict:
-        """Clinical numbers, per-frame curves, the AHA segments and every frame's fit summary."""
-        vol = self.volumes()
-        st = self.strains()
-        cav, myo = vol["cavity_ml"], vol["myocardium_ml"]
-        edv, esv = float(cav[self.ed]), float(cav[self.es])
-        rows = []
-        for k, (f, r) in enumerate(zip(self.frames, self.results)):
-            rep = r.report()
-            rows.append({
-                "frame": int(f), "time_ms": None if self.time_step_ms is None else round(f * self.time_step_ms, 3),
-                "cavity_ml": round(float(cav[k]), 3), "myocardium_ml": round(float(myo[k]), 3),
-                **{f"{name}_pct": round(float(v[k]), 3) for name, v in st.items()},
-                "dice": round(rep["dice"]["overall"], 4), "gar": rep["gar"], "evaluations": rep["evaluations"],
-                "converged": rep["converged"], "stages_at_budget": rep["stages_at_budget"], "seconds": round(r.seconds, 3),
-                "self_intersections": rep["mesh"]["self_intersections"],
-            })
-        return {
-            "edv_ml": round(edv, 3), "esv_ml": round(esv, 3), "sv_ml": round(edv - esv, 3),
-            "ef_pct": round(100.0 * (edv - esv) / edv, 3) if edv > 0 else None,
-            "ed_frame": int(self.frames[self.ed]), "es_frame": int(self.frames[self.es]),
-            "gls_pct": round(float(st["gls_endo"].min()), 3), "gcs_pct": round(float(st["gcs_endo"].min()), 3),
-            "gls_mid_pct": round(float(st["gls_mid"].min()), 3), "gcs_mid_pct": round(float(st["gcs_mid"].min()), 3),
-            "myocardium_ml_range_pct": round(float(100.0 * np.ptp(myo) / np.mean(myo)), 3),
-            "aha": self._aha_rows(),
-            "frames": rows,
-            "evaluations": int(sum(r["evaluations"] for r in rows)),
-            "seconds": round(self.seconds, 3),
-            "time_step_ms": self.time_step_ms,
-            "notes": list(self.notes),
-            "self_intersecting_frames": [row["frame"] for row in rows if row["self_intersections"]],
-            "units": "mm, ml, % (strain relative to ED); world (scanner) coordinates",
-        }
-
-
-    def _aha_rows(self) -> list:
+    def aha_rows(self) -> list:
+        """The report's ``aha`` rows: every AHA segment's thickness, thickening and strain from ED to ES."""
         rows = []
         def r(x):
             return None if not np.isfinite(x) else round(float(x), 3)
@@ -169,159 +111,9 @@ class CycleResult:
                 "thickening_pct": r(seg["radial_pct"][self.es]),
                 **{f"{k}_es_pct": r(seg[f"{k}_pct"][self.es]) for k in ("circumferential", "longitudinal")},
                 # peak: the value of largest magnitude over the frames, with its sign
-                **{f"peak_{k}_pct": r(_peak(seg[f"{k}_pct"])) for k in ("radial", "circumferential", "longitudinal")},
+                **{f"peak_{k}_pct": r(peak(seg[f"{k}_pct"])) for k in ("radial", "circumferential", "longitudinal")},
             })
         return rows
-
-
-def _predicted(history):
-    """The start of the next frame: the last two frames' parameters extrapolated linearly (the motion
-    of a cine sequence is smooth: this is closer than the last frame by the frame-to-frame change);
-    the last frame's alone after the first frame."""
-    p1, l1 = history[-1]
-    if len(history) < 2:
-        return p1, l1
-    p0, l0 = history[-2]
-    q0 = p0.q if float(p0.q @ p1.q) >= 0 else -p0.q  # the same rotation, the nearer sign
-    q = 2.0 * p1.q - q0
-    start = GHDParams(2.0 * p1.phi - p0.phi, q / np.linalg.norm(q), 2.0 * p1.s - p0.s, 2.0 * p1.t - p0.t)
-    lift = None if l1 is None else (2.0 * l1 - l0 if l0 is not None else l1)
-    return start, lift
-
-
-def _starts(history):
-    """Candidate starts of the next frame: the linear extrapolation (:func:`_predicted`) and, from the
-    third frame on, the last frame itself."""
-    out = [_predicted(history)]
-    if len(history) >= 2:
-        out.append(history[-1])
-    return out
-
-
-def _warm_state(setup, candidates):
-    """The state of the candidate start whose first warm stage objective is lowest (one evaluation each,
-    on :data:`PROBE_POINTS` of the stage's points).
-
-    The extrapolation is the better start when frames are close in time; when they are far apart
-    (e.g. 3 frames over a cycle) it overshoots: frame 2 of 3 started from it and, within its fixed
-    warm budget, ended with its cavity 8 % small where the last frame's start gives 0.1-0.3 %
-    """
-    best = None
-    probe = replace(setup.options.stages[0], max_points=PROBE_POINTS)  # the stage's objective on fewer points
-    for start, lift in candidates:
-        state = initial_state(setup, start, lift)
-        prob = stage_problem(setup, 0, probe, state)
-        value = float(prob.objective.evaluate(prob.objective.x0())[0])
-        if best is None or value < best[0]:
-            best = (value, initial_state(setup, start, lift))
-    return best[1]
-
-
-def _reach_far_frame(setup, state, stages, previous, volumes, options, frame, previous_frame):
-    """A warm frame that ended far above the previous frame's loss (:data:`FAR_FRAME_LOSS_RATIO`) is fitted
-    again cold; the better of the two on the warm stage's objective is kept, with a warning."""
-    ref, mine = previous[2][-1]["loss_end"], stages[-1]["loss_end"]
-    if not (ref and mine > FAR_FRAME_LOSS_RATIO * ref):
-        return setup, state, stages
-    cold_setup = fit_setup(volumes, replace(options, modes=setup.options.modes), pre=setup.pre)  # one mode count
-    cold_state = initial_state(cold_setup)
-    cold_stages = run_stages(cold_setup, cold_state, cold_setup.options.stages)
-    # both on the warm stage's objective (same points, band and incompressibility)
-    lift = None if cold_state.base is None else cold_state.base.lift
-    params = GHDParams(cold_state.modes.phi, cold_state.pose.q, cold_state.pose.s, cold_state.pose.t)
-    values = []
-    for st in (state, initial_state(setup, params, lift)):
-        prob = stage_problem(setup, 0, setup.options.stages[-1], st)
-        values.append(float(prob.objective.evaluate(prob.objective.x0())[0]))
-    why = (f"its warm start from frame {previous_frame} ended at {mine / ref:.1f} times that frame's "
-           f"loss (frames far apart in the motion); fitted again from the template")
-    if values[1] < values[0]:
-        cold_setup.warnings.append(why + f": kept (objective {values[1]:.4f} against {values[0]:.4f} warm)")
-        for rec in cold_stages:
-            rec["cold_refit"] = True
-        return cold_setup, cold_state, cold_stages
-    setup.warnings.append(why + f": the warm fit kept (objective {values[0]:.4f} against {values[1]:.4f} cold)")
-    return setup, state, stages
-
-
-def _peak(x) -> float:
-    x = np.asarray(x, float)
-    if not np.isfinite(x).any():
-        return float("nan")
-    return float(x[np.nanargmax(np.abs(x))])
-
-
-class JointProblem:
-    """The joint refinement of a cycle as :func:`_refine_jointly` optimises it.
-
-    Attributes
-    ----------
-    objective : CycleObjective
-        Every frame's own objective at :data:`JOINT_STAGE` (shifts shared across frames),
-        temporal smoothness and, unless the band holds it, the cycle's incompressibility.
-    constraints : list
-        The volume band's MMA constraints (empty: the penalty, or no band asked).
-    problems, stages : list
-        Each frame's stage problem and its (capacity-scaled) joint stage.
-    volume_note : str
-    """
-
-    def __init__(self, objective, constraints, problems, stages, volume_note):
-        self.objective, self.constraints = objective, constraints
-        self.problems, self.stages, self.volume_note = problems, stages, volume_note
-
-
-def joint_problem(fits, options, incompressibility, periodic, smoothness_weight, band_pct=None) -> JointProblem:
-    """The joint problem of frame-by-frame ``fits`` (``[setup, state, stages, seconds]`` each)."""
-    problems, joint_stages = [], []
-    for setup, state, stages, _ in fits:
-        # the frame's own objective at the joint stage's band and points (scaled like its stages), without
-        # the hold to frame 0's volume (the cycle's incompressibility term below replaces it)
-        own = replace(setup, options=replace(setup.options, myocardial_volume_ml=None))
-        joint_stages.append(setup.capacity.scaled(JOINT_STAGE) if setup.capacity is not None else JOINT_STAGE)
-        problems.append(stage_problem(own, len(stages), joint_stages[-1], state))
-    F = fits[0][0].template.F
-    couplings = [TemporalSmoothnessTerm(smoothness_weight, periodic)] if smoothness_weight > 0 else []
-    # a breath-hold shifts all frames of a slice alike: one set of shifts for the whole cycle
-    joint = CycleObjective([p.objective for p in problems], couplings, shared=("shifts",))
-    constraints, volume = [], ""
-    if incompressibility and band_pct is not None:
-        band = CycleVolumeBand(joint, F, band_pct / 100.0).constraints()
-        x0 = joint.x0()
-        if all(c.fun(x0)[0] <= 0 for c in band):
-            constraints, volume = band, f", myocardial volume within +-{band_pct:g} % of the cycle's mean (MMA)"
-        else:
-            volume = f"; the start is outside the +-{band_pct:g} % volume band, so the penalty holds it instead"
-    if incompressibility and not constraints and options.incompressibility_weight > 0:
-        joint.couplings.append(CycleIncompressibilityTerm(F, options.incompressibility_weight))
-        volume += f", myocardial volume held to the cycle's mean (weight {options.incompressibility_weight:g})"
-    return JointProblem(joint, constraints, problems, joint_stages, volume)
-
-
-def _refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, band_pct=None) -> str:
-    """Refine every frame of ``fits`` at once (:mod:`meshrecon.cycle.joint`); returns a note for the report."""
-    jp = joint_problem(fits, options, incompressibility, periodic, smoothness_weight, band_pct)
-    joint, constraints, problems, joint_stages, volume = (jp.objective, jp.constraints, jp.problems, jp.stages,
-                                                          jp.volume_note)
-    t0 = time.perf_counter()
-    res = minimize(joint, joint.x0(), method="mma" if constraints else "lbfgs", maxeval=JOINT_STAGE.maxeval,
-                   ftol_rel=FTOL_REL, constraints=constraints, progress="joint" if options.progress else False)
-    joint.update(res.x)
-    seconds = time.perf_counter() - t0
-    coupled = joint.coupling_values(res.x)
-    for fit, prob, stage in zip(fits, problems, joint_stages):
-        setup = fit[0]
-        if prob.shifts is not None:
-            setup.shift_model.keep(prob.shifts)
-        rec = stage_record(setup, stage, prob, res)
-        rec.update(joint=True, frames=len(fits), coupling=coupled, seconds=round(seconds, 3))
-        fit[2].append(rec)
-        fit[3] += seconds / len(fits)
-    return (f"joint refinement: {len(fits)} frames together at the {joint_stages[0].softness:g} mm band, "
-            f"{res.nfev} evaluations, {'converged' if res.success else 'stopped at its budget'}; temporal "
-            f"smoothness weight {smoothness_weight:g}{' (periodic)' if periodic else ''}" + volume
-            + ("; slice shifts shared by all frames" if "shifts" in joint.shared else
-               "; slice shifts per frame" if any(p.shifts is not None and p.shifts.block.free for p in problems) else ""))
 
 
 #: Over a cycle the myocardium keeps its volume within a few per cent, and the labelled voxels
@@ -380,15 +172,16 @@ def fit_frames(views, options: FitOptions, frames, incompressibility: bool = Tru
         # one template precompute for all frames (same template, same modes)
         setup = fit_setup([v[f] for v in views], options if starts is None else warm, pre=pre)
         pre = setup.pre
-        state = initial_state(setup) if starts is None else _warm_state(setup, starts)
+        state = initial_state(setup) if starts is None else warm_state(setup, starts)
         stages = run_stages(setup, state, setup.options.stages)
         if starts is not None:
-            setup, state, stages = _reach_far_frame(setup, state, stages, fits[-1], [v[f] for v in views], options,
+            setup, state, stages = reach_far_frame(setup, state, stages, fits[-1], [v[f] for v in views], options,
                                                     f, frames[k - 1])
         fits.append([setup, state, stages, time.perf_counter() - t_frame])
-        history.append((GHDParams(state.modes.phi.copy(), state.pose.q.copy(), state.pose.s, state.pose.t.copy()),
-                        state.base.lift.copy() if state.base is not None else None))
-        starts = _starts(history)
+        pose = state["pose"]
+        history.append((GHDParams(state["modes"].phi.copy(), pose.q.copy(), pose.s, pose.t.copy()),
+                        state["base"].lift.copy() if "base" in state else None))
+        starts = candidate_starts(history)
         if k == 0:
             # every frame has the first frame's modes: the capacity rule counts the planes with
             # myocardium, which can drop at systole (the apical slices empty), and a warm start
@@ -423,7 +216,7 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
         and smallest fitted cavity volume).
     incompressibility : bool
         Hold every later frame's myocardial (wall) volume to the first frame's fitted one
-        (:class:`~meshrecon.fitting.objective.IncompressibilityTerm`, weight
+        (:class:`~meshrecon.fitting.terms.IncompressibilityTerm`, weight
         ``options.incompressibility_weight``) in the frame-by-frame fits, and, in the joint
         refinement, every frame's to the cycle's mean: the myocardium is nearly
         incompressible.
@@ -476,7 +269,7 @@ def fit_cycle(views, options: FitOptions, frames=None, ed: int | None = None, es
     fits, warm = fit_frames(views, options, frames, incompressibility, progress)
     notes = []
     if joint:
-        notes.append(_refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, volume_band_pct))
+        notes.append(refine_jointly(fits, options, incompressibility, periodic, smoothness_weight, volume_band_pct))
     results = [fit_result(*fit) for fit in fits]
     t = results[0].template
     cav = np.array([cavity_volume(r.V, t)[0] for r in results])

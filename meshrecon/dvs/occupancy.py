@@ -4,7 +4,7 @@ Four models (paper section 2.1), each an object whose ``forward(V, F, P)`` retur
 occupancies ``o`` (N,) and a closure ``vjp(g)``: the gradient of ``<g, o>`` with respect
 to the ``(n, 3)`` vertices, or, as ``vjp(g, points=True)``, the pair ``(dV, dP)`` with the
 gradient with respect to the ``(N, 3)`` query points too (what per-slice shifts need).
-``forward`` validates its inputs and that the mesh is closed; ``_forward`` is the same
+``forward`` validates its inputs and that the mesh is closed; ``trusted_forward`` is the same
 without the checks, for loops whose inputs were validated once (a fit's template
 precompute).
 
@@ -30,42 +30,19 @@ precompute).
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import igl
 import numpy as np
 
-from .._validate import as_choice, as_finite_array, as_mesh, as_points, as_positive_float
-from .closest import closest_points, scatter_barycentric, signed_closest_points
-from .dipoles import DEFAULT_EPS, DEFAULT_THETA, check_core, check_method, dipole_plan
-from ..geometry import (
-    face_area_vectors,
-    face_area_vectors_vjp,
-    face_centroids,
-    face_centroids_vjp,
-    mixed_voronoi_areas,
-    mixed_voronoi_areas_vjp,
-    barycentric_areas,
-    barycentric_areas_vjp,
-    vertex_normals,
-    vertex_normals_vjp,
-)
-from ..geometry.topology import mesh_report
+from .._validate import as_choice, as_finite_array, as_positive_float
 from ..geometry.vertices import largest_displacement
+from .closest import closest_points, scatter_barycentric, signed_closest_points
+from .occupancy_model import OccupancyModel, pullback
+from .quadratures import FaceQuadrature, VertexQuadrature, WindingNumber
 
-__all__ = [
-    "VertexQuadrature",
-    "FaceQuadrature",
-    "WindingNumber",
-    "SignedDistance",
-    "SoftOccupancy",
-    "sharpen",
-    "BETA_RANGE",
-    "TAU_RANGE_MM",
-    "PROFILES",
-    "BAND_WIDTH",
-]
+__all__ = ["VertexQuadrature", "FaceQuadrature", "WindingNumber", "SignedDistance", "SoftOccupancy", "sharpen",
+           "BETA_RANGE", "TAU_RANGE_MM", "PROFILES", "BAND_WIDTH"]
 
 #: Accepted sharpening slopes; outside it a slope is rejected as absurd.
 BETA_RANGE = (1e-2, 1e5)
@@ -73,152 +50,6 @@ BETA_RANGE = (1e-2, 1e5)
 SHARPENINGS = ("tanh", "sigmoid", "none")
 #: Accepted signed-distance bands in mm.
 TAU_RANGE_MM = (1e-3, 1e3)
-
-
-def _inputs(V, F, P):
-    V, F = as_mesh(V, F)
-    P = as_points(P, "P")
-    return V, F, P
-
-
-def _warn_if_open(F: np.ndarray, V: np.ndarray) -> None:
-    nb = mesh_report(V, F).n_boundary_edges
-    if nb:
-        warnings.warn(
-            f"mesh has {nb} boundary edges (holes): winding-number occupancies are unreliable near them",
-            RuntimeWarning,
-            stacklevel=4,
-        )
-
-
-class _Model:
-    """The validating ``forward`` shared by the models; each defines ``_forward``."""
-
-    def forward(self, V, F, P):
-        """Occupancies of ``P`` and their VJP closure (see the module notes)."""
-        V, F, P = _inputs(V, F, P)
-        _warn_if_open(F, V)
-        return self._forward(V, F, P)
-
-
-def _pullback(dV_of, dP_of, n_points):
-    """The ``vjp(g, points=False)`` closure of a model from its two pull-backs."""
-
-    def vjp(g, points=False):
-        g = as_finite_array(g, "g", shape=(n_points,))
-        return (dV_of(g), dP_of(g)) if points else dV_of(g)
-
-    return vjp
-
-
-def _check_strategy(model) -> None:
-    """The dipole-sum settings of a quadrature model, checked at construction."""
-    from .tree import check_theta
-
-    check_method(model.method)
-    as_positive_float(model.eps, "eps")
-    check_theta(model.theta)
-    if check_core(model.core) > 0 and model.method == "fmm":
-        raise ValueError(f"{type(model).__name__}: method='fmm' has no regularised kernel, got core={model.core} mm")
-
-
-@dataclass(frozen=True)
-class VertexQuadrature(_Model):
-    """Paper eq. 3: dipoles ``A*_v n_v`` at the vertices.
-
-    Parameters
-    ----------
-    areas : {"voronoi", "barycentric"}
-        Dual areas ``A*_v``: mixed Voronoi (Meyer et al. 2003, the paper's choice) or a
-        third of the incident face areas.
-    method : {"auto", "dense", "compiled", "fmm", "tree"}
-        Evaluation strategy of the dipole sum (see :mod:`meshrecon.dvs.dipoles`).
-    eps : float
-        FMM precision.
-    theta : float
-        Opening angle of the tree code (:mod:`meshrecon.dvs.tree`).
-    core : float
-        Core radius of the kernel in mm (0: the paper's Gauss kernel).
-    """
-
-    areas: str = "voronoi"
-    method: str = "auto"
-    eps: float = DEFAULT_EPS
-    theta: float = DEFAULT_THETA
-    core: float = 0.0
-    name = "vertex"
-
-    def __post_init__(self):
-        as_choice(self.areas, "areas", ("voronoi", "barycentric"))
-        _check_strategy(self)
-
-    def _forward(self, V, F, P):
-        area, area_vjp = (
-            (mixed_voronoi_areas, mixed_voronoi_areas_vjp)
-            if self.areas == "voronoi"
-            else (barycentric_areas, barycentric_areas_vjp)
-        )
-        n = vertex_normals(V, F)
-        A = area(V, F)
-        M = n * A[:, None]
-        plan = dipole_plan(V, P, self.method, self.eps, self.theta, self.core)  # one tree for the forward and pull-backs
-        o = plan.forward(V, M, P)
-
-        def dV(g):
-            gX, gM = plan.vjp(V, M, P, g)
-            # M = n * A: dn = A gM, dA = <n, gM>
-            return gX + vertex_normals_vjp(V, F, gM * A[:, None]) + area_vjp(V, F, np.sum(gM * n, axis=1))
-
-        return o, _pullback(dV, lambda g: plan.points_vjp(V, M, P, g), P.shape[0])
-
-
-@dataclass(frozen=True)
-class FaceQuadrature(_Model):
-    """Paper eq. 4: dipoles ``N_f = A_f n_f`` (face area vectors) at the face centroids.
-
-    Parameters as :class:`VertexQuadrature` (without ``areas``).
-    """
-
-    method: str = "auto"
-    eps: float = DEFAULT_EPS
-    theta: float = DEFAULT_THETA
-    core: float = 0.0
-    name = "face"
-
-    def __post_init__(self):
-        _check_strategy(self)
-
-    def _forward(self, V, F, P):
-        X = face_centroids(V, F)
-        M = face_area_vectors(V, F)
-        plan = dipole_plan(X, P, self.method, self.eps, self.theta, self.core)
-        o = plan.forward(X, M, P)
-
-        def dV(g):
-            gX, gM = plan.vjp(X, M, P, g)
-            return face_centroids_vjp(V, F, gX) + face_area_vectors_vjp(V, F, gM)
-
-        return o, _pullback(dV, lambda g: plan.points_vjp(X, M, P, g), P.shape[0])
-
-
-@dataclass(frozen=True)
-class WindingNumber(_Model):
-    """libigl's generalized winding number; gradient zero (see the module notes).
-
-    Parameters
-    ----------
-    fast : bool
-        ``igl.fast_winding_number`` (hierarchical, accurate to about 1e-3 near the
-        surface, far faster) instead of the exact ``igl.winding_number``.
-    """
-
-    fast: bool = True
-    name = "winding"
-
-    def _forward(self, V, F, P):
-        o = igl.fast_winding_number(V, F, P) if self.fast else igl.winding_number(V, F, P)
-        o = np.asarray(o, dtype=np.float64)
-        return o, _pullback(lambda g: np.zeros_like(V), lambda g: np.zeros_like(P), P.shape[0])
 
 
 #: Profiles of :class:`SignedDistance`: the logistic ``sigmoid(-d / tau)``, or ``band``: a quintic
@@ -247,7 +78,7 @@ def _profile(d, tau: float, kind: str):
 
 
 @dataclass(frozen=True)
-class SignedDistance(_Model):
+class SignedDistance(OccupancyModel):
     """A smooth occupancy of the signed distance ``d`` (mm): ``sigmoid(-d / tau)``, or a band.
 
     ``d = s |q - c(q)|`` with ``c(q)`` the closest point on the mesh (libigl AABB) and
@@ -310,12 +141,12 @@ class SignedDistance(_Model):
             return None
         return np.flatnonzero(np.abs(ref["d"]) < w + delta)
 
-    def _forward(self, V, F, P):
+    def trusted_forward(self, V, F, P):
         N, n = P.shape[0], V.shape[0]
         idx = self._queried(V, P)
         if idx is not None and idx.size == 0:  # every point saturated
             o = (self._band["d"] < 0).astype(np.float64)
-            return o, _pullback(lambda g: np.zeros((n, 3)), lambda g: np.zeros((N, 3)), N)
+            return o, pullback(lambda g: np.zeros((n, 3)), lambda g: np.zeros((N, 3)), N)
         cp, s = self._signed(V, F, P if idx is None else P[idx])
         d = s * cp.distance
         if idx is None:
@@ -343,7 +174,7 @@ class SignedDistance(_Model):
             out[idx] = gd
             return out
 
-        return o, _pullback(dV, dP, N)
+        return o, pullback(dV, dP, N)
 
 
 def sharpen(o, beta: float, kind: str = "tanh"):
@@ -400,8 +231,8 @@ class SoftOccupancy:
     def forward(self, V, F, P):
         return self._sharpened(*self.model.forward(V, F, P))
 
-    def _forward(self, V, F, P):
-        return self._sharpened(*self.model._forward(V, F, P))
+    def trusted_forward(self, V, F, P):
+        return self._sharpened(*self.model.trusted_forward(V, F, P))
 
     def _sharpened(self, o, vjp_o):
         s, ds = sharpen(o, self.beta, self.kind)

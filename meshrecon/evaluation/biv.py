@@ -134,20 +134,23 @@ def biv_cycle_row(case: dict, root: str, frames=None) -> dict:
     # the frames are one whole cycle (the truth's ED is the last frame, its ES the tenth): the smoothness wraps
     r = fit_biv_cycle(views, _options(case), frames=frames, periodic=True)
     seconds = time.perf_counter() - t0
-    rep = r.report()
+    fn = r.rv_function()
+    cav = r.lv.volumes()["cavity_ml"]
+    edv, esv = float(cav[r.lv.ed]), float(cav[r.lv.es])
+    ef = 100.0 * (edv - esv) / edv
     with open(os.path.join(root, case["subject"], "truth.json")) as fh:
         tj = json.load(fh)
     ft = {int(f["frame"]): f for f in tj["frames"]}
-    rv_err = [100.0 * (row["rv_ml"] / ft[row["frame"]]["rv_ml"] - 1.0) for row in rep["frames"]]
-    return {"name": f"biv/{case['name']}", "frames": len(rep["frames"]), "rvedv_ml": rep["rvedv_ml"],
-            "truth_rvedv_ml": tj["rvedv_ml"], "rvesv_ml": rep["rvesv_ml"], "truth_rvesv_ml": tj["rvesv_ml"],
-            "rvef_pct": rep["rvef_pct"], "truth_rvef_pct": tj["rvef_pct"],
-            "rvef_error_points": round(rep["rvef_pct"] - tj["rvef_pct"], 2),
-            "ef_pct": rep["ef_pct"], "truth_ef_pct": tj["ef_pct"], "ef_error_points": round(rep["ef_pct"] - tj["ef_pct"], 2),
-            "rv_gls_pct": rep["rv"]["rv_gls_pct"], "rv_frame_error_pct_max": round(float(np.max(np.abs(rv_err))), 2),
+    rv_err = [100.0 * (float(v) / ft[int(f)]["rv_ml"] - 1.0) for f, v in zip(r.frames, fn["rv_ml"])]
+    return {"name": f"biv/{case['name']}", "frames": len(r.frames), "rvedv_ml": round(fn["rvedv_ml"], 3),
+            "truth_rvedv_ml": tj["rvedv_ml"], "rvesv_ml": round(fn["rvesv_ml"], 3), "truth_rvesv_ml": tj["rvesv_ml"],
+            "rvef_pct": round(fn["rvef_pct"], 3), "truth_rvef_pct": tj["rvef_pct"],
+            "rvef_error_points": round(fn["rvef_pct"] - tj["rvef_pct"], 2),
+            "ef_pct": round(ef, 3), "truth_ef_pct": tj["ef_pct"], "ef_error_points": round(ef - tj["ef_pct"], 2),
+            "rv_gls_pct": round(fn["rv_gls_pct"], 3), "rv_frame_error_pct_max": round(float(np.max(np.abs(rv_err))), 2),
             "rv_frame_error_pct_mean": round(float(np.mean(np.abs(rv_err))), 2),
             "gar_rv_min": round(min(good_angle_ratio(x.V, x.F) for x in r.rv), 4),
-            "seconds": round(seconds, 1), "rv_seconds": rep["rv"]["seconds"]}
+            "seconds": round(seconds, 1), "rv_seconds": round(sum(x.seconds for x in r.rv), 3)}
 
 
 def run_biv_benchmark(root, cases=None, phantom: bool = True, cycle: bool = False, repeat: int = 1):

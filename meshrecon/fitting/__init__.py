@@ -2,8 +2,8 @@
 objective, the optimiser adapter and the coarse-to-fine stages.
 
 data (label volumes) -> samples (:mod:`meshrecon.dvs.sampling`) -> blocks
-(:mod:`.blocks`: pose, modes, the basal rim (:mod:`.base_plane`), vertices, slice shifts) -> terms (:mod:`.objective`: data,
-thickness, cavity volume, priors) -> :class:`.objective.Objective` (the chain rule, in
+(:mod:`.blocks`: pose, modes, the basal rim (:mod:`.base_plane`), vertices, slice shifts) -> terms (:mod:`.terms`: data,
+thickness, cavity volume, quality, priors; which apply in a stage: :mod:`.stages`) -> :class:`.objective.Objective` (the chain rule, in
 one place) -> the optimiser (:mod:`.optimize`: nlopt L-BFGS / MMA, scipy) -> outputs
 (:mod:`meshrecon.outputs`).
 
@@ -16,12 +16,13 @@ from . import terms
 from .align import AnatomicalFrame, anatomical_frame, initial_pose
 from .base_plane import BasePlane
 from .blocks import BaseBlock, ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
-from .fit import fit_labels, occupancy_model, stage_objective
+from .fit import fit_labels
 from .mesh_fit import fit_mesh, mesh_fit_objective
 from .objective import Objective
 from .optimize import Constraint, OptimizeResult, minimize
 from .options import DEFAULT_STAGES, MODELS, OCCUPANCIES, PRESETS, SHIFT_MODES, FitOptions, Stage
 from .precompute import TemplatePre, template_precompute
+from .stages import occupancy_model, stage_objective
 from .result import FitResult
 
 __all__ = [

@@ -35,7 +35,7 @@ arcs' ends.
 When the wall reaches the stack's last slice in (nearly) every sector, nothing shows where the
 base is, only that it lies above that slice: the plane through the censored tops, placed
 :data:`UNSEEN_RISE` of a step above the slice, is then where it is expected (``unseen``), and the
-fit holds the rim's mean height there by a prior (:class:`meshrecon.fitting.objective.RimHeightTerm`);
+fit holds the rim's mean height there by a prior (:class:`meshrecon.fitting.terms.RimHeightTerm`);
 without it the similarity and the modes leave the unseen base wherever the template's proportions
 put it (1-2 mm above the slice on the real 5-slice stacks: cavities 2-5 % small).
 
@@ -68,11 +68,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..dvs.sampling import slice_axis, sparse_planes
-from ..lv.template import REGION_BASE, AnatomicalFrame, Template
+from ..lv.template import AnatomicalFrame
+from .base_rim import frame_axes
 
 __all__ = ["BasePlane", "base_samples", "pixel_count", "base_plane", "tilt_range", "TILT_TOLERANCE_MM",
-           "TILT_RANGE_WARN_DEG", "on_base_plane", "base_field", "rim_vertices", "template_axes", "rim_radius", "initial_lift", "plane_normal", "rim_normal", "BASE_MODES", "TAPER",
-           "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT", "UNSEEN_RISE", "UNSEEN_SECTORS", "RIM_PRIOR_WEIGHT", "unseen_base"]
+           "TILT_RANGE_WARN_DEG", "on_base_plane", "BASE_MODES", "BASE_PRIOR_SIGMA_MM", "BASE_PRIOR_WEIGHT",
+           "UNSEEN_RISE", "UNSEEN_SECTORS", "RIM_PRIOR_WEIGHT", "unseen_base"]
 
 #: ``fit``: the base block is free in every GHD stage (started from :func:`base_plane`);
 #: ``none``: no base block (the template's rim stays perpendicular to its axis, up to the modes).
@@ -98,9 +99,6 @@ UNSEEN_SECTORS = 0.85
 RIM_PRIOR_WEIGHT = 1e-2
 #: Prior width of the base's slopes (tan 25 degrees) in the censored fit of a short-axis stack alone.
 SLOPE_PRIOR = float(np.tan(np.radians(25.0)))
-#: Fraction of the template's base-to-apex length over which the rim's lift falls to zero (1: linearly
-#: from the base to the apex).
-TAPER = 1.0
 _SECTORS = 24
 #: Angular bins (5 degrees) in which a stack's slices are searched for the ends of their wall, and
 #: the height uncertainty of such an end in pixels (:func:`_crossings`).
@@ -157,14 +155,6 @@ class BasePlane:
         return float(np.degrees(np.arccos(min(1.0, c))))
 
 
-def _frame_axes(frame: AnatomicalFrame):
-    """Unit septal, anterior and long axes of a frame (of labels or of a template)."""
-    ez = frame.long_axis / np.linalg.norm(frame.long_axis)
-    ex = frame.septal - ez * (frame.septal @ ez)
-    ex /= np.linalg.norm(ex)
-    return ex, np.cross(ez, ex), ez
-
-
 def _tops(volume, myo: int, frame: AnatomicalFrame):
     """Samples ``(x, y, t, sigma, censored, kind)`` of the wall's top in one volume (frame coordinates).
 
@@ -180,7 +170,7 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
     ijk = volume.indices_of(int(myo))
     if ijk.shape[0] < 10:
         return []
-    ex, ey, ez = _frame_axes(frame)
+    ex, ey, ez = frame_axes(frame)
     W = volume.voxel_to_world(ijk.astype(np.float64)) - frame.base_centre
     x, y, t = W @ ex, W @ ey, W @ ez
     far = np.hypot(x, y) >= 0.5 * float(frame.radius or 0.0)
@@ -385,7 +375,7 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
         coef, rms = _plane_fit(tops, C)
     else:
         return None
-    ex, ey, ez = _frame_axes(frame)
+    ex, ey, ez = frame_axes(frame)
     h, alpha, beta = (float(c) for c in coef)
     normal = ez - alpha * ex - beta * ey
     return BasePlane(centre=frame.base_centre + h * ez, normal=normal / np.linalg.norm(normal),
@@ -395,7 +385,7 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
 
 def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
     """``frame`` with its base centre moved to where ``plane`` meets the axis (axial range kept in place)."""
-    ez = _frame_axes(frame)[2]
+    ez = frame_axes(frame)[2]
     dh = float((plane.centre - frame.base_centre) @ ez)
     lo, hi = frame.axial_range if frame.axial_range is not None else (None, None)
     rng = (lo - dh, hi - dh) if lo is not None else None
@@ -404,65 +394,3 @@ def on_base_plane(frame: AnatomicalFrame, plane: BasePlane) -> AnatomicalFrame:
                                         f"({plane.pixel_samples} to a pixel)",))
 
 
-def template_axes(template: Template):
-    """The template's base centre and its unit septal, anterior and long axes."""
-    return (template.anatomy.base_centre, *_frame_axes(template.anatomy))
-
-
-def rim_vertices(template: Template) -> np.ndarray:
-    """Indices of the basal rim's vertices (those of its faces, the two base circles included)."""
-    if template.face_regions is None:
-        raise ValueError(f"template {template.name!r}: has no face regions; it has no basal rim")
-    return np.unique(template.F[template.face_regions == REGION_BASE])
-
-
-def rim_radius(template: Template) -> float:
-    """Mean distance (template mm) of the basal rim's vertices from the long axis (without regions: the
-    largest distance of any vertex)."""
-    c, ex, ey, _ = template_axes(template)
-    X = template.V - c
-    if template.face_regions is None:
-        return float(np.max(np.hypot(X @ ex, X @ ey)))
-    X = X[rim_vertices(template)]
-    return float(np.mean(np.hypot(X @ ex, X @ ey)))
-
-
-def base_field(template: Template, taper: float = TAPER) -> np.ndarray:
-    """``(3, n, 3)``: the displacement of every vertex per mm of the block's three unknowns.
-
-    Raises
-    ------
-    ValueError
-        If the template has no anatomical frame, or ``taper`` is not in (0, 1].
-    """
-    if template.anatomy is None:
-        raise ValueError(f"template {template.name!r}: has no anatomical frame; its base cannot be tilted")
-    if not 0.0 < taper <= 1.0:
-        raise ValueError(f"taper: expected a fraction of the template's length in (0, 1], got {taper!r}")
-    c, ex, ey, ez = template_axes(template)
-    X = template.V - c
-    z = X @ ez
-    R = rim_radius(template)
-    depth = taper * max(float(-z.min()), 1e-9)
-    w = np.clip((z + depth) / depth, 0.0, 1.0)  # 0 below the taper, 1 at the base (linear: no kink at taper 1)
-    f = np.stack([np.ones_like(z), (X @ ex) / R, (X @ ey) / R])
-    return (w * f)[:, :, None] * ez[None, None, :]
-
-
-def initial_lift(template: Template, plane: BasePlane | None) -> np.ndarray:
-    """The block's start (mm): the rim tilted to ``plane``'s slopes (the height comes from the pose)."""
-    if plane is None:
-        return np.zeros(3)
-    R = rim_radius(template)
-    return np.array([0.0, plane.slopes[0] * R, plane.slopes[1] * R])
-
-
-def plane_normal(P) -> np.ndarray:
-    """Unit normal (sign arbitrary) of the least-squares plane through the points ``P`` ``(n, 3)``."""
-    P = np.asarray(P, float)
-    return np.linalg.svd(P - P.mean(axis=0))[2][-1]
-
-
-def rim_normal(V, template: Template) -> np.ndarray:
-    """Unit normal (sign arbitrary) of the least-squares plane through the basal rim's vertices of ``V``."""
-    return plane_normal(np.asarray(V, float)[rim_vertices(template)])

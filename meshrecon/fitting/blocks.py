@@ -116,7 +116,7 @@ class ModesBlock:
 class BaseBlock:
     """``Y' = Y + sum_k x_k B_k``: the basal rim lifted and tilted (3 unknowns, mm at the rim).
 
-    ``B`` (3, n, 3) are the fields of :func:`meshrecon.fitting.base_plane.base_field`: a lift
+    ``B`` (3, n, 3) are the fields of :func:`meshrecon.fitting.base_rim.base_field`: a lift
     ``x_0 + x_1 x/R + x_2 y/R`` along the template's long axis, tapering to zero towards the
     apex. Linear and independent of ``Y``: the cotangent of ``Y'`` passes through to ``Y``.
     """

@@ -11,10 +11,10 @@ from ..ghd.model import similarity
 from ..ghd.rotation import IDENTITY_QUATERNION
 from ..lv.template import Template
 from .blocks import ModesBlock, PoseBlock, VerticesBlock
-from .objective import Objective, SmoothnessTerm
+from .objective import Objective
 from .optimize import minimize
 from .precompute import template_precompute
-from .terms import chamfer_term
+from .terms import SmoothnessTerm, chamfer_term
 
 __all__ = ["ChamferTerm", "fit_mesh", "mesh_fit_objective"]
 

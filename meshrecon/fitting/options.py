@@ -1,8 +1,14 @@
-"""Options of a fit: label presets, the continuation's stages, :class:`FitOptions`."""
+"""Options of a fit: label presets, the continuation's stages, :class:`FitOptions` and its schema.
+
+Every field of :class:`FitOptions` is described once, here: its group (:data:`OPTION_GROUPS`),
+its command-line flag and help, what argparse needs. The command line builds its flags from
+that (:func:`meshrecon.cli.common.add_option_flags`), the batch manifest checks its ``options``
+against it, and :func:`options_by_group` shows a fit's options in those groups.
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import MISSING, asdict, dataclass, field, fields
 
 import numpy as np
 
@@ -12,7 +18,7 @@ from .optimize import METHODS
 from .plausibility import SPACING_RANGE_MM
 
 __all__ = ["PRESETS", "OCCUPANCIES", "MODELS", "SHIFT_MODES", "FTOL_REL", "Stage", "DEFAULT_STAGES", "FitOptions",
-           "options_dict"]
+           "OPTION_GROUPS", "options_dict", "option_fields", "options_by_group"]
 
 #: Label conventions of public datasets: (myocardium, cavity, right ventricle).
 PRESETS = {"acdc": (2, 3, 1), "ukbb": (2, 1, 3), "mmwhs": (205, 500, 600)}
@@ -66,6 +72,19 @@ DEFAULT_STAGES = (
 )
 
 
+#: The groups of a fit's options, as the report, the command line and the batch manifest show them.
+OPTION_GROUPS = {"labels": "label values", "template": "template and deformation", "terms": "terms of the objective",
+                 "shifts": "slice-shift correction", "checks": "input checks", "run": "sampling and optimisation"}
+_REQUIRED = MISSING
+
+
+def _opt(default, group: str, flag: str | None, help: str, **cli):
+    """A :class:`FitOptions` field described once: its group, its command-line flag (None: Python and the
+    manifest only), its help, and what argparse needs beyond the default (``type``, ``choices``,
+    ``metavar``, ``nargs``; ``inverse``: the flag turns the field off)."""
+    return field(default=default, metadata={"group": group, "flag": flag, "help": help, **cli})
+
+
 @dataclass(frozen=True)
 class FitOptions:
     """Options of :func:`fit_labels` (all recorded in the report).
@@ -79,39 +98,62 @@ class FitOptions:
     centre is the thickness where no label shows the wall).
     """
 
-    myo: int
-    cavity: int | None = None
-    rv: int | None = None
-    rv_myo: int | None = None
-    rv_wall_mm: tuple = (3.0, 4.0)
-    template: str = "lv"
-    faces: int | None = None
-    modes: int | None = None
-    model: str = "ghd"
-    optimizer: str = "lbfgs"
-    occupancy: str = "sdf"
-    seed: int = 0
-    margin_mm: float = 10.0
-    max_points: int | None = None
-    thickness_mm: float = 4.0
-    thickness_weight: float = 0.05
-    shape_prior: float = 3e-4
-    quality_weight: float = 1.0
-    cavity_weight: float = 0.0
-    cavity_volume_ml: tuple | None = None
-    volume_weight: float = 1.0
-    myocardial_volume_ml: float | None = None
-    incompressibility_weight: float = 20.0
-    smooth_weight: float = 0.5
-    allow_border: bool = False
-    shifts: str = "auto"
-    shift_sigma_mm: float | None = None
-    shift_lax: bool = False
-    base: str = "fit"
-    check: bool = True
-    spacing_range_mm: tuple = SPACING_RANGE_MM
-    progress: bool = False
-    stages: tuple = DEFAULT_STAGES
+    myo: int = _opt(_REQUIRED, "labels", None, "myocardium label value")
+    cavity: int | None = _opt(None, "labels", None, "LV cavity label value (orientation and volumes)")
+    rv: int | None = _opt(None, "labels", None, "right-ventricle (cavity) label value")
+    rv_myo: int | None = _opt(None, "labels", "--rv-myo", "--template biv: the RV myocardium's label value, when the "
+                              "labels show the RV free wall (its thickness is then fitted within --rv-wall)", type=int,
+                              metavar="V")
+    rv_wall_mm: tuple = _opt((3.0, 4.0), "template", "--rv-wall", "--template biv: the plausible band of the RV free "
+                             "wall's thickness in mm, a constraint of its fit (MMA) with --rv-myo, its centre the "
+                             "thickness without (default 3 4)", metavar=("LO", "HI"))
+    template: str = _opt("lv", "template", "--template", "'lv' (canonical, default), 'biv' (the LV and the RV cavity: "
+                         "needs the RV label, --rv or a --preset; writes mesh.ply, lv_endo.ply, rv_endo.ply, epi.ply) or "
+                         "a mesh file (.ply .obj .off .stl)")
+    faces: int | None = _opt(None, "template", "--faces", "face count of the canonical template (default: 2000, 4000 "
+                             "for dense volumes or with --occupancy vertex)", type=int)
+    modes: int | None = _opt(None, "template", "--modes", "GHD modes in the last stages (default: from the inputs, 49 "
+                             "for planes, 225 for a dense volume)", type=int)
+    model: str = _opt("ghd", "template", "--model", "deformation model (coord: vertex-wise baseline)", choices=MODELS)
+    optimizer: str = _opt("lbfgs", "run", "--optimizer", "nlopt L-BFGS (default), nlopt MMA with real minimum-thickness "
+                          "and cavity constraints, scipy L-BFGS-B", choices=METHODS)
+    occupancy: str = _opt("sdf", "run", "--occupancy", "occupancy model of the data term (default sdf; vertex/face: "
+                          "the paper's quadratures)", choices=OCCUPANCIES)
+    seed: int = _opt(0, "run", "--seed", "seed of the point subsampling (default 0)")
+    margin_mm: float = _opt(10.0, "run", "--margin", "negatives are sampled this far (mm) round the myocardium "
+                            "(default 10)", metavar="MM")
+    max_points: int | None = _opt(None, "run", "--points", "sample points kept from the labels (default: from the "
+                                  "inputs, 16000 up to 48000 with the labelled voxels; the stages use fewer)", type=int,
+                                  metavar="N")
+    thickness_mm: float = _opt(4.0, "terms", "--thickness", "the wall's minimum thickness in mm (0: no thickness term; "
+                               "default 4)", metavar="MM")
+    thickness_weight: float = _opt(0.05, "terms", None, "weight of the minimum-thickness penalty")
+    shape_prior: float = _opt(3e-4, "terms", None, "weight of the modes' Tikhonov prior (per mm^2 of RMS displacement)")
+    quality_weight: float = _opt(1.0, "terms", None, "weight of the triangles' angle-quality penalty")
+    cavity_weight: float = _opt(0.0, "terms", None, "weight of the cavity label's soft Dice (0: off)")
+    cavity_volume_ml: tuple | None = _opt(None, "terms", "--cavity-volume", "bounds of the LV cavity's volume in ml: MMA "
+                                          "constraints (--optimizer mma), a penalty otherwise", type=float,
+                                          metavar=("LO", "HI"), nargs=2)
+    volume_weight: float = _opt(1.0, "terms", None, "weight of the cavity bounds' penalty")
+    myocardial_volume_ml: float | None = _opt(None, "terms", "--myocardial-volume", "hold the wall's volume near this "
+                                              "(ml): weak incompressibility, paper eq. 9", type=float, metavar="ML")
+    incompressibility_weight: float = _opt(20.0, "terms", None, "weight of the wall-volume term")
+    smooth_weight: float = _opt(0.5, "terms", None, "weight of the vertex-wise model's Laplacian smoothness")
+    allow_border: bool = _opt(False, "checks", "--allow-border", "fit even if the myocardium touches the image border")
+    shifts: str = _opt("auto", "shifts", "--shifts", "per-slice breath-hold shift correction (auto: on for slice stacks "
+                       "with 3 or more slices, where the data can support it)", choices=SHIFT_MODES)
+    shift_sigma_mm: float | None = _opt(None, "shifts", "--shift-sigma", "standard deviation of the Gaussian prior on each "
+                                        "slice shift (default: from the data)", type=float, metavar="MM")
+    shift_lax: bool = _opt(False, "shifts", "--shift-lax", "let long-axis slices shift too (default: the reference)")
+    base: str = _opt("fit", "template", "--base", "the basal rim: fit (default; tilted and lifted to the base plane that "
+                     "long-axis images or dense volumes show, held at its start otherwise) or none (perpendicular to the "
+                     "long axis)", choices=BASE_MODES)
+    check: bool = _opt(True, "checks", "--skip-checks", "skip the plausibility checks (voxel size, heart size, label "
+                       "geometry)", inverse=True)
+    spacing_range_mm: tuple = _opt(SPACING_RANGE_MM, "checks", "--spacing-range", "plausible voxel sizes in mm (default "
+                                   f"{SPACING_RANGE_MM[0]:g} {SPACING_RANGE_MM[1]:g})", metavar=("LO", "HI"))
+    progress: bool = _opt(False, "run", None, "progress bars")
+    stages: tuple = _opt(DEFAULT_STAGES, "run", None, "the continuation (Python only)")
 
     def __post_init__(self):
         if self.faces is not None:
@@ -159,6 +201,25 @@ class FitOptions:
 
 
 def options_dict(o: FitOptions) -> dict:
+    """Every option, as the report records it (the stages as dicts)."""
     d = asdict(o)
     d["stages"] = [asdict(s) for s in o.stages]
     return d
+
+
+def option_fields(names=None, group: str | None = None) -> list:
+    """The :class:`FitOptions` fields (``dataclasses.Field``, with their schema in ``metadata``): those named
+    (in that order), or those of ``group``, or all."""
+    every = {f.name: f for f in fields(FitOptions)}
+    if names is not None:
+        unknown = [n for n in names if n not in every]
+        if unknown:
+            raise ValueError(f"options: unknown FitOptions field(s) {unknown}")
+        return [every[n] for n in names]
+    return [f for f in every.values() if group is None or f.metadata["group"] == group]
+
+
+def options_by_group(o: FitOptions) -> dict:
+    """The options' values grouped as :data:`OPTION_GROUPS` (every option in exactly one group)."""
+    d = options_dict(o)
+    return {g: {f.name: d[f.name] for f in option_fields(group=g)} for g in OPTION_GROUPS}

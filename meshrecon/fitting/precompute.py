@@ -15,7 +15,8 @@ import scipy.sparse as sp
 from ..geometry.topology import mesh_report
 from ..ghd.harmonics import HarmonicBasis, harmonic_basis
 from ..ghd.laplacian import unweighted_laplacian
-from ..lv.template import CavityPre, Template, cavity_precompute
+from ..lv.cavity import CavityPre, cavity_precompute
+from ..lv.template import Template
 from .terms import ThicknessPre, thickness_precompute
 
 __all__ = ["TemplatePre", "template_precompute"]

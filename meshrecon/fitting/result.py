@@ -78,9 +78,3 @@ class FitResult:
             return {}
         return {(i, k): np.asarray(row["shift_world_mm"], float)
                 for (i, _, k), row in zip(self.samples.slices, self.shifts["slices"]) if row["shifted"]}
-
-    def report(self) -> dict:
-        """Everything a reader needs to trust (or distrust) the fit (:func:`meshrecon.outputs.fit_report`)."""
-        from ..outputs.fit import fit_report
-
-        return fit_report(self)

@@ -13,7 +13,7 @@ the slice's own in-plane axes):
   it is the slice's shift along the line (:mod:`meshrecon.fitting.crossings`), measured from the
   images alone. A slice crossed at two angles starts at that measurement and is held within
   :data:`CROSSING_SIGMA_MM` of it (a Gaussian prior about it,
-  :class:`~meshrecon.fitting.objective.ShiftPriorTerm`); the others start at 0 with the prior of a
+  :class:`~meshrecon.fitting.terms.ShiftPriorTerm`); the others start at 0 with the prior of a
   real breath-hold (:data:`BREATH_HOLD_SIGMA_MM`). The joint fit refines them against the shape.
   On the real patient's own planes (no misregistration) the crossings read 0.31 mm RMS of
   shifts (a quarter pixel) where the joint fit alone, with a prior widened by a pre-step that
@@ -41,7 +41,7 @@ from ..dvs.sampling import SampleSet, slice_axis, sparse_planes
 from .align import slice_ring, trusted_rings
 from .blocks import ShiftsBlock
 from .crossings import crossing_shifts
-from .objective import ShiftPriorTerm
+from .terms import ShiftPriorTerm
 
 __all__ = ["ShiftModel", "slice_axes", "SHIFT_PRIOR_WEIGHT", "BREATH_HOLD_SIGMA_MM", "STACK_ALONE_SIGMA_MM",
            "CROSSING_SIGMA_MM", "CURVE_DEGREE", "DETECT_MM"]

@@ -1,7 +1,7 @@
 """Clinical numbers from fitted meshes: volumes, mass, ejection fraction, global strains.
 
 * Cavity volume: the endocardial surface closed by a cap over its basal ring (the
-  template's regions make this exact, see :func:`meshrecon.lv.template.cavity_mesh`).
+  template's regions make this exact, see :func:`meshrecon.lv.cavity.cavity_mesh`).
 * Myocardial volume: the closed wall surface; mass at 1.05 g/ml.
 * EDV, ESV, stroke volume and EF from an end-diastole and an end-systole fit of the same
   subject (same template, so vertex ``i`` is the same material point in both).
@@ -19,7 +19,8 @@ import numpy as np
 
 from .._validate import as_finite_array
 from ..geometry import enclosed_volume, face_areas
-from .template import REGION_BASE, REGION_ENDO, REGION_EPI, Template, cavity_mesh
+from .template import REGION_BASE, REGION_ENDO, REGION_EPI, Template
+from .cavity import cavity_mesh
 
 __all__ = ["MYOCARDIAL_DENSITY_G_PER_ML", "face_regions_from_vertices", "volumes", "face_strains", "strains",
            "clinical_measures"]

@@ -25,6 +25,8 @@ import numpy as np
 from .._validate import as_int_in_range, as_positive_float
 from ..geometry.angles import good_angle_ratio
 from ..geometry.topology import oriented_closed_mesh
+from .procedural import _build, _frames, _segments
+from .regions import REGION_BASE, REGION_ENDO, REGION_EPI, REGION_NAMES
 
 __all__ = [
     "REGION_ENDO",
@@ -36,18 +38,12 @@ __all__ = [
     "Template",
     "lv_template",
     "load_template",
-    "cavity_mesh",
-    "CavityPre",
-    "cavity_precompute",
-    "closed_region_precompute",
     "spheroid_cap_volume",
     "template_from_recipe",
     "MIN_FACES",
     "MAX_FACES",
 ]
 
-REGION_ENDO, REGION_EPI, REGION_BASE = 0, 1, 2
-REGION_NAMES = {REGION_ENDO: "endocardium", REGION_EPI: "epicardium", REGION_BASE: "base"}
 MIN_FACES, MAX_FACES = 500, 20000
 
 
@@ -182,132 +178,7 @@ class Template:
 # --- profile curve --------------------------------------------------------------------
 
 
-def _meridian(a: float, c: float, h: float, n: int = 4001):
-    """Spheroid meridian (centre ``h`` below the base plane) from the apex to ``z = 0``."""
-    ub = np.arccos(-h / c)
-    u = np.linspace(0.0, ub, n)
-    r, z = a * np.sin(u), -h - c * np.cos(u)
-    ds = np.hypot(np.diff(r), np.diff(z))
-    s = np.concatenate([[0.0], np.cumsum(ds)])
-    return u, r, z, s
-
-
-@dataclass
-class _Segment:
-    r: np.ndarray
-    z: np.ndarray
-    s: np.ndarray
-    region: int
-    reverse: bool  # traversed base-to-apex (the endocardium)
-
-    @property
-    def length(self) -> float:
-        return float(self.s[-1])
-
-    def at(self, t: np.ndarray):
-        """Points and unit tangents (in traversal direction) at arc lengths ``t``."""
-        s = self.s
-        tt = self.length - t if self.reverse else t
-        r, z = np.interp(tt, s, self.r), np.interp(tt, s, self.z)
-        eps = 1e-6 * self.length
-        r2, z2 = np.interp(tt + eps, s, self.r), np.interp(tt + eps, s, self.z)
-        r1, z1 = np.interp(tt - eps, s, self.r), np.interp(tt - eps, s, self.z)
-        tr, tz = r2 - r1, z2 - z1
-        if self.reverse:
-            tr, tz = -tr, -tz
-        nrm = np.hypot(tr, tz)
-        return r, z, tr / nrm, tz / nrm
-
-
-def _segments(shape: LVShape) -> list[_Segment]:
-    h = shape.base_height
-    _, re, ze, se = _meridian(shape.epi_radius, shape.epi_length, h)
-    _, ri, zi, si = _meridian(shape.endo_radius, shape.endo_length, h)
-    R_epi, R_endo = re[-1], ri[-1]
-    rr = np.linspace(R_epi, R_endo, 201)
-    rim = _Segment(rr, np.zeros_like(rr), np.abs(rr - R_epi), REGION_BASE, False)
-    return [_Segment(re, ze, se, REGION_EPI, False), rim, _Segment(ri, zi, si, REGION_ENDO, True)]
-
-
 # --- rings and stitching ----------------------------------------------------------------
-
-
-def _stitch(a_idx, a_phi, b_idx, b_phi) -> list[tuple[int, int, int]]:
-    """Triangles between ring a (earlier in the profile) and ring b, outward-oriented."""
-    na, nb = len(a_idx), len(b_idx)
-    if na == 1:
-        return [(a_idx[0], b_idx[(k + 1) % nb], b_idx[k]) for k in range(nb)]
-    if nb == 1:
-        return [(a_idx[i], a_idx[(i + 1) % na], b_idx[0]) for i in range(na)]
-    pa = np.concatenate([a_phi, [a_phi[0] + 2 * np.pi]])
-    pb = np.concatenate([b_phi, [b_phi[0] + 2 * np.pi]])
-    tris, i, k = [], 0, 0
-    while i < na or k < nb:
-        if k == nb or (i < na and pa[i + 1] <= pb[k + 1]):
-            tris.append((a_idx[i % na], a_idx[(i + 1) % na], b_idx[k % nb]))
-            i += 1
-        else:
-            tris.append((a_idx[i % na], b_idx[(k + 1) % nb], b_idx[k % nb]))
-            k += 1
-    return tris
-
-
-def _build(shape: LVShape, h: float):
-    segs = _segments(shape)
-    dz = h * np.sqrt(3.0) / 2.0
-    rings = []  # (r, z, tr, tz, region_of_vertices, segment index)
-    for si, seg in enumerate(segs):
-        nint = max(1, int(round(seg.length / dz)))
-        t = np.linspace(0.0, seg.length, nint + 1)
-        r, z, tr, tz = seg.at(t)
-        for j in range(nint + 1):
-            if j == 0 and si > 0:
-                continue  # the junction ring belongs to the previous segment
-            reg = seg.region
-            if seg.region == REGION_BASE and j == nint:
-                reg = REGION_ENDO  # endocardial base circle
-            rings.append((r[j], z[j], tr[j], tz[j], reg, si))
-    # pole rings have zero radius
-    pos, idx_rings, phi_rings, tang, vreg = [], [], [], [], []
-    count = 0
-    for j, (r, z, tr, tz, reg, si) in enumerate(rings):
-        if r < 1e-9 * h:
-            n = 1
-            phi = np.zeros(1)
-            r = 0.0
-        else:
-            n = max(5, int(round(2 * np.pi * r / h)))
-            phi = 2 * np.pi * (np.arange(n) + 0.5 * (j % 2)) / n
-        pos.append(np.stack([r * np.cos(phi), r * np.sin(phi), np.full(n, z)], axis=1))
-        idx_rings.append(np.arange(count, count + n))
-        phi_rings.append(phi)
-        tang.append(np.repeat([[tr, tz]], n, axis=0))
-        vreg.append(np.full(n, reg))
-        count += n
-    V = np.concatenate(pos)
-    tris, freg = [], []
-    for j in range(len(rings) - 1):
-        t = _stitch(idx_rings[j], phi_rings[j], idx_rings[j + 1], phi_rings[j + 1])
-        tris += t
-        freg += [segs[rings[j + 1][5]].region] * len(t)
-    phi_v = np.concatenate(phi_rings)
-    return V, np.array(tris, dtype=np.int64), np.concatenate(vreg), np.array(freg), np.concatenate(tang), phi_v
-
-
-def _frames(V, tang, vreg, phi):
-    """Longitudinal, circumferential and radial unit vectors per vertex."""
-    n = V.shape[0]
-    rho = np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], axis=1)
-    circ = np.stack([-np.sin(phi), np.cos(phi), np.zeros(n)], axis=1)
-    tr, tz = tang[:, 0], tang[:, 1]
-    # profile tangent runs apex->base on the epicardium, outward->inward on the rim and
-    # base->apex on the endocardium; longitudinal means apex->base everywhere.
-    sign = np.where(vreg == REGION_ENDO, -1.0, 1.0)
-    lon = sign[:, None] * (tr[:, None] * rho + tz[:, None] * np.array([0.0, 0.0, 1.0]))
-    rim = vreg == REGION_BASE
-    lon[rim] = [0.0, 0.0, 1.0]
-    rad = np.cross(circ, lon)
-    return np.stack([lon, circ, rad], axis=1)
 
 
 def lv_template(n_faces: int = 4000, shape: LVShape | None = None) -> Template:
@@ -405,93 +276,3 @@ def load_template(path) -> Template:
     return Template(V=V, F=F, vertex_regions=vreg, name=os.path.splitext(name)[0], notes=tuple(notes))
 
 
-@dataclass(frozen=True)
-class CavityPre:
-    """What the closed cavity of a template is made of (built once by :func:`cavity_precompute`).
-
-    Attributes
-    ----------
-    endo : (k,) int ndarray
-        Template vertex indices of the endocardium; the cavity mesh's vertices ``0..k-1``.
-    loop : (b,) int ndarray
-        The endocardial basal ring, as indices into ``endo``.
-    faces : (mc, 3) int ndarray
-        Outward-oriented cavity faces on ``endo`` plus the cap centre (index ``k``).
-    """
-
-    endo: np.ndarray
-    loop: np.ndarray
-    faces: np.ndarray
-
-    def vertices(self, V) -> np.ndarray:
-        """``(k + 1, 3)`` cavity vertices of a mesh with the template's connectivity."""
-        E = V[self.endo]
-        return np.vstack([E, E[self.loop].mean(axis=0)])
-
-    def vertices_vjp(self, G, n: int) -> np.ndarray:
-        """``(n, 3)`` cotangent on the mesh vertices of a cotangent ``G`` on :meth:`vertices`."""
-        out = np.zeros((n, 3))
-        out[self.endo] += G[:-1]
-        out[self.endo[self.loop]] += G[-1] / self.loop.size  # the cap centre is the mean of the ring
-        return out
-
-
-def cavity_precompute(template: Template) -> CavityPre:
-    """The endocardial map, basal ring and cap of a template's cavity (validated once)."""
-    return closed_region_precompute(template, REGION_ENDO, flip=True)
-
-
-def closed_region_precompute(template: Template, region: int, flip: bool = False) -> CavityPre:
-    """One region of a template (e.g. the epicardium) closed by a fan over its basal ring.
-
-    ``flip``: reverse the region's faces (the endocardium faces the myocardium; its cavity
-    faces out of the blood pool). The fan is oriented consistently with the region's faces.
-    """
-    import igl
-
-    what = REGION_NAMES.get(region, f"region {region}")
-    if template.face_regions is None:
-        raise ValueError(f"template {template.name!r}: has no face regions; closing the {what} needs them")
-    part = template.F[template.face_regions == region]
-    used = np.unique(part)
-    remap = np.full(template.n_vertices, -1, dtype=np.int64)
-    remap[used] = np.arange(used.size)
-    Fe = remap[part][:, ::-1] if flip else remap[part]
-    loop = np.asarray(igl.boundary_loop(np.ascontiguousarray(Fe)), dtype=np.int64) if part.size else np.zeros(0, int)
-    if loop.size < 3:
-        raise ValueError(f"template {template.name!r}: the {what} has no basal boundary loop")
-    c = used.size
-    fan = np.stack([loop, np.roll(loop, -1), np.full(loop.size, c)], axis=1)
-    # orient the fan consistently with the region's faces: a boundary edge (a, b) of Fe must
-    # appear as (b, a) in the cap
-    edges = {(int(x), int(y)) for f in Fe for x, y in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0]))}
-    if (int(fan[0, 0]), int(fan[0, 1])) in edges:
-        fan = fan[:, [1, 0, 2]]
-    return CavityPre(endo=used, loop=loop, faces=np.vstack([Fe, fan]))
-
-
-def cavity_mesh(template: Template, V=None, pre: CavityPre | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The closed LV cavity: endocardial faces, flipped to face out of the cavity, closed
-    by a fan from the centroid of the endocardial basal ring (the mitral/aortic plane).
-
-    Parameters
-    ----------
-    template : Template
-        Must carry face regions (the procedural LV does).
-    V : (n, 3) float ndarray, optional
-        Deformed vertex positions with the template's connectivity (default: the template).
-    pre : CavityPre, optional
-        :func:`cavity_precompute` of the template, built here if not given.
-
-    Returns
-    -------
-    Vc : (k + 1, 3) ndarray
-        The endocardial vertices, then the cap centre.
-    Fc : (mc, 3) int ndarray
-        Outward-oriented faces; ``enclosed_volume(Vc, Fc)`` is the cavity volume.
-    """
-    pre = cavity_precompute(template) if pre is None else pre
-    V = template.V if V is None else np.asarray(V, dtype=np.float64)
-    if V.shape != template.V.shape:
-        raise ValueError(f"V: expected shape {template.V.shape}, got {V.shape}")
-    return pre.vertices(V), pre.faces

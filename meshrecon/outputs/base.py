@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fitting.base_plane import rim_normal, template_axes
+from ..fitting.base_rim import rim_normal, template_axes
 
 __all__ = ["base_summary"]
 

@@ -7,12 +7,14 @@ import os
 
 import numpy as np
 
-from ..io.atomic import json_safe, output_folder, write_report
-from ..io.meshes import write_mesh
 from ..biv.surfaces import MYOCARDIUM_DENSITY_G_ML, biv_surfaces, septal_thickness
 from ..biv.template import BIV_REGION_NAMES
+from ..io.atomic import json_safe, output_folder, write_report
+from ..io.meshes import write_mesh
+from .cycle import cycle_report, write_cycle_outputs
+from .fit import fit_report
 
-__all__ = ["biv_report", "write_biv_outputs", "write_biv_cycle_outputs", "BIV_FILES"]
+__all__ = ["biv_report", "biv_cycle_report", "write_biv_outputs", "write_biv_cycle_outputs", "BIV_FILES"]
 
 #: The files of a biventricular fit folder, besides ``report.json``, ``params.npz`` and ``overlay.png``.
 BIV_FILES = {"mesh": "mesh.ply", "lv_myocardium": "lv_myocardium.ply", "lv_endo": "lv_endo.ply",
@@ -58,7 +60,7 @@ def biv_report(result, surfaces: dict | None = None) -> dict:
     from ..geometry import enclosed_volume
 
     surfaces = biv_surfaces(result) if surfaces is None else surfaces
-    lv_rep = result.lv.report()
+    lv_rep = fit_report(result.lv)
     rv, t = result.rv, result.template
     vol = {k: enclosed_volume(*surfaces[k]) / 1000.0 for k in ("lv_endo", "rv_endo", "epi", "lv_outer")}
     lv_myo = enclosed_volume(result.lv.V, result.lv.F) / 1000.0
@@ -89,6 +91,31 @@ def biv_report(result, surfaces: dict | None = None) -> dict:
         "warnings": list(result.warnings),
         "units": "mm, world (scanner) coordinates",
     }
+
+
+def biv_cycle_report(result) -> dict:
+    """The report of a :class:`~meshrecon.biv.cycle.BivCycleResult`: the LV cycle's (:func:`~meshrecon.outputs.cycle.cycle_report`)
+    with the RV's columns per frame and its function under ``"rv"``."""
+    rep = cycle_report(result.lv)
+    fn = result.rv_function()
+    for row, r, v, g in zip(rep["frames"], result.rv, fn["rv_ml"], fn["rv_gls_curve_pct"]):
+        row["rv_ml"] = round(float(v), 3)
+        row["rv_gls_pct"] = round(float(g), 3)
+        row["rv_evaluations"] = int(sum(st["n_evals"] for st in r.stages))
+        if r.wall is not None:
+            row["rv_free_wall_mm"] = round(float(np.median(r.wall.thickness[r.wall.weights > 0.5])), 3)
+    ed_lv, es_lv = result.lv.ed, result.lv.es
+    rep["rv"] = {
+        **{k: round(fn[k], 3) for k in ("rvedv_ml", "rvesv_ml", "rvsv_ml", "rvef_pct", "rv_gls_pct")},
+        "rv_ed_frame": int(result.frames[fn["rv_ed"]]), "rv_es_frame": int(result.frames[fn["rv_es"]]),
+        "rv_ml_at_lv_ed": round(float(fn["rv_ml"][ed_lv]), 3), "rv_ml_at_lv_es": round(float(fn["rv_ml"][es_lv]), 3),
+        "label": result.rv_label, "seconds": round(sum(r.seconds for r in result.rv), 3),
+        "evaluations": int(sum(st["n_evals"] for r in result.rv for st in r.stages)),
+        "notes": list(result.notes),
+    }
+    rep.update({k: rep["rv"][k] for k in ("rvedv_ml", "rvesv_ml", "rvsv_ml", "rvef_pct")})
+    rep["seconds"] = round(result.seconds, 3)
+    return rep
 
 
 def write_biv_outputs(result, volumes, out_dir, force: bool = False, overlay: bool = True, page="inline",
@@ -146,7 +173,6 @@ def write_biv_cycle_outputs(result, out_dir, force: bool = False, animation: boo
 
     Returns the report (as written).
     """
-    from .cycle import write_cycle_outputs
 
     t = result.template
 
@@ -161,5 +187,5 @@ def write_biv_cycle_outputs(result, out_dir, force: bool = False, animation: boo
                  q=np.stack([p.q for p in P]), s=np.array([p.s for p in P]), t=np.stack([p.t for p in P]))
         report["outputs"].update({"rv_frames": names, "rv_cycle": "rv_cycle.npz"})
 
-    return write_cycle_outputs(result.lv, out_dir, force=force, animation=animation, report=result.report(),
+    return write_cycle_outputs(result.lv, out_dir, force=force, animation=animation, report=biv_cycle_report(result),
                                extra=rv_files)

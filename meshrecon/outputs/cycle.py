@@ -22,8 +22,9 @@ import numpy as np
 
 from ..io.atomic import json_safe, output_folder, write_report
 from ..io.meshes import write_mesh
+from .fit import fit_report
 
-__all__ = ["write_cycle_outputs", "curves_table", "curves_plot", "cycle_animation", "CURVE_COLUMNS", "RV_CURVE_COLUMNS"]
+__all__ = ["cycle_report", "write_cycle_outputs", "curves_table", "curves_plot", "cycle_animation", "CURVE_COLUMNS", "RV_CURVE_COLUMNS"]
 
 CURVE_COLUMNS = ("frame", "time_ms", "cavity_ml", "myocardium_ml", "gls_endo_pct", "gcs_endo_pct", "gls_mid_pct",
                  "gcs_mid_pct", "dice", "evaluations", "seconds")
@@ -115,18 +116,54 @@ def cycle_animation(vertices, F, path, fps: float = 10.0, dpi: int = 60, titles=
     return path
 
 
+def cycle_report(result) -> dict:
+    """The report of a :class:`~meshrecon.cycle.CycleResult`: clinical numbers, per-frame curves, the AHA
+    segments and every frame's fit summary (:func:`meshrecon.outputs.fit_report`)."""
+    vol = result.volumes()
+    st = result.strains()
+    cav, myo = vol["cavity_ml"], vol["myocardium_ml"]
+    edv, esv = float(cav[result.ed]), float(cav[result.es])
+    rows = []
+    for k, (f, r) in enumerate(zip(result.frames, result.results)):
+        rep = fit_report(r)
+        rows.append({
+            "frame": int(f), "time_ms": None if result.time_step_ms is None else round(f * result.time_step_ms, 3),
+            "cavity_ml": round(float(cav[k]), 3), "myocardium_ml": round(float(myo[k]), 3),
+            **{f"{name}_pct": round(float(v[k]), 3) for name, v in st.items()},
+            "dice": round(rep["dice"]["overall"], 4), "gar": rep["gar"], "evaluations": rep["evaluations"],
+            "converged": rep["converged"], "stages_at_budget": rep["stages_at_budget"], "seconds": round(r.seconds, 3),
+            "self_intersections": rep["mesh"]["self_intersections"],
+        })
+    return {
+        "edv_ml": round(edv, 3), "esv_ml": round(esv, 3), "sv_ml": round(edv - esv, 3),
+        "ef_pct": round(100.0 * (edv - esv) / edv, 3) if edv > 0 else None,
+        "ed_frame": int(result.frames[result.ed]), "es_frame": int(result.frames[result.es]),
+        "gls_pct": round(float(st["gls_endo"].min()), 3), "gcs_pct": round(float(st["gcs_endo"].min()), 3),
+        "gls_mid_pct": round(float(st["gls_mid"].min()), 3), "gcs_mid_pct": round(float(st["gcs_mid"].min()), 3),
+        "myocardium_ml_range_pct": round(float(100.0 * np.ptp(myo) / np.mean(myo)), 3),
+        "aha": result.aha_rows(),
+        "frames": rows,
+        "evaluations": int(sum(r["evaluations"] for r in rows)),
+        "seconds": round(result.seconds, 3),
+        "time_step_ms": result.time_step_ms,
+        "notes": list(result.notes),
+        "self_intersecting_frames": [row["frame"] for row in rows if row["self_intersections"]],
+        "units": "mm, ml, % (strain relative to ED); world (scanner) coordinates",
+    }
+
+
 def write_cycle_outputs(result, out_dir, force: bool = False, animation: bool = True, report: dict | None = None,
                         extra=None) -> dict:
     """Write a :class:`~meshrecon.cycle.CycleResult` to ``out_dir`` (see the module notes).
 
-    ``report``: the report to write (default ``result.report()``; a biventricular cycle's adds the
+    ``report``: the report to write (default :func:`cycle_report`; a biventricular cycle's adds the
     RV); ``extra(folder, report)``: writes more files into the folder before the report is written
     (and names them in ``report["outputs"]``).
 
     Returns the report (as written).
     """
     with output_folder(out_dir, force) as tmp:
-        report = json_safe(result.report() if report is None else report)
+        report = json_safe(cycle_report(result) if report is None else report)
         t = result.results[0].template
         attrs = {"region": t.vertex_regions} if t.vertex_regions is not None else None
         os.mkdir(os.path.join(tmp, "frames"))

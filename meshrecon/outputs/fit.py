@@ -115,7 +115,7 @@ def write_fit_outputs(result, volumes, out_dir, force: bool = False, overlay: bo
         t = result.template
         attrs = {"region": t.vertex_regions} if t.vertex_regions is not None else None
         write_mesh(os.path.join(tmp, "mesh.ply"), result.V, result.F, attrs)
-        report = json_safe(result.report())
+        report = json_safe(fit_report(result))
         report["outputs"] = {"mesh": "mesh.ply", "report": "report.json", "params": "params.npz"}
         p = result.params
         np.savez(

@@ -14,12 +14,16 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .coordinates import CanonicalFrame, VentricularCoordinates, ventricular_coordinates
 from .fibres import Fibres, ldrb_fibres
 from .tetmesh import FACET_TAGS, TetMesh, tet_quality, tetrahedralize
+
+if TYPE_CHECKING:  # the motion module is imported where a cycle is meshed
+    from .motion import MovingTetMesh
 
 __all__ = ["VolumeResult", "CycleVolumeResult", "volume_from_fit", "volume_from_surface", "volume_of_cycle",
            "write_volume_outputs", "is_cycle_folder"]
@@ -158,7 +162,7 @@ class CycleVolumeResult:
     """The reference frame's :class:`VolumeResult` and the mesh moved through every frame."""
 
     reference: VolumeResult
-    motion: "MovingTetMesh"  # noqa: F821
+    motion: MovingTetMesh
     seconds: dict
 
     def report(self) -> dict:

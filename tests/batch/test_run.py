@@ -9,12 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from meshrecon.batch import read_manifest, run_batch, scan_folder
+from meshrecon.batch import run_batch, scan_folder
 from meshrecon.cli import main
 from meshrecon.io.volumes import read_labels, write_labels
 from meshrecon.lv.phantoms import write_phantom_cohort
 
-from _cli import cli_process, one_line_error
+from _cli import cli_process
+
 
 FAST = json.dumps({"faces": 800, "modes": 25})
 
@@ -31,48 +32,6 @@ def cohort(tmp_path_factory):
     df, skipped = scan_folder(folder / "data", "ukbb")
     df.to_csv(folder / "manifest.csv", index=False)
     return folder, truth
-
-
-def test_scan_ukbb_layout(cohort):
-    folder, _ = cohort
-    (folder / "data" / "notes").mkdir(exist_ok=True)
-    df, skipped = scan_folder(folder / "data", "ukbb")
-    assert list(df["subject"]) == ["ID0001", "ID0002", "ID0003", "ID0004"] and set(df["preset"]) == {"ukbb"}
-    assert all(len(x.split(";")) == 2 for x in df["ed_lax"])  # 2ch and 4ch long-axis slices found
-    assert skipped == ["notes: no seg_sa_ED.nii.gz and seg_sa_ES.nii.gz"]
-
-
-def test_scan_acdc_layout(tmp_path):
-    for k, (ed, es) in enumerate(((1, 12), (1, 9)), start=1):
-        d = tmp_path / f"patient{k:03d}"
-        d.mkdir()
-        (d / "Info.cfg").write_text(f"ED: {ed}\nES: {es}\nGroup: NOR\n")
-        for f in (ed, es):
-            (d / f"patient{k:03d}_frame{f:02d}_gt.nii.gz").write_bytes(b"")
-    (tmp_path / "patient003").mkdir()
-    (tmp_path / "patient003" / "Info.cfg").write_text("ED: 1\n")
-    df, skipped = scan_folder(tmp_path, "acdc")
-    assert list(df["subject"]) == ["patient001", "patient002"] and set(df["preset"]) == {"acdc"}
-    assert df["es_sax"][0].endswith("patient001_frame12_gt.nii.gz")
-    assert skipped == ["patient003: Info.cfg gives no ED and ES frame numbers"]
-    with pytest.raises(ValueError, match="layout: expected one of 'acdc', 'ukbb'"):
-        scan_folder(tmp_path, "mnms")
-
-
-def test_manifest_errors(tmp_path):
-    good = {"subject": ["a"], "ed_sax": ["a.nii.gz"], "preset": ["ukbb"]}
-    read_manifest(pd.DataFrame(good))
-    for change, msg in (({"subject": ["a"], "preset": ["ukbb"]}, "'ed_sax' is required"),
-                        ({**good, "subject": [".."]}, "not usable as a folder name"),
-                        ({**good, "preset": ["xyz"]}, "preset 'xyz'"),
-                        ({**good, "preset": [""]}, "give a preset"),
-                        ({**good, "options": ["{bad"]}, "options are not JSON"),
-                        ({**good, "options": ['{"colour": 1}']}, "unknown option"),
-                        ({**good, "extra": ["1"]}, "unknown column")):
-        with pytest.raises(ValueError, match=msg):
-            read_manifest(pd.DataFrame(change))
-    with pytest.raises(ValueError, match="listed twice"):
-        read_manifest(pd.DataFrame({"subject": ["a", "a"], "ed_sax": ["x", "y"], "preset": ["ukbb"] * 2}))
 
 
 @pytest.mark.slow
@@ -193,20 +152,3 @@ def test_interrupt_and_resume(cohort, tmp_path, signum):
     assert (res.computed, res.reused) == (2 - len(names), len(names)) and res.all_ok
 
 
-def test_cli_batch_errors(tmp_path, capsys):
-    assert main(["batch", "run", str(tmp_path / "none.csv"), "--out", str(tmp_path / "o")]) == 2
-    assert "no such manifest file" in one_line_error(capsys.readouterr().err, "batch")
-    assert main(["batch", "scan", str(tmp_path), "--layout", "ukbb", "--out", str(tmp_path / "m.csv")]) == 2
-    assert "no subject in the ukbb layout" in one_line_error(capsys.readouterr().err, "batch")
-    assert not (tmp_path / "o").exists() and not (tmp_path / "m.csv").exists()
-
-
-def test_a_subject_leaves_the_callers_thread_settings_alone(tmp_path, monkeypatch):
-    from meshrecon.batch.subject import SINGLE_THREAD_ENV, process_subject
-
-    monkeypatch.setenv("OMP_NUM_THREADS", "3")
-    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
-    row = process_subject({"subject": "s1", "ed_sax": str(tmp_path / "missing.nii.gz")}, str(tmp_path))
-    assert row["status"] == "failed"
-    assert os.environ["OMP_NUM_THREADS"] == "3" and "OPENBLAS_NUM_THREADS" not in os.environ
-    assert set(SINGLE_THREAD_ENV) >= {"OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"}

@@ -8,6 +8,7 @@ from meshrecon.biv import fit_biv_cycle
 from meshrecon.biv.phantom import biv_cycle, biv_phantom
 from meshrecon.fitting import FitOptions
 from meshrecon.lv.phantoms import cine_lax, cine_stack
+from meshrecon.outputs.biv import biv_cycle_report
 
 FOV = 170.0
 
@@ -32,7 +33,7 @@ def test_every_frame_has_its_rv_and_its_free_wall():
     phs = biv_cycle(biv_phantom(rv_wall_mm=3.5), n_frames=8)
     options = FitOptions(myo=2, cavity=1, rv=3, rv_myo=4, template="biv")
     r = fit_biv_cycle(_views(phs), options, frames=[0, 3], joint=False)
-    rep = r.report()
+    rep = biv_cycle_report(r)
     truth = np.array([phs[f].rv_volume_ml() for f in (0, 3)])
     got = np.array([row["rv_ml"] for row in rep["frames"]])
     np.testing.assert_allclose(got, truth, rtol=0.03)

@@ -15,6 +15,7 @@ from meshrecon.dvs.sampling import SampleSet
 from meshrecon.fitting import FitOptions
 from meshrecon.ghd.harmonics import harmonic_basis
 from meshrecon.testing import check_gradient, check_vjp
+from meshrecon.outputs import biv_report
 
 from _biv import phantom_inputs
 
@@ -143,7 +144,7 @@ def test_the_biv_fit_reads_the_rv_myocardium_label(labelled):
     ph, vols, _ = labelled
     r = fit_biv(vols, FitOptions(myo=2, cavity=1, rv=3, rv_myo=4, rv_wall_mm=(2.0, 8.0), template="biv"))
     assert r.rv.wall is not None and r.rv_myo_label == 4
-    rep = r.report()["thickness_mm"]
+    rep = biv_report(r)["thickness_mm"]
     assert rep["rv_free_wall_fitted"] and rep["rv_free_wall"] == pytest.approx(6.0, abs=0.3)
     assert rep["rv_free_wall_dice"] > 0.7
     with pytest.raises(ValueError, match="--rv-myo: label value 9 not present"):

@@ -4,16 +4,11 @@ import pytest
 import _meshes
 from meshrecon.dvs import compiled
 from meshrecon import geometry as G
-import os
-import subprocess
-import sys
 
-from meshrecon.dvs import dipoles
+from meshrecon.dvs.compiled import compiled_available, compiled_info
 from meshrecon.dvs.dipoles import (
     DENSE_MAX_PAIRS,
     chosen_method,
-    compiled_available,
-    compiled_info,
     dipole_sum,
     dipole_sum_points_vjp,
     dipole_sum_vjp,
@@ -24,43 +19,6 @@ from meshrecon.testing import check_gradient, check_vjp
 @pytest.fixture(scope="module")
 def layer(template_2000):
     return _meshes.dipole_layer(template_2000, 3000)
-
-
-def test_fmm_agrees_with_dense_at_eps_1e9(layer):
-    X, M, Q = layer
-    od, of = dipole_sum(X, M, Q, "dense"), dipole_sum(X, M, Q, "fmm", eps=1e-9)
-    assert np.abs(od - of).max() <= 1e-6 * np.abs(od).max()
-    w = np.random.default_rng(2).standard_normal(Q.shape[0])
-    for a, b in zip(dipole_sum_vjp(X, M, Q, w, "dense"), dipole_sum_vjp(X, M, Q, w, "fmm", eps=1e-9)):
-        assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()
-
-
-def test_compiled_kernels_are_built_here():
-    # ./setup.sh builds them (pip install -e . with a C compiler); a broken build must fail
-    # a test rather than fall back silently to the slow paths.
-    info = compiled_info()
-    assert compiled_available() and info["available"] and info["threads"] >= 1 and info["simd_width"] in (1, 4, 8)
-
-
-@pytest.mark.parametrize("width", ["1", "4", "8"])
-def test_compiled_agrees_with_dense_to_rounding(layer, width, monkeypatch):
-    # every vector width the CPU has (MESHRECON_SIMD caps it; a cap above the CPU's is ignored),
-    # with source and query counts that are not multiples of the vector width (the tails)
-    monkeypatch.delenv("MESHRECON_SIMD", raising=False)
-    native = compiled_info()["simd_width"]
-    if int(width) > native:
-        pytest.skip(f"this CPU ({_cpu_name()}) has {native}-wide vectors only: width {width} "
-                    f"({'AVX-512' if width == '8' else 'AVX2 + FMA'}) would rerun the narrower code")
-    monkeypatch.setenv("MESHRECON_SIMD", width)
-    X, M, Q = layer
-    X, M, Q = X[:-3], M[:-3], Q[:-5]
-    od, oc = dipole_sum(X, M, Q, "dense"), dipole_sum(X, M, Q, "compiled")
-    np.testing.assert_allclose(oc, od, rtol=0, atol=1e-13 * np.abs(od).max())
-    w = np.random.default_rng(5).standard_normal(Q.shape[0])
-    for a, b in zip(dipole_sum_vjp(X, M, Q, w, "dense"), dipole_sum_vjp(X, M, Q, w, "compiled")):
-        np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
-    a, b = dipole_sum_points_vjp(X, M, Q, w, "dense"), dipole_sum_points_vjp(X, M, Q, w, "compiled")
-    np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
 
 
 def _cpu_name() -> str:
@@ -82,38 +40,6 @@ def test_points_vjp(layer, method):
         return float(w @ dipole_sum(X, M, P, "dense")), dipole_sum_points_vjp(X, M, P, w, method, eps=1e-12)
 
     check_gradient(f, Q, name=f"points_vjp/{method}", rel_step=1e-6, full=True).raise_if_failed()
-
-
-@pytest.mark.parametrize("env,threads", [({"OMP_NUM_THREADS": "1"}, "1"), ({"MESHRECON_THREADS": "3"}, "3"),
-                                         ({"MESHRECON_THREADS": "2", "OMP_NUM_THREADS": "5"}, "2")])
-def test_compiled_threads_follow_the_environment(env, threads):
-    code = "from meshrecon.dvs.dipoles import compiled_info; print(compiled_info()['threads'])"
-    full = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MESHRECON_THREADS")}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**full, **env})
-    assert out.stdout.strip() == threads
-
-
-def test_compiled_threads_agree_and_survive_fork(layer, monkeypatch):
-    X, M, Q = layer
-    w = np.random.default_rng(6).standard_normal(Q.shape[0])
-    Q4, w4 = np.tile(Q, (4, 1)), np.tile(w, 4)  # enough pairs for the calls to start threads
-    monkeypatch.setenv("MESHRECON_THREADS", "1")
-    one = (dipole_sum(X, M, Q4, "compiled"), *dipole_sum_vjp(X, M, Q4, w4, "compiled"))
-    monkeypatch.setenv("MESHRECON_THREADS", "3")
-    three = (dipole_sum(X, M, Q4, "compiled"), *dipole_sum_vjp(X, M, Q4, w4, "compiled"))
-    for a, b in zip(one, three):
-        np.testing.assert_array_equal(a, b)  # each output is summed by one thread, in one order
-    # a forked child can use the sums after the parent did (an OpenMP pool would hang it)
-    code = ("import multiprocessing as mp, numpy as np\n"
-            "from meshrecon.dvs.dipoles import dipole_sum\n"
-            "X = np.random.default_rng(0).normal(size=(2000, 3)); Q = 3 * X[:, ::-1].copy()\n"
-            "Q = np.tile(Q, (10, 1)); o = dipole_sum(X, X, Q, 'compiled')\n"
-            "def child(_): return float(dipole_sum(X, X, Q, 'compiled')[0])\n"
-            "with mp.get_context('fork').Pool(2) as p: r = p.map(child, range(2))\n"
-            "print(r == [float(o[0])] * 2)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                         env={**os.environ, "MESHRECON_THREADS": "2"})
-    assert out.returncode == 0 and out.stdout.strip() == "True", out.stderr
 
 
 @pytest.mark.parametrize("method", ["dense", "compiled", "fmm"])
@@ -195,39 +121,7 @@ def test_bad_inputs(rng):
         dipole_sum_vjp(X, M, Q, np.ones(5), prune=-1.0)
 
 
-def test_a_stale_build_is_refused_with_a_warning(monkeypatch, tmp_path):
-    from meshrecon.dvs import compiled
-
-    built = compiled._ABI_VERSION
-    monkeypatch.setattr(compiled, "_LIB", None)
-    monkeypatch.setattr(compiled, "_ABI_VERSION", 999)  # as if the Python side were newer than the build
-    with pytest.warns(RuntimeWarning, match=f"unusable compiled dipole kernels.*interface version {built}, expected 999"
-                                            ".*pip install -e"):
-        assert not compiled_available()
-    assert chosen_method("auto", 100, 100) == "dense"
-    monkeypatch.setattr(compiled, "_LIB", None)
-    monkeypatch.setattr(compiled, "_ABI_VERSION", built)
-    assert compiled_available()
-
-
 # ---- the regularised kernel (core > 0) ---------------------------------------------------
-
-
-@pytest.mark.parametrize("width", ["1", "4", "8"])
-def test_core_compiled_agrees_with_dense_to_rounding(layer, width, monkeypatch):
-    monkeypatch.delenv("MESHRECON_SIMD", raising=False)
-    if int(width) > compiled_info()["simd_width"]:
-        pytest.skip(f"this CPU ({_cpu_name()}) has {compiled_info()['simd_width']}-wide vectors only")
-    monkeypatch.setenv("MESHRECON_SIMD", width)
-    X, M, Q = layer
-    X, M, Q = X[:-3], M[:-3], Q[:-5]
-    w = np.random.default_rng(7).standard_normal(Q.shape[0])
-    od, oc = dipole_sum(X, M, Q, "dense", core=0.7), dipole_sum(X, M, Q, "compiled", core=0.7)
-    np.testing.assert_allclose(oc, od, rtol=0, atol=1e-13 * np.abs(od).max())
-    for a, b in zip(dipole_sum_vjp(X, M, Q, w, "dense", core=0.7), dipole_sum_vjp(X, M, Q, w, "compiled", core=0.7)):
-        np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
-    a, b = dipole_sum_points_vjp(X, M, Q, w, "dense", core=0.7), dipole_sum_points_vjp(X, M, Q, w, "compiled", core=0.7)
-    np.testing.assert_allclose(b, a, rtol=0, atol=1e-13 * np.abs(a).max())
 
 
 def test_core_is_the_regularised_kernel_by_its_formula(rng):

@@ -1,18 +1,9 @@
-import warnings
 
 import numpy as np
 import pytest
 
 import _meshes
-from meshrecon.dvs.occupancy import (
-    BAND_WIDTH,
-    FaceQuadrature,
-    SignedDistance,
-    SoftOccupancy,
-    VertexQuadrature,
-    WindingNumber,
-    sharpen,
-)
+from meshrecon.dvs.occupancy import (BAND_WIDTH, FaceQuadrature, SignedDistance, SoftOccupancy, VertexQuadrature, sharpen)
 from meshrecon.testing import check_gradient, check_vjp
 
 # Small FD steps: mixed-Voronoi areas kink at right angles and the distance at the
@@ -82,39 +73,6 @@ def test_sharpened_occupancy_vjp(kind, mesh, points):
     rep.raise_if_failed()
 
 
-@pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
-def test_quadrature_vjp_at_scales(scale):
-    V, F = _meshes.bumpy_sphere(level=2, seed=4, amplitude=0.05)
-    P = scale * np.random.default_rng(1).uniform(-1.3, 1.3, (200, 3))
-    for model in (VertexQuadrature(method="dense"), FaceQuadrature(method="compiled")):
-        rep = check_vjp(lambda x: model.forward(x, F, P)[0], lambda x, w: model.forward(x, F, P)[1](w), V * scale,
-                        full=False)
-        rep.raise_if_failed()
-
-
-def test_quadratures_agree_with_winding_number_away_from_the_surface(template_2000):
-    t = template_2000
-    rng = np.random.default_rng(3)
-    P = rng.uniform(t.V.min(0) - 10, t.V.max(0) + 10, (4000, 3))
-    d = _meshes.igl.point_mesh_squared_distance(P, t.V, t.F)[0] ** 0.5
-    P = P[d > 4.0]
-    wn, _ = WindingNumber(fast=False).forward(t.V, t.F, P)
-    assert set(np.unique(np.round(wn, 6))) <= {0.0, 1.0}
-    for model in (VertexQuadrature(), FaceQuadrature()):
-        o, _ = model.forward(t.V, t.F, P)
-        # the quadrature error decays away from the surface but is not zero
-        assert np.abs(o - wn).max() < 0.1 and np.abs(o - wn).mean() < 0.01
-
-
-def test_winding_number_gradient_is_zero(template_small):
-    t = template_small
-    P = np.random.default_rng(0).uniform(-40, 40, (50, 3))
-    o, vjp = WindingNumber().forward(t.V, t.F, P)
-    assert vjp(np.ones(50)).shape == t.V.shape and not np.any(vjp(np.ones(50)))
-    o2, _ = WindingNumber(fast=False).forward(t.V, t.F, P)
-    np.testing.assert_allclose(o, o2, atol=5e-3)
-
-
 def test_signed_distance_on_a_sphere():
     V, F = _meshes.icosphere(5, radius=20.0)
     P = np.array([[0, 0, 15.0], [0, 0, 25.0], [22.0, 0, 0], [0, 19.0, 0]])
@@ -182,18 +140,6 @@ def test_sharpen_values_and_derivative():
                                         2 * sharpen(x, 12.0, kind)[0] * sharpen(x, 12.0, kind)[1]), o + 0.013)
         rep.raise_if_failed()
     np.testing.assert_allclose(sharpen(o, 6.0, "tanh")[0], sharpen(o, 12.0, "sigmoid")[0])
-
-
-def test_open_mesh_warns():
-    V, F = _meshes.icosphere(2)
-    with pytest.warns(RuntimeWarning, match="boundary edges"):
-        VertexQuadrature(method="dense").forward(V, F[1:], np.zeros((2, 3)) + 0.1)
-
-
-def test_closed_mesh_does_not_warn(template_small):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        FaceQuadrature().forward(template_small.V, template_small.F, np.zeros((3, 3)))
 
 
 def test_bad_parameters_and_inputs(template_small):

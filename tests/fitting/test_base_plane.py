@@ -5,24 +5,13 @@ import pytest
 
 from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.fitting.align import anatomical_frame
-from meshrecon.fitting.base_plane import (
-    TAPER,
-    base_field,
-    base_plane,
-    base_samples,
-    initial_lift,
-    on_base_plane,
-    pixel_count,
-    rim_normal,
-    rim_radius,
-    rim_vertices,
-    tilt_range,
-    unseen_base,
-    UNSEEN_RISE,
-    UNSEEN_SECTORS,
-)
+from meshrecon.fitting.base_plane import (UNSEEN_RISE, UNSEEN_SECTORS, base_plane, base_samples, on_base_plane, pixel_count,
+                                          tilt_range, unseen_base)
+from meshrecon.fitting.base_rim import rim_normal, rim_vertices
 from meshrecon.fitting.options import Stage
 from meshrecon.lv.phantoms import realistic_case
+from meshrecon.outputs import fit_report
+
 
 FAST = (Stage("pose", 0, 4.0, 2000, 20), Stage("ghd-9", 9, 2.0, 3000, 20))
 
@@ -154,7 +143,7 @@ def test_a_short_axis_stack_alone_leaves_the_tilt_open_and_the_fit_says_so(case)
     fast = dict(stages=FAST, shifts="none")
     r = fit_labels([case["sax"]], FitOptions(myo=2, cavity=1, rv=3, **fast))
     assert any("do not determine the base plane's tilt" in w for w in r.warnings)
-    assert r.report()["base"]["estimate"]["tilt_range_deg"] == list(alone.tilt_range_deg)
+    assert fit_report(r)["base"]["estimate"]["tilt_range_deg"] == list(alone.tilt_range_deg)
     r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, **fast))
     assert not any("base plane's tilt" in w for w in r.warnings)
 
@@ -166,34 +155,6 @@ def _shift(k):
     return T
 
 
-def test_base_field_tapers_to_the_apex(template_small):
-    t = template_small
-    B = base_field(t)
-    assert B.shape == (3, t.n_vertices, 3)
-    z = t.V @ t.anatomy.long_axis
-    rim = rim_vertices(t)
-    np.testing.assert_allclose(B[0, rim] @ t.anatomy.long_axis, 1.0)  # the height lifts the whole rim by 1 mm
-    lift = base_field(t, taper=1.0)[0] @ t.anatomy.long_axis  # linear from the apex (0) to the base (1)
-    np.testing.assert_allclose(lift, 1.0 + z / -z.min(), atol=1e-12)
-    np.testing.assert_allclose(B, base_field(t, taper=TAPER))
-    assert not base_field(t, taper=0.5)[:, z < 0.5 * z.min() - 1e-9].any()  # nothing moves below a shorter taper
-    assert np.allclose(np.cross(B.reshape(-1, 3), t.anatomy.long_axis), 0.0)  # only along the axis
-    tilt = B[1, rim] @ t.anatomy.long_axis  # the septal tilt: +-1 mm at the rim's radius
-    x = (t.V[rim] - t.anatomy.base_centre) @ t.anatomy.septal
-    np.testing.assert_allclose(tilt, x / rim_radius(t), atol=1e-12)
-    assert np.abs(tilt).max() == pytest.approx(1.0, rel=0.15)
-    with pytest.raises(ValueError, match="taper"):
-        base_field(t, taper=0.0)
-
-
-def test_initial_lift_takes_the_planes_slopes(template_small, case):
-    vols = [case["sax"]] + case["lax"]
-    plane = base_plane(vols, anatomical_frame(vols, 2, 1, 3), 2)
-    lift = initial_lift(template_small, plane)
-    np.testing.assert_allclose(lift[1:], plane.slopes * rim_radius(template_small))
-    assert lift[0] == 0.0 and not initial_lift(template_small, None).any()
-
-
 @pytest.mark.slow
 def test_the_fit_tilts_the_rim_to_the_base_the_long_axis_planes_show(case):
     ph = case["phantom"]
@@ -202,11 +163,11 @@ def test_the_fit_tilts_the_rim_to_the_base_the_long_axis_planes_show(case):
     flat = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, base="none"))
     err = _angle(rim_normal(r.V, r.template), ph.base_normal)
     assert err < 5.0 < _angle(rim_normal(flat.V, flat.template), ph.base_normal) - 1.0 or err < 3.0
-    rep = r.report()
+    rep = fit_report(r)
     assert rep["base"]["estimate"]["pixel_samples"] == 8
     assert abs(rep["base"]["rim_tilt_deg"] - _angle(ph.base_normal, ph.long_axis)) < 5.0
-    assert r.base_lift is not None and flat.base_lift is None and "base" not in flat.report()
-    assert rep["dice"]["overall"] > flat.report()["dice"]["overall"]
+    assert r.base_lift is not None and flat.base_lift is None and "base" not in fit_report(flat)
+    assert rep["dice"]["overall"] > fit_report(flat)["dice"]["overall"]
 
 
 @pytest.mark.parametrize("name, below", [("ED_sax5", 0), ("ES_sax5", 1), ("ES_10mm", 3)])
@@ -247,7 +208,7 @@ def test_the_fit_holds_an_unseen_rim_and_says_so():
     vol = read_labels(REAL / "ukbb" / "ED_sax5" / "input.nii.gz")
     r = fit_labels([vol], FitOptions(myo=2, cavity=1, rv=4, stages=FAST))
     assert any("holds the wall all round, so the base lies somewhere above it" in w for w in r.warnings)
-    est = r.report()["base"]["estimate"]
+    est = fit_report(r)["base"]["estimate"]
     assert est["unseen"] and est["tilt_deg"] == pytest.approx(0.0, abs=1e-6)
     # the rim's mean height ends near the expected plane (the prior's width is step / sqrt(12) = 5.8 mm)
     n = np.asarray(est["normal"])

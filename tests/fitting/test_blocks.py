@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshrecon.fitting.base_plane import base_field
+from meshrecon.fitting.base_rim import base_field
 from meshrecon.fitting.blocks import BaseBlock, ModesBlock, PoseBlock, ShiftsBlock, VerticesBlock
 from meshrecon.ghd import harmonic_basis
 from meshrecon.ghd.rotation import quaternion_from_axis_angle

@@ -19,6 +19,7 @@ from meshrecon.fitting.capacity import (
 from meshrecon.fitting.fit import fit_setup
 from meshrecon.fitting.options import DEFAULT_STAGES
 from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
+from meshrecon.outputs import fit_report
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +111,6 @@ def test_the_capacity_rule_gains_what_it_claims_on_the_dense_phantom(ed, truth):
     vol = [dense_stack(ed)]
     chosen = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3))
     fixed = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3, modes=SPARSE_MODES, max_points=16000))
-    assert chosen.report()["capacity"]["modes"] == DENSE_MODES
+    assert fit_report(chosen)["capacity"]["modes"] == DENSE_MODES
     d_chosen, d_fixed = mesh_dice(chosen.V, chosen.F, truth, 2), mesh_dice(fixed.V, fixed.F, truth, 2)
     assert d_chosen >= 0.9818 and d_chosen >= d_fixed + 0.002, (d_chosen, d_fixed)

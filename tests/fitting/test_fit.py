@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from meshrecon.fitting import DEFAULT_STAGES, FitOptions, Stage, fit_labels
-from meshrecon.io.volumes import LabelVolume
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
+from meshrecon.outputs import fit_report
+
 
 FAST = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 30))
 
@@ -23,7 +24,7 @@ def sparse_fit(ed):
 def test_five_short_axis_slices(sparse_fit, truth, ed):
     r = sparse_fit
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.974
-    rep = r.report()
+    rep = fit_report(r)
     assert rep["gar"] >= 0.99 and rep["mesh"]["self_intersections"] == 0
     assert rep["dice"]["overall"] >= 0.988
     assert rep["evaluations"] <= 220  # quasi-Newton: 145 evaluations
@@ -35,14 +36,14 @@ def test_five_short_axis_slices(sparse_fit, truth, ed):
 def test_dense_stack(ed, truth):
     r = fit_labels([dense_stack(ed)], FitOptions(myo=2, cavity=1, rv=3))
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.984
-    assert r.report()["gar"] >= 0.99
+    assert fit_report(r)["gar"] >= 0.99
 
 
 def test_short_and_long_axis_inputs_together(ed, truth):
     vols = [sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
     r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.976
-    assert len(r.report()["dice"]["per_input"]) == 3
+    assert len(fit_report(r)["dice"]["per_input"]) == 3
 
 
 def test_deterministic_for_a_seed(ed):
@@ -65,7 +66,7 @@ VARIANT_FLOORS = {"coord": 0.907, "mma": 0.870, "scipy": 0.868, "vertex-quadratu
                          ids=list(VARIANT_FLOORS))
 def test_other_models_optimisers_and_occupancies_fit(ed, truth, kw, request):
     r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=FAST, shifts="none", **kw))
-    rep = r.report()
+    rep = fit_report(r)
     assert mesh_dice(r.V, r.F, truth, 2) >= VARIANT_FLOORS[request.node.callspec.id]
     assert rep["mesh"]["self_intersections"] == 0  # no fold, no wall through the other
     for st in rep["stages"]:  # every stage improved its own objective
@@ -74,63 +75,20 @@ def test_other_models_optimisers_and_occupancies_fit(ed, truth, kw, request):
         assert any("constraints" in s for s in rep["stages"][1:])
 
 
-def test_bad_inputs(ed):
-    sax = sax_stack(ed, n_slices=5)
-    with pytest.raises(ValueError, match=r"--myo: label value 7 not present in any input; values found: .*0, 1, 2, 3"):
-        fit_labels([sax], FitOptions(myo=7))
-    one = LabelVolume(sax.labels[:, :, 2:3].copy(), sax.affine)
-    with pytest.raises(ValueError, match="at least two"):
-        fit_labels([one], FitOptions(myo=2))
-    cut = LabelVolume(sax.labels[25:, :, :].copy(), sax.affine)
-    with pytest.raises(ValueError, match="touches the field-of-view border"):
-        fit_labels([cut], FitOptions(myo=2))
-    A = lax_slice(ed).affine.copy()
-    A[:3, 3] += 500.0
-    with pytest.raises(ValueError, match="do not overlap"):
-        fit_labels([sax, LabelVolume(lax_slice(ed).labels, A)], FitOptions(myo=2))
-    with pytest.raises(ValueError, match="must differ"):
-        FitOptions(myo=2, cavity=2)
-    with pytest.raises(ValueError, match="optimizer"):
-        FitOptions(myo=2, optimizer="adam")
-    with pytest.raises(ValueError, match="not a valid closed surface"):
-        import tempfile, os
-        from meshrecon.io.meshes import write_mesh
-        from meshrecon.lv.template import lv_template
-
-        t = lv_template(800)
-        d = tempfile.mkdtemp()
-        write_mesh(os.path.join(d, "holey.obj"), t.V, t.F[5:])
-        fit_labels([sax], FitOptions(myo=2, template=os.path.join(d, "holey.obj")))
-
-
 def test_cavity_volume_bounds_pull_the_cavity_into_range(ed):
-    free = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3)).report()["volumes"]["cavity_ml"]
+    free = fit_report(fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3)))["volumes"]["cavity_ml"]
     lo = free + 6.0
     r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, cavity_volume_ml=(lo, lo + 5.0)))
-    bounded = r.report()["volumes"]["cavity_ml"]
+    bounded = fit_report(r)["volumes"]["cavity_ml"]
     assert bounded >= lo - 0.5  # a penalty: measured 106.4 ml for a band from 106.6 (free: 100.6)
     with pytest.raises(ValueError, match="cavity_volume_ml"):
         FitOptions(myo=2, cavity_volume_ml=(10.0, 5.0))
 
 
-def test_mesh_to_mesh_chamfer_fit_ghd_beats_vertex_wise():
-    from meshrecon.fitting import fit_mesh
-    from meshrecon.geometry import good_angle_ratio
-    from meshrecon.lv.template import LVShape, lv_template
-
-    t = lv_template(1500)
-    target = lv_template(2500, LVShape(endo_radius=24, endo_length=62, epi_radius=32, epi_length=69, base_height=12))
-    TV = target.V * np.array([1.0, 1.1, 1.0])
-    Vg, rg = fit_mesh(t, TV, target.F, n_modes=36, maxeval=100)
-    Vc, rc = fit_mesh(t, TV, target.F, model="coord", maxeval=100)
-    assert rg.fun < 0.05 and rg.fun < rc.fun  # GHD converges further with the same budget (paper Fig. 4)
-    assert good_angle_ratio(Vg, t.F) >= 0.95
-
-
 def test_a_stage_stopped_by_its_budget_is_reported_and_warned(ed, tmp_path, capsys):
     short = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 4))
     r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, stages=short, shifts="none"))
-    rep = r.report()
+    rep = fit_report(r)
     assert rep["stages_at_budget"] == ["ghd-9"] and not rep["stages"][1]["converged"]
     assert [w for w in rep["warnings"] if w.startswith("stage ghd-9: stopped at its budget of 4 evaluations")]
     assert not [w for w in rep["warnings"] if w.startswith("stage pose")]

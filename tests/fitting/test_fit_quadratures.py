@@ -7,10 +7,11 @@ import _meshes
 from meshrecon.dvs.occupancy import SignedDistance, SoftOccupancy
 from meshrecon.evaluation.metrics import mesh_dice
 from meshrecon.fitting import FitOptions, Stage, fit_labels
-from meshrecon.fitting.fit import (CORE_FRACTION, QUADRATURE_BETA_MIN, QUADRATURE_BUDGET, dipole_spacing,
+from meshrecon.fitting.stages import (CORE_FRACTION, QUADRATURE_BETA_MIN, QUADRATURE_BUDGET, dipole_spacing,
                                    occupancy_model, stage_budget)
 from meshrecon.fitting.options import DEFAULT_STAGES
 from meshrecon.lv.phantoms import sax_stack
+from meshrecon.outputs import fit_report
 
 
 def test_the_schedule_sets_beta_from_the_softness_and_a_core_from_the_spacing():
@@ -44,12 +45,12 @@ def test_a_quadrature_fit_records_its_schedule(ed):
     stages = (Stage("pose", 0, 4.0, 2000, 20), Stage("ghd-9", 9, 1.5, 3000, 20))
     r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, occupancy="face", stages=stages,
                                                           shifts="none"))
-    rep = r.report()
+    rep = fit_report(r)
     spacing = dipole_spacing(r.V, r.F, "face")
     for rec, beta in zip(rep["stages"], (6.0, 8.0)):
         assert rec["beta"] == beta
         assert rec["core_mm"] == pytest.approx(CORE_FRACTION * spacing, rel=0.1)  # of the stage's starting mesh
-    sdf = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, stages=stages[:1], shifts="none")).report()
+    sdf = fit_report(fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, stages=stages[:1], shifts="none")))
     assert "beta" not in sdf["stages"][0] and "core_mm" not in sdf["stages"][0]
 
 
@@ -58,7 +59,7 @@ def test_a_quadrature_fit_records_its_schedule(ed):
 def test_the_paper_quadratures_converge_and_reach_the_signed_distance_dice(ed, truth, occupancy):
     vols = [sax_stack(ed, n_slices=5)]
     r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, occupancy=occupancy))
-    rep = r.report()
+    rep = fit_report(r)
     assert [s["converged"] for s in rep["stages"]] == [True] * len(DEFAULT_STAGES), rep["stages_at_budget"]
     assert not rep["stages_at_budget"] and rep["converged"]
     sdf = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))

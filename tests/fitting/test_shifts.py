@@ -12,6 +12,7 @@ from meshrecon.fitting import FitOptions, fit_labels
 from meshrecon.fitting.shifts import ShiftModel
 from meshrecon.io.volumes import read_labels
 from meshrecon.lv.phantoms import breath_hold_shifts, lax_slice, sax_stack
+from meshrecon.outputs import fit_report
 
 from _cli import entries, mk, one_line_error
 
@@ -37,7 +38,7 @@ def test_shifts_recovered_with_long_axis_reference(ed, truth):
     plain = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, shifts="none"))
     dice, dice_plain = mesh_dice(r.V, r.F, truth, 2), mesh_dice(plain.V, plain.F, truth, 2)
     assert dice > 0.977 and dice > dice_plain + 0.09, (dice, dice_plain)
-    assert r.report()["shifts"]["n_shifted"] == n
+    assert fit_report(r)["shifts"]["n_shifted"] == n
 
 
 def test_initial_shifts_from_the_centroid_curve(ed):

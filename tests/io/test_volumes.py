@@ -136,15 +136,6 @@ def test_two_d_slice_becomes_one_slice_volume(tmp_path, labels):
     assert v.shape == (12, 10, 1)
 
 
-def test_mask_lists_the_values_present(tmp_path, labels):
-    p = tmp_path / "lab.nii.gz"
-    write_labels(p, labels, np.eye(4))
-    v = read_labels(p)
-    assert v.mask(2).sum() == np.sum(labels == 2)
-    with pytest.raises(ValueError, match=r"lab.nii.gz: label value 3 not present; values found: 0, 1, 2, 4"):
-        v.mask(3)
-
-
 def test_several_files_in_one_world_frame(tmp_path, labels):
     a, b = tmp_path / "sax.nii.gz", tmp_path / "lax.nii.gz"
     write_labels(a, labels, oblique_affine())

@@ -85,7 +85,7 @@ def test_pytest_starts_with_every_installed_plugin_under_warnings_as_errors():
     cfg = configparser.ConfigParser()
     cfg.read(os.path.join(ROOT, "setup.cfg"))
     assert "-p no:dash" in cfg["tool:pytest"]["addopts"]
-    proc = subprocess.run([sys.executable, "-m", "pytest", "--co", "-q", "-W", "error", "tests/test_validate.py"],
+    proc = subprocess.run([sys.executable, "-m", "pytest", "--co", "-q", "-W", "error", "tests/test__validate.py"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
 

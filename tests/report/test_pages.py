@@ -8,17 +8,16 @@ a subject's link opens its report; each writes a screenshot under its temporary 
 import json
 import os
 import re
-import shutil
 import time
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from meshrecon.report.qc import MAX_SHIFT_MM, MIN_DICE, qc_flags
 
 from _browser import browser, console_errors, full_screenshot, open_page, rendered
-from _cli import LABELS, SAMPLES, one_line_error, run
+from _cli import LABELS, SAMPLES, run
+
 
 FAST = json.dumps({"faces": 800, "modes": 25})
 
@@ -28,20 +27,6 @@ def _ok_row(**kw):
            "lv_mass_g": 120.0, "dice_ed": 0.97, "dice_es": 0.96, "gar": 0.99}
     row.update(kw)
     return row
-
-
-def test_the_qc_rules_say_why():
-    assert qc_flags(_ok_row()) == []
-    assert qc_flags(_ok_row(status="failed", reason="no ED label files")) == ["failed: no ED label files"]
-    assert qc_flags(_ok_row(dice_es=MIN_DICE - 0.01)) == [f"Dice ES {MIN_DICE - 0.01:.3f} < {MIN_DICE:g}"]
-    assert qc_flags(_ok_row(dice_ed=MIN_DICE)) == []  # the threshold itself passes
-    assert qc_flags(_ok_row(ef_pct=-40.0, esv_ml=210.0)) == ["EF -40.0 % outside 20-85"]
-    assert qc_flags(_ok_row(edv_ml=12.0)) == ["EDV 12.0 ml outside 50-400"]
-    assert qc_flags(_ok_row(lv_mass_g=float("nan"))) == []  # missing numbers are not judged
-    assert qc_flags(_ok_row(gar=0.85)) == ["GAR 0.850 < 0.9"]
-    phases = {"ed": {"stages_at_budget": ["ghd-fine"], "max_shift_mm": 0.4},
-              "es": {"stages_at_budget": [], "max_shift_mm": MAX_SHIFT_MM + 1.5}}
-    assert qc_flags(_ok_row(), phases) == ["ED stage at its budget: ghd-fine", "ES slice shift 6.5 mm > 5"]
 
 
 def _no_network(page_text):
@@ -207,24 +192,3 @@ def test_an_index_of_1000_subjects_stays_small(tmp_path):
     assert (tmp_path / "index.html").read_text(encoding="utf-8").count('loading="lazy"') == 1000
 
 
-def test_meshrecon_report_rebuilds_and_refuses(tmp_path, capsys):
-    rc, _, err = run(["fit", SAMPLES["ed_sax"], *LABELS, "--out", tmp_path / "fit"], capsys)
-    assert rc == 0, err
-    page = tmp_path / "fit" / "report.html"
-    page.unlink()
-    rc, out, err = run(["report", tmp_path / "fit"], capsys)
-    assert rc == 0 and "fit report" in out and page.is_file(), err
-    # inputs moved away: the page is still written, saying why it has no overlays
-    fit2 = tmp_path / "moved"
-    shutil.copytree(tmp_path / "fit", fit2)
-    rep = json.loads((fit2 / "report.json").read_text())
-    rep["inputs"] = [str(tmp_path / "gone.nii.gz")]
-    (fit2 / "report.json").write_text(json.dumps(rep))
-    rc, _, err = run(["report", fit2], capsys)
-    assert rc == 0, err
-    assert "gone.nii.gz are not on disk: no overlays" in (fit2 / "report.html").read_text(encoding="utf-8")
-    (tmp_path / "nothing").mkdir()
-    for folder, msg in ((tmp_path / "nothing", "expected a fit folder (mesh.ply, report.json), a cycle folder"),
-                        (tmp_path / "absent", "absent: no such folder")):
-        rc, _, err = run(["report", folder], capsys)
-        assert rc == 2 and msg in one_line_error(err, "report"), err

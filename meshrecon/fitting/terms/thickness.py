@@ -1,53 +1,29 @@
-"""Auxiliary differentiable terms on mesh vertices: thickness, volume, Chamfer, regularisers.
+"""Wall thickness (paper eq. 6): the smooth thickness, its minimum as a penalty or an MMA constraint.
 
-Every term has the house shape ``value, dV = term(V, ..., pre)``.
+The math (``value, dV = f(V, pre, ...)``) and the stage terms built on it
+(:class:`ThicknessTerm`, :class:`MinThicknessConstraint`): with L-BFGS the minimum is a penalty in
+every stage; with MMA it is a real constraint of every stage with free modes that starts feasible, a
+penalty of one that does not, and the similarity's stage (run by L-BFGS) has neither.
 """
 
 from __future__ import annotations
 
 import itertools
-
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import as_finite_array, as_mesh, as_positive_float
-from ..dvs.closest import closest_on_triangles, closest_points, scatter_barycentric
-from ..geometry import edge_lengths, edge_lengths_vjp, enclosed_volume, enclosed_volume_vjp, mesh_edges
-from ..geometry.angles import triangle_angles, triangle_angles_vjp
-from ..ghd.laplacian import unweighted_laplacian
-from ..lv.template import REGION_ENDO, REGION_EPI, CavityPre, Template, cavity_precompute
+from ..._validate import as_finite_array, as_positive_float
+from ...dvs.closest import closest_on_triangles, closest_points
+from ...geometry.vertices import largest_displacement
+from ...lv.template import REGION_ENDO, REGION_EPI, Template
 
-__all__ = [
-    "THICKNESS_TEMPERATURE_MM",
-    "ThicknessPre",
-    "thickness_precompute",
-    "wall_thickness",
-    "thickness_penalty",
-    "closest_thickness",
-    "min_thickness_constraint",
-    "volume_term",
-    "cavity_volume",
-    "cavity_volume_penalty",
-    "chamfer_term",
-    "laplacian_term",
-    "edge_term",
-    "QUALITY_RANGE_DEG",
-    "angle_quality_penalty",
-    "plane_height_penalty",
-]
+__all__ = ["THICKNESS_TEMPERATURE_MM", "THICKNESS_SOFTNESS_MM", "ThicknessPre", "thickness_precompute", "wall_thickness",
+           "thickness_penalty", "closest_thickness", "min_thickness_constraint", "ThicknessTerm",
+           "MinThicknessConstraint"]
 
-#: Corner angles a fit keeps its triangles within (degrees), a little inside the good-angle
-#: ratio's [30, 120] so that the penalty acts before a triangle turns bad.
-QUALITY_RANGE_DEG = (35.0, 110.0)
-
-
-def _softplus(x):
-    return np.logaddexp(0.0, x)
-
-
-def _sigmoid(x):
-    return 0.5 * (1.0 + np.tanh(0.5 * x))
+#: Softness (mm) of the minimum-thickness penalty's hinge in a fit.
+THICKNESS_SOFTNESS_MM = 0.5
 
 
 @dataclass(frozen=True)
@@ -56,7 +32,6 @@ class ThicknessPre:
 
     query: np.ndarray  # endocardial vertex indices
     faces: np.ndarray  # epicardial faces (indices into V)
-
 
 def thickness_precompute(template: Template) -> ThicknessPre:
     """Thickness is measured from each endocardial vertex to the epicardial surface."""
@@ -68,13 +43,12 @@ def thickness_precompute(template: Template) -> ThicknessPre:
         raise ValueError(f"template {template.name!r}: has no endocardium or no epicardium")
     return ThicknessPre(query=q, faces=np.ascontiguousarray(f))
 
-
 #: Temperature (mm) of the soft minimum over epicardial faces in :func:`wall_thickness`.
 THICKNESS_TEMPERATURE_MM = 0.1
+
 #: Faces farther than the nearest by more than this many temperatures carry weights below
 #: exp(-30) ~ 1e-13 and are left out.
 _SOFTMIN_CUTOFF = 30.0
-
 
 def wall_thickness(V, pre: ThicknessPre, temperature_mm: float = THICKNESS_TEMPERATURE_MM):
     """Wall thickness at the endocardial vertices and its VJP (paper eq. 6), smooth.
@@ -147,14 +121,12 @@ def wall_thickness(V, pre: ThicknessPre, temperature_mm: float = THICKNESS_TEMPE
 
     return t, vjp
 
-
 def _smooth_hinge(z):
     """``0`` for ``z <= -1``, ``(z + 1)^2 / 4`` between, ``z`` for ``z >= 1``: a hinge with a continuous
     slope, and exactly zero (value and slope) below ``-1``. Returns the value and the slope."""
     value = np.where(z <= -1.0, 0.0, np.where(z >= 1.0, z, 0.25 * (z + 1.0) ** 2))
     slope = np.where(z <= -1.0, 0.0, np.where(z >= 1.0, 1.0, 0.5 * (z + 1.0)))
     return value, slope
-
 
 def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: float = 0.5,
                       temperature_mm: float = THICKNESS_TEMPERATURE_MM, d_near=None):
@@ -177,12 +149,10 @@ def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: fl
         d_near = closest_thickness(V, pre)
     return _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near)
 
-
 def closest_thickness(V, pre: ThicknessPre) -> np.ndarray:
     """Distance (mm) of every endocardial vertex to the closest epicardial face: a lower bound of the
     soft :func:`wall_thickness`."""
     return closest_points(V[pre.query], V, pre.faces).distance
-
 
 def _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near):
     k = pre.query.size
@@ -192,7 +162,6 @@ def _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near):
     t, vjp = wall_thickness(V, ThicknessPre(pre.query[active], pre.faces), temperature_mm)
     h, dh = _smooth_hinge((min_mm - t) / s)
     return float(s * np.sum(h) / k), vjp(-dh / k)
-
 
 def min_thickness_constraint(V, pre: ThicknessPre, min_mm: float = 4.0, sharpness_mm: float = 0.25,
                              temperature_mm: float = THICKNESS_TEMPERATURE_MM):
@@ -211,115 +180,64 @@ def min_thickness_constraint(V, pre: ThicknessPre, min_mm: float = 4.0, sharpnes
     return float(min_mm - softmin), vjp(-w)
 
 
-def volume_term(V, F, target_ml: float, weight: float = 1.0):
-    """``weight * ((vol - target) / target)^2`` of the enclosed volume (paper eq. 9)."""
-    target = as_positive_float(target_ml, "target_ml") * 1000.0
-    vol = enclosed_volume(V, F)
-    r = (vol - target) / target
-    return float(weight * r * r), enclosed_volume_vjp(V, F, 2.0 * weight * r / target)
+@dataclass(frozen=True)
+class ThicknessTerm:
+    """``weight *`` :func:`meshrecon.fitting.terms.thickness_penalty` (minimum wall thickness, eq. 6).
 
-
-def cavity_volume(V, template: Template, pre: CavityPre | None = None):
-    """Cavity volume (mm^3) of a fit with the template's connectivity, and its gradient.
-
-    ``pre`` is the template's :func:`meshrecon.lv.template.cavity_precompute` (built here
-    if not given; a fit builds it once).
+    The penalty is exactly zero while every endocardial vertex is ``min_mm + softness`` or more
+    from the epicardium. The term remembers the smallest such distance at a reference mesh;
+    while the mesh has moved by at most ``delta`` since, every distance has shrunk by at most
+    ``2 delta`` (both surfaces moved), so if the smallest minus ``2 delta`` still clears the
+    margin, the value and gradient are zero without a search. Otherwise it searches, and the
+    current mesh becomes the reference.
     """
-    pre = cavity_precompute(template) if pre is None else pre
-    Vc = pre.vertices(np.asarray(V, float))
-    vol = enclosed_volume(Vc, pre.faces)
-    return vol, pre.vertices_vjp(enclosed_volume_vjp(Vc, pre.faces), np.shape(V)[0])
+
+    pre: object  # the fit's TemplatePre (meshrecon.fitting.precompute)
+    min_mm: float
+    weight: float
+    _ref: dict = field(default_factory=dict, compare=False, repr=False)
+    reads = ("V",)
+
+    def __call__(self, state):
+        V = state["V"]
+        ref, clear = self._ref, self.min_mm + THICKNESS_SOFTNESS_MM
+        if ref and ref["V"].shape == V.shape:
+            delta = largest_displacement(V, ref["V"])
+            if ref["d_min"] - 2.0 * delta >= clear:
+                return 0.0, {"V": np.zeros_like(V)}
+        d_near = closest_thickness(V, self.pre.thickness)
+        ref.update(V=np.array(V, copy=True), d_min=float(d_near.min()))
+        v, g = thickness_penalty(V, self.pre.thickness, self.min_mm, THICKNESS_SOFTNESS_MM, d_near=d_near)
+        return self.weight * v, {"V": self.weight * g}
+
+@dataclass(frozen=True)
+class MinThicknessConstraint:
+    """``t_min - softmin(thickness) <= 0`` (:func:`meshrecon.fitting.terms.min_thickness_constraint`)."""
+
+    pre: object  # the fit's TemplatePre (meshrecon.fitting.precompute)
+    min_mm: float
+    reads = ("V",)
+
+    @property
+    def name(self) -> str:
+        return f"min_thickness>={self.min_mm:g}mm"
+
+    def __call__(self, state):
+        v, g = min_thickness_constraint(state["V"], self.pre.thickness, self.min_mm)
+        return v, {"V": g}
 
 
-def cavity_volume_penalty(V, template: Template, bounds_ml, weight: float = 1.0, pre: CavityPre | None = None):
-    """``weight * e^2`` with ``e`` the relative excess of the cavity volume outside ``bounds_ml``.
-
-    ``e = (low - vol) / low`` below the band, ``(vol - high) / high`` above it, 0 inside:
-    a soft version of the MMA constraints ``low <= vol <= high`` (continuously
-    differentiable; its gradient vanishes inside the band).
-    """
-    lo, hi = (1000.0 * float(b) for b in bounds_ml)
-    vol, vg = cavity_volume(V, template, pre)
-    if lo <= vol <= hi:
-        return 0.0, np.zeros_like(vg)
-    e, de = ((lo - vol) / lo, -1.0 / lo) if vol < lo else ((vol - hi) / hi, 1.0 / hi)
-    return float(weight * e * e), (2.0 * weight * e * de) * vg
-
-
-def chamfer_term(V, F, target_points, target_V, target_F):
-    """Symmetric squared Chamfer distance (paper eq. 12) between the mesh and a target.
-
-    ``mean_v d(v, target)^2 + mean_y d(y, mesh)^2`` with ``v`` the mesh vertices and
-    ``y`` points sampled on the target (``target_points``). Distances to surfaces use
-    libigl's AABB closest points; gradients follow the envelope theorem.
-    """
-    V, F = as_mesh(V, F)
-    Y = as_finite_array(target_points, "target_points", shape=(None, 3))
-    TV, TF = as_mesh(target_V, target_F, "target_V", "target_F")
-    to_target = closest_points(V, TV, TF)
-    g = 2.0 * (V - to_target.points) / V.shape[0]
-    to_mesh = closest_points(Y, V, F)
-    g += scatter_barycentric(to_mesh, -2.0 * (Y - to_mesh.points) / Y.shape[0], V.shape[0])  # d |y - c|^2 / dc
-    return float(np.mean(to_target.distance**2) + np.mean(to_mesh.distance**2)), g
-
-
-def laplacian_term(V, F, V0=None, weight: float = 1.0, L=None):
-    """``weight * |L (V - V0)|^2 / n`` with the unweighted graph Laplacian: smoothness of a
-    displacement field (the vertex-wise baseline's regulariser). ``L`` is that Laplacian
-    if already built (a fit builds it once)."""
-    V, F = as_mesh(V, F)
-    D = V if V0 is None else V - as_finite_array(V0, "V0", shape=V.shape)
-    L = unweighted_laplacian(F, V.shape[0]) if L is None else L
-    LD = L @ D
-    n = V.shape[0]
-    return float(weight * np.sum(LD * LD) / n), (2.0 * weight / n) * (L.T @ LD)
-
-
-def edge_term(V, F, rest_lengths, weight: float = 1.0):
-    """``weight * mean(((l - l0) / l0)^2)`` over the mesh edges."""
-    V, F = as_mesh(V, F)
-    l0 = as_finite_array(rest_lengths, "rest_lengths", shape=(mesh_edges(F, V.shape[0]).shape[0],))
-    ell = edge_lengths(V, F)
-    r = (ell - l0) / l0
-    k = ell.size
-    return float(weight * np.mean(r * r)), edge_lengths_vjp(V, F, 2.0 * weight * r / (l0 * k))
-
-
-def angle_quality_penalty(V, F, range_deg=QUALITY_RANGE_DEG, weight: float = 1.0):
-    """Triangle quality: ``weight / m * sum over corners of hinge(lo - theta)^2 + hinge(theta - hi)^2``.
-
-    Zero while every corner angle ``theta`` (radians) of the ``m`` triangles lies in ``range_deg``;
-    a smooth (C1) push back inside otherwise. More GHD modes follow real anatomy further but let
-    some triangles shear (on a real patient's base the good-angle ratio fell to 0.89 with 100
-    modes): this term keeps them good without holding the shape.
-
-    Notes
-    -----
-    ``d value / d theta = weight / m * (2 hinge(theta - hi) - 2 hinge(lo - theta))``, pulled back
-    to the vertices by :func:`meshrecon.geometry.angles.triangle_angles_vjp`.
-    """
-    lo, hi = np.radians(np.asarray(range_deg, float))
-    theta = triangle_angles(V, F)
-    a = np.maximum(lo - theta, 0.0)
-    b = np.maximum(theta - hi, 0.0)
-    m = max(1, np.shape(F)[0])
-    value = weight * float(np.sum(a * a) + np.sum(b * b)) / m
-    return value, triangle_angles_vjp(V, F, weight * (2.0 * b - 2.0 * a) / m)
-
-
-def plane_height_penalty(V, idx, centre, normal, sigma_mm: float, weight: float = 1.0):
-    """Gaussian prior on the mean height of the vertices ``idx`` above a plane.
-
-    ``h = mean_i (V_i - centre) . n`` (mm, ``n`` the plane's unit normal) and
-    ``value = weight * h^2 / sigma^2``; ``dV_i = 2 weight h / sigma^2 * n / |idx|`` on ``idx``, 0 elsewhere.
-    """
-    V = as_finite_array(V, "V", shape=(None, 3))
-    idx = np.asarray(idx, np.int64)
-    n = np.asarray(normal, float)
-    n = n / np.linalg.norm(n)
-    sigma = as_positive_float(sigma_mm, "sigma_mm")
-    h = float(np.mean((V[idx] - np.asarray(centre, float)) @ n))
-    k = weight / sigma**2
-    g = np.zeros_like(V)
-    np.add.at(g, idx, (2.0 * k * h / idx.size) * n)
-    return k * h * h, g
+def thickness_terms(ctx):
+    """The stage's minimum-thickness term or constraint (see the module notes); none without a
+    thickness precompute or with ``thickness_mm`` 0."""
+    pre, options = ctx.pre, ctx.options
+    if pre.thickness is None or options.thickness_mm <= 0:
+        return [], []
+    if ctx.mma:
+        if not ctx.has_modes:  # MMA's stages without modes (the similarity's) hold the wall by neither
+            return [], []
+        c = MinThicknessConstraint(pre, options.thickness_mm)
+        if ctx.feasible(c):
+            return [], [c]
+        # MMA needs a feasible start: the penalty brings the wall there first
+    return [ThicknessTerm(pre, options.thickness_mm, options.thickness_weight)], []

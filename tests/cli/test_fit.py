@@ -1,3 +1,5 @@
+"""meshrecon template, fit and demo: every output, overwrite rules, bad inputs, interrupts."""
+
 import json
 import os
 
@@ -8,7 +10,7 @@ from meshrecon.cli import main
 from meshrecon.io.meshes import read_mesh
 from meshrecon.io.volumes import read_labels
 from meshrecon.evaluation.metrics import mesh_dice
-from meshrecon.lv.sample_data import sample_folder, sample_paths
+from meshrecon.lv.sample_data import sample_paths
 
 
 @pytest.fixture(scope="module")
@@ -21,12 +23,6 @@ def fitted(tmp_path_factory, samples):
     out = tmp_path_factory.mktemp("fit") / "out"
     rc = main(["fit", samples["ed_sax"], samples["ed_lax_4ch"], "--preset", "ukbb", "--quiet", "--out", str(out)])
     return rc, out
-
-
-def test_shipped_samples_are_the_phantoms():
-    assert os.path.isdir(sample_folder())
-    for name, p in sample_paths().items():
-        assert os.path.getsize(p) < 1_000_000, name
 
 
 def test_fit_writes_all_outputs(fitted, samples):

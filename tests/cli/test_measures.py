@@ -1,3 +1,5 @@
+"""meshrecon evaluate, clinical, baselines and benchmark."""
+
 import csv
 import json
 
@@ -18,6 +20,25 @@ def fits(tmp_path_factory):
                    "--quiet", "--out", str(root / phase)])
         assert rc == 0
     return root
+
+
+def _documented_comparison_rows() -> dict:
+    """``{(case, method): {column: value}}`` of the comparison table in ``docs/benchmarks.md``."""
+    import os
+
+    with open(os.path.join(ROOT, "docs", "benchmarks.md"), encoding="utf-8") as fh:
+        text = fh.read()
+    head = "| case | method | 3-D Dice | SAX Dice | LAX Dice |"
+    lines = text[text.index(head):].splitlines()[2:]
+    out = {}
+    for line in lines:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        out[(cells[0], cells[1])] = {"dice_3d": float(cells[2]), "sax_dice": float(cells[3]),
+                                     "lax_dice": float(cells[4]), "gar": float(cells[9]), "faces": int(cells[10])}
+    assert len(out) == 18, sorted(out)
+    return out
 
 
 def test_evaluate_prints_json(fits, capsys, tmp_path):
@@ -83,27 +104,3 @@ def test_benchmark_writes_markdown_and_csv(tmp_path, capsys):
         assert int(r["faces"]) == want["faces"]
 
 
-def _documented_comparison_rows() -> dict:
-    """``{(case, method): {column: value}}`` of the comparison table in ``docs/benchmarks.md``."""
-    import os
-
-    with open(os.path.join(ROOT, "docs", "benchmarks.md"), encoding="utf-8") as fh:
-        text = fh.read()
-    head = "| case | method | 3-D Dice | SAX Dice | LAX Dice |"
-    lines = text[text.index(head):].splitlines()[2:]
-    out = {}
-    for line in lines:
-        if not line.startswith("|"):
-            break
-        cells = [c.strip() for c in line.strip("|").split("|")]
-        out[(cells[0], cells[1])] = {"dice_3d": float(cells[2]), "sax_dice": float(cells[3]),
-                                     "lax_dice": float(cells[4]), "gar": float(cells[9]), "faces": int(cells[10])}
-    assert len(out) == 18, sorted(out)
-    return out
-
-
-def test_benchmark_rows_refuse_an_unknown_method():
-    from meshrecon.evaluation.comparison import comparison_rows
-
-    with pytest.raises(ValueError, match="method"):
-        comparison_rows(methods=["GHD+DVS (paper)"])

@@ -1,0 +1,19 @@
+"""Gradient checks of a term with respect to one named quantity of a state."""
+
+import numpy as np
+
+from meshrecon.testing import check_gradient
+
+#: Finite differences of the terms' checks: 4 random directions, steps of 1e-7 relative.
+FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False, n_directions=4)
+
+
+def check_term(term, state, name, key="V"):
+    """Check ``term`` (``value, {name: cotangent}``) with respect to ``state[key]``; the report."""
+    def f(x):
+        v, cot = term({**state, key: x})
+        return v, cot.get(key, np.zeros_like(x))
+
+    rep = check_gradient(f, state[key], name=name, **FD)
+    rep.raise_if_failed()
+    return rep

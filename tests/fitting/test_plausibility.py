@@ -1,0 +1,27 @@
+"""The plausibility checks: swapped labels named as such, and the check passed or skipped."""
+
+
+import pytest
+
+from meshrecon.io.volumes import read_labels
+
+from _cli import SAMPLES, entries, one_line_error, run
+
+
+def test_wrong_preset_is_reported_as_swapped_labels(tmp_path, capsys):
+    # the samples follow UK Biobank (myo 2, cavity 1, RV 3); ACDC says cavity 3, RV 1
+    rc, out, err = run(["fit", SAMPLES["ed_sax"], "--preset", "acdc", "--quiet", "--out", tmp_path / "o"], capsys)
+    assert rc == 2
+    line = one_line_error(err, "fit")
+    assert "the labels look swapped" in line and "label 3 (given as the cavity)" in line
+    assert "label 1 (given as the right ventricle)" in line and "--preset" in line
+    assert entries(tmp_path) == []
+
+
+def test_label_check_passes_the_right_preset_and_can_be_skipped(tmp_path):
+    from meshrecon.fitting.plausibility import check_label_geometry
+
+    v = [read_labels(SAMPLES["ed_sax"]), read_labels(SAMPLES["ed_lax_4ch"])]
+    check_label_geometry(v, 2, 1, 3)  # right: no error
+    with pytest.raises(ValueError, match="look wrong: label 3 \\(given as the cavity\\)"):
+        check_label_geometry(v, 2, 3, None)
