@@ -1,4 +1,4 @@
-"""``meshrecon cycle`` and ``fit_cycle``: a dynamic phantom end to end, and what is refused."""
+"""``fit_cycle``: its arguments checked, every frame on the first frame's modes, a self-intersecting frame reported."""
 
 import json
 
@@ -7,20 +7,8 @@ import pytest
 
 from meshrecon.cycle import fit_cycle
 from meshrecon.fitting import FitOptions
-from meshrecon.io.cine import write_cine
-from meshrecon.lv.phantoms import cardiac_cycle, cine_lax, cine_stack
 
 from _cli import LABELS, run
-
-
-@pytest.fixture(scope="module")
-def cine_files(tmp_path_factory, ed):
-    d = tmp_path_factory.mktemp("cine")
-    ph = cardiac_cycle(ed, 6)
-    write_cine(d / "sax.nii.gz", cine_stack(ph, n_slices=8), time_step_ms=50.0)
-    write_cine(d / "lax_4ch.nii.gz", cine_lax(ph, "4ch"), time_step_ms=50.0)
-    write_cine(d / "lax_3frames.nii.gz", cine_lax(ph[:3], "2ch"))
-    return d, ph
 
 
 def test_fit_cycle_and_warm_start_arguments_are_checked(ed):

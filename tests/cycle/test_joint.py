@@ -1,4 +1,5 @@
-"""The joint refinement of a cycle: coupling terms, the whole objective's gradient, a short joint fit."""
+"""The joint terms of a cycle: temporal smoothness, incompressibility, the volume band, shared shifts, the
+coupled objective's gradient."""
 
 from dataclasses import replace
 

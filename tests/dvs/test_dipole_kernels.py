@@ -3,15 +3,9 @@
 import numpy as np
 import pytest
 
-import _meshes
 
 from meshrecon.dvs.compiled import compiled_info
 from meshrecon.dvs.dipoles import dipole_sum, dipole_sum_points_vjp, dipole_sum_vjp
-
-
-@pytest.fixture(scope="module")
-def layer(template_2000):
-    return _meshes.dipole_layer(template_2000, 3000)
 
 
 def _cpu_name() -> str:

@@ -16,19 +16,6 @@ from meshrecon.dvs.dipoles import (
 from meshrecon.testing import check_gradient, check_vjp
 
 
-@pytest.fixture(scope="module")
-def layer(template_2000):
-    return _meshes.dipole_layer(template_2000, 3000)
-
-
-def _cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            return next(ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
-    except (OSError, StopIteration):
-        return "unknown CPU"
-
-
 @pytest.mark.parametrize("method", ["dense", "compiled", "fmm"])
 def test_points_vjp(layer, method):
     """The pull-back to the query points: gradient-checked, and FMM against dense."""

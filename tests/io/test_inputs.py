@@ -39,14 +39,6 @@ def test_special_files_as_input_are_named_for_what_they_are(tmp_path, capsys, co
         read_cine(tmp_path / "pipe.nii.gz")
 
 
-def _dangling_and_loop(tmp_path):
-    dangling = tmp_path / "out_link.ply"
-    os.symlink(tmp_path / "elsewhere", dangling)
-    loop = tmp_path / "out_loop.ply"
-    os.symlink(loop, loop)
-    return dangling, loop
-
-
 def _header_only_gz(path, shape):
     """A small ``.nii.gz`` whose header announces ``shape`` (its data would decompress to GBs)."""
     img = nib.Nifti1Image(np.zeros((2, 2, 2), np.uint8), np.eye(4))

@@ -4,17 +4,6 @@ import pytest
 from meshrecon.io.meshes import read_mesh, write_mesh
 
 
-@pytest.fixture
-def mesh(template_small):
-    return template_small.V, template_small.F
-
-
-def _write(tmp_path, t, ext):
-    p = tmp_path / f"x.{ext}"
-    write_mesh(p, t.V, t.F)
-    return p
-
-
 @pytest.mark.parametrize(
     "name, content, message",
     [

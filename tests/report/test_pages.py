@@ -1,4 +1,4 @@
-"""QC pages: the rules, the pages' content, and the pages in a real headless browser (Chromium).
+"""QC pages: the pages' content, and the pages in a real headless browser (Chromium).
 
 The browser tests load each page from disk (no server, no network), check that it loads without
 console errors, that the 3-D view draws something, that the batch table sorts and filters and that

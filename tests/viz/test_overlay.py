@@ -4,21 +4,14 @@ import numpy as np
 
 from meshrecon.viz import overlay_panels, slice_overlay
 
-PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def _png(path):
-    with open(path, "rb") as fh:
-        data = fh.read()
-    assert data[:8] == PNG and len(data) > 3000
-    return data
+from _png import read_png
 
 
 def test_slice_overlay_thins_many_slices(tmp_path, lv_phantom, template_small):
     vols, Vw = lv_phantom
     assert len(overlay_panels(vols, max_panels=4)) == 4
     assert len(overlay_panels(vols)) == vols[0].shape[2] + 1
-    _png(slice_overlay(Vw, template_small.F, vols, tmp_path / "o.png", max_panels=6))
+    read_png(slice_overlay(Vw, template_small.F, vols, tmp_path / "o.png", max_panels=6))
 
 
 def test_overlay_panels_prefer_labelled_slices():

@@ -1,14 +1,4 @@
-
-
-
-PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def _png(path):
-    with open(path, "rb") as fh:
-        data = fh.read()
-    assert data[:8] == PNG and len(data) > 3000
-    return data
+"""The viz package is imported on use: ``import meshrecon`` loads no plotting library."""
 
 
 def test_import_meshrecon_does_not_load_plotting():

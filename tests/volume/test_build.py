@@ -1,8 +1,6 @@
-"""Volumetric meshes: the Laplace solver against a manufactured solution, the coordinates and
-fibres against the analytic shell, and ``meshrecon volume`` on a fit end to end (files read back)."""
+"""Building a fit's volumetric mesh: a template mesh without a pose gets its frame from its base."""
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -29,24 +27,6 @@ def shell():
     mesh = tetrahedralize(V, F, tags, 1.5, threads=1)
     coords = ventricular_coordinates(mesh, CanonicalFrame(np.eye(3), 1.0, np.zeros(3)))
     return V, F, mesh, coords
-
-
-def _read_carp(folder, name="myocardium"):
-    """A small reader of the openCARP files: counts and arrays."""
-    def lines(ext):
-        with open(os.path.join(folder, f"{name}.{ext}"), encoding="ascii") as fh:
-            return fh.read().splitlines()
-
-    pts = lines("pts")
-    X = np.loadtxt(pts[1:])
-    assert int(pts[0]) == X.shape[0]
-    elem = lines("elem")
-    assert int(elem[0]) == len(elem) - 1 and all(ln.startswith("Tt ") for ln in elem[1:])
-    E = np.array([ln.split()[1:] for ln in elem[1:]], dtype=np.int64)
-    lon = lines("lon")
-    assert lon[0].strip() == "2"
-    L = np.loadtxt(lon[1:])
-    return X, E, L
 
 
 def test_a_template_mesh_without_a_pose_gets_a_frame_from_its_base(tmp_path, capsys):

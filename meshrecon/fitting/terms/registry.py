@@ -4,7 +4,8 @@ Every entry is a function ``entry(ctx) -> (terms, constraints)`` of the stage's 
 (:class:`meshrecon.fitting.stages.StageContext`: the template precompute, the stage's sample
 points, the options, the stage, its blocks by name and its occupancy), returning the terms
 and MMA constraints it adds to the stage (both empty where it does not apply). A new term is
-a module of this package (its math, its term class, its entry) and one line here.
+a module of this package (its math, its term class, its entry) and two lines here: its import and
+its place in :data:`STAGE_TERMS`.
 """
 
 from __future__ import annotations
