@@ -36,4 +36,4 @@ fi
 
 "$PYTHON" -m pip install --disable-pip-version-check -q -e ".[dev]"
 "$PYTHON" -c "import meshrecon, igl, nlopt, open3d, nibabel, skimage, gmsh, meshio, skfem; print('setup: meshrecon', meshrecon.__version__, 'ready (gmsh', gmsh.__version__ + ')')"
-"$PYTHON" -c "from meshrecon.dvs.dipoles import compiled_info as c; i = c(); print('setup: compiled dipole sums:', 'built, %(threads)d threads, %(simd_width)d-wide vectors' % i if i['available'] else 'NOT built (no C compiler?): the quadrature occupancies fall back to NumPy/FMM3D')"
+"$PYTHON" -c "from meshrecon.dvs.compiled import compiled_info as c; i = c(); print('setup: compiled dipole sums:', 'built, %(threads)d threads, %(simd_width)d-wide vectors' % i if i['available'] else 'NOT built (no C compiler?): the quadrature occupancies fall back to NumPy/FMM3D')"

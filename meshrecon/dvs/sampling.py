@@ -330,7 +330,7 @@ def sample_labels(
     if not any(p.size for p in pos_ijk):
         found = "; ".join(f"{v.name}: {label_values_text(v.values)}" for v in volumes)
         raise ValueError(f"target: label value(s) {label_values_text(tvals)} not present in any input; values found: {found}")
-    allpos = np.concatenate([v.voxel_to_world(p.astype(np.float64)) for v, p in zip(volumes, pos_ijk) if p.size])
+    allpos = np.concatenate([v.points_of(tvals) for v, p in zip(volumes, pos_ijk) if p.size])
     lo, hi = allpos.min(axis=0) - margin, allpos.max(axis=0) + margin
 
     pts, lab, sid, src, val, slices = [], [], [], [], [], []

@@ -49,7 +49,7 @@ def _unit(v):
 def _points(volumes, value):
     if value is None:
         return np.zeros((0, 3))
-    pts = [v.voxel_to_world(v.indices_of(int(value)).astype(np.float64)) for v in volumes]
+    pts = [v.points_of(int(value)) for v in volumes]
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
@@ -121,10 +121,8 @@ def _stack_axis(volumes, values):
         e1, e2 = (_unit(v.affine[:3, (ax + i) % 3]) for i in (1, 2))
         e2 = _unit(e2 - e1 * (e1 @ e2))
         cents, weights = [], []
-        ijk = v.indices_of(values)
-        W = v.voxel_to_world(ijk.astype(np.float64))
-        ijm = v.indices_of(values[0])
-        Wm = v.voxel_to_world(ijm.astype(np.float64))
+        ijk, W = v.indices_of(values), v.points_of(values)
+        ijm, Wm = v.indices_of(values[0]), v.points_of(values[0])
         count = np.bincount(ijk[:, ax], minlength=v.shape[ax])
         ks = np.flatnonzero(count >= 10)
         rings = [slice_ring(W[ijk[:, ax] == k], Wm[ijm[:, ax] == k], e1, e2) for k in ks]

@@ -171,7 +171,7 @@ def _tops(volume, myo: int, frame: AnatomicalFrame):
     if ijk.shape[0] < 10:
         return []
     ex, ey, ez = frame_axes(frame)
-    W = volume.voxel_to_world(ijk.astype(np.float64)) - frame.base_centre
+    W = volume.points_of(int(myo)) - frame.base_centre
     x, y, t = W @ ex, W @ ey, W @ ez
     far = np.hypot(x, y) >= 0.5 * float(frame.radius or 0.0)
     ijk, x, y, t = ijk[far], x[far], y[far], t[far]

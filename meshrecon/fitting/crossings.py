@@ -152,8 +152,7 @@ def crossing_lines(volumes, slices, movable, reference, classes) -> list:
     refs = np.flatnonzero(reference)
     geo = {s: _plane(volumes[slices[s][0]], slices[s][2]) for s in set(np.flatnonzero(movable)) | set(refs)}
     # each reference plane's myocardium in world mm, once
-    walls = {r: volumes[slices[r][0]].voxel_to_world(volumes[slices[r][0]].indices_of(myo).astype(float))
-             for r in refs}
+    walls = {r: volumes[slices[r][0]].points_of(myo) for r in refs}
     step = PROFILE_STEP_MM
     for s in np.flatnonzero(movable):
         vs = volumes[slices[s][0]]

@@ -77,7 +77,7 @@ def check_spatial_information(volumes) -> None:
 
 
 def _world(volume: LabelVolume, value):
-    return volume.voxel_to_world(volume.indices_of(int(value)).astype(np.float64))
+    return volume.points_of(int(value))
 
 
 def check_heart_extent(volumes, myo: int, allowed=HEART_EXTENT_MM) -> float:

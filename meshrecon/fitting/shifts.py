@@ -222,10 +222,8 @@ class ShiftModel:
                 continue
             v = volumes[i]
             ax = slice_axis(v)
-            ijk = v.indices_of(values)
-            W = v.voxel_to_world(ijk.astype(np.float64))
-            ijm = v.indices_of(options.myo)
-            Wm = v.voxel_to_world(ijm.astype(np.float64))
+            ijk, W = v.indices_of(values), v.points_of(values)
+            ijm, Wm = v.indices_of(options.myo), v.points_of(options.myo)
             k = members - base[i]
             walls = [Wm[ijm[:, ax] == kk] for kk in k]
             rings = [slice_ring(W[ijk[:, ax] == kk], wall, *axes[s]) for kk, wall, s in zip(k, walls, members)]

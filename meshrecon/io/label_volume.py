@@ -43,7 +43,7 @@ class LabelVolume:
         kept when a modified copy is written; ``(1, 1)`` (scanner) for volumes made in memory.
 
     The label array is treated as immutable (make a new volume to change it): what is found
-    in it (:meth:`indices_of`) is kept.
+    in it (:meth:`indices_of`, :meth:`points_of`) is kept.
     """
 
     labels: np.ndarray
@@ -110,6 +110,20 @@ class LabelVolume:
         found.setflags(write=False)
         self._found[key] = found
         return found
+
+    def points_of(self, values) -> np.ndarray:
+        """``(N, 3)`` world mm of the voxels whose label is one of ``values``, in :meth:`indices_of`'s order.
+
+        Kept (read-only) like the indices: the frame, the checks, the shift model, the base plane and
+        the plane crossings of a fit all read the same labels' points, computed once per volume.
+        """
+        vals = np.atleast_1d(np.asarray(values, dtype=np.int64))
+        key = ("world",) + tuple(sorted(set(vals.tolist())))
+        if key not in self._found:
+            W = self.voxel_to_world(self.indices_of(vals).astype(np.float64))
+            W.setflags(write=False)
+            self._found[key] = W
+        return self._found[key]
 
     def mask(self, value: int) -> np.ndarray:
         """Boolean mask of ``value``; ``ValueError`` listing the values present if absent."""
