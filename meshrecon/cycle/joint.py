@@ -20,7 +20,8 @@ parameter vectors one after the other, and two coupling terms on the frames' ver
   weak incompressibility, eq. 9, without a privileged reference frame); or, as real
   constraints for MMA, :class:`CycleVolumeBand`: every frame's within ``+-band`` of the mean.
 
-Each term returns its value and one vertex cotangent per frame; :class:`CycleObjective` adds
+Each term reads every frame's vertices (``"Vs"``) and returns its value and their cotangent, one per
+frame, in the terms' dialect (``value, {"Vs": cotangents}``); :class:`CycleObjective` adds
 them to the frames' own cotangents and pulls each back through its frame's blocks (the chain
 rule of :class:`meshrecon.fitting.objective.Objective`, once per frame).
 
@@ -79,15 +80,16 @@ class TemporalSmoothnessTerm:
 
     weight: float
     periodic: bool = False
+    reads = ("Vs",)
 
-    def __call__(self, Vs):
-        Vs = np.asarray(Vs, float)
+    def __call__(self, state):
+        Vs = np.asarray(state["Vs"], float)
         T, n = Vs.shape[0], Vs.shape[1]
         if T < 3:
-            return 0.0, np.zeros_like(Vs)
+            return 0.0, {"Vs": np.zeros_like(Vs)}
         D = second_difference(Vs, self.periodic)
         c = self.weight * (T / REFERENCE_FRAMES) ** 3 / n
-        return float(c * np.sum(D * D)), _second_difference_vjp(2.0 * c * D, T, self.periodic)
+        return float(c * np.sum(D * D)), {"Vs": _second_difference_vjp(2.0 * c * D, T, self.periodic)}
 
 
 @dataclass(frozen=True)
@@ -96,14 +98,16 @@ class CycleIncompressibilityTerm:
 
     F: np.ndarray
     weight: float
+    reads = ("Vs",)
 
-    def __call__(self, Vs):
+    def __call__(self, state):
+        Vs = state["Vs"]
         vols = np.array([enclosed_volume(V, self.F) for V in Vs])
         T, m = vols.size, float(np.mean(vols))
         r = vols / m - 1.0
         dvol = 2.0 * self.weight * (r / m - float(np.sum(r * vols)) / (T * m * m))
-        return float(self.weight * np.sum(r * r)), np.stack([enclosed_volume_vjp(V, self.F, d)
-                                                              for V, d in zip(Vs, dvol)])
+        return float(self.weight * np.sum(r * r)), {"Vs": np.stack([enclosed_volume_vjp(V, self.F, d)
+                                                                    for V, d in zip(Vs, dvol)])}
 
 
 class CycleObjective:
@@ -114,7 +118,8 @@ class CycleObjective:
     objectives : list of Objective
         One per frame, in time order (:class:`meshrecon.fitting.objective.Objective`).
     couplings : list
-        Terms called as ``term(Vs) -> (value, (T, n, 3) cotangents)``.
+        Terms in the house dialect, reading every frame's vertices ``"Vs"`` ``(T, n, 3)``:
+        ``term({"Vs": Vs}) -> (value, {"Vs": (T, n, 3) cotangents})``.
     shared : sequence of str
         Blocks (by name, e.g. ``"shifts"``) that the frames share: one copy in ``x``, seen by
         every frame, its gradient the sum of the frames'. Slice shifts are shared slice by
@@ -188,7 +193,7 @@ class CycleObjective:
     def coupling_values(self, x) -> dict:
         """Each coupling term's value at ``x`` (for the report)."""
         Vs = np.stack([obj.state(p)["V"] for obj, p in zip(self.objectives, self.parts(x))])
-        return {type(c).__name__: float(c(Vs)[0]) for c in self.couplings}
+        return {type(c).__name__: float(c({"Vs": Vs})[0]) for c in self.couplings}
 
     def __call__(self, x):
         parts = self.parts(x)
@@ -197,7 +202,8 @@ class CycleObjective:
         Vs = np.stack([e[1]["V"] for e in evals])
         extra = np.zeros_like(Vs)
         for term in self.couplings:
-            v, dVs = term(Vs)
+            v, cot = term({"Vs": Vs})
+            dVs = cot["Vs"]
             value += v
             extra += dVs
         g = np.zeros(self.size)

@@ -1,9 +1,9 @@
 """Occupancy of query points with respect to a closed mesh, with exact VJPs to the vertices.
 
 Four models (paper section 2.1), each an object whose ``forward(V, F, P)`` returns the
-occupancies ``o`` (N,) and a closure ``vjp(g)``: the gradient of ``<g, o>`` with respect
-to the ``(n, 3)`` vertices, or, as ``vjp(g, points=True)``, the pair ``(dV, dP)`` with the
-gradient with respect to the ``(N, 3)`` query points too (what per-slice shifts need).
+occupancies ``o`` (N,) and their pull-back ``vjp`` (:class:`~meshrecon.dvs.occupancy_model.OccupancyVJP`):
+``vjp(g)`` the gradient of ``<g, o>`` with respect to the ``(n, 3)`` vertices, ``vjp.to_points(g)``
+the gradient with respect to the ``(N, 3)`` query points (what per-slice shifts need).
 ``forward`` validates its inputs and that the mesh is closed; ``trusted_forward`` is the same
 without the checks, for loops whose inputs were validated once (a fit's template
 precompute).
@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import igl
 import numpy as np
 
-from .._validate import as_choice, as_finite_array, as_positive_float
+from .._validate import as_choice, as_positive_float
 from ..geometry.vertices import largest_displacement
 from .closest import closest_points, scatter_barycentric, signed_closest_points
 from .occupancy_model import OccupancyModel, pullback
@@ -236,9 +236,4 @@ class SoftOccupancy:
 
     def _sharpened(self, o, vjp_o):
         s, ds = sharpen(o, self.beta, self.kind)
-
-        def vjp(g, points=False):
-            g = as_finite_array(g, "g", shape=(s.shape[0],))
-            return vjp_o(g * ds, points=points)
-
-        return s, vjp
+        return s, pullback(lambda g: vjp_o(g * ds), lambda g: vjp_o.to_points(g * ds), s.shape[0])

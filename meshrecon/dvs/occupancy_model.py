@@ -12,7 +12,7 @@ from .._validate import as_finite_array, as_mesh, as_points, as_positive_float
 from .dipoles import check_core, check_method
 from ..geometry.topology import mesh_report
 
-__all__ = ["OccupancyModel", "checked_inputs", "warn_if_open", "pullback", "check_strategy"]
+__all__ = ["OccupancyModel", "OccupancyVJP", "checked_inputs", "warn_if_open", "pullback", "check_strategy"]
 
 
 def checked_inputs(V, F, P):
@@ -41,14 +41,27 @@ class OccupancyModel:
         return self.trusted_forward(V, F, P)
 
 
-def pullback(dV_of, dP_of, n_points):
-    """The ``vjp(g, points=False)`` closure of a model from its two pull-backs."""
+class OccupancyVJP:
+    """The pull-back of the occupancies ``o(V, P)`` of ``n_points`` points: ``vjp(g)`` is the ``(n, 3)``
+    cotangent of the vertices, ``vjp.to_points(g)`` the ``(N, 3)`` one of the points (what slice shifts
+    move); each takes the cotangent ``g`` ``(N,)`` of the occupancies and returns one array."""
 
-    def vjp(g, points=False):
-        g = as_finite_array(g, "g", shape=(n_points,))
-        return (dV_of(g), dP_of(g)) if points else dV_of(g)
+    def __init__(self, dV_of, dP_of, n_points: int):
+        self._dV, self._dP, self.n_points = dV_of, dP_of, int(n_points)
 
-    return vjp
+    def _checked(self, g):
+        return as_finite_array(g, "g", shape=(self.n_points,))
+
+    def __call__(self, g) -> np.ndarray:
+        return self._dV(self._checked(g))
+
+    def to_points(self, g) -> np.ndarray:
+        return self._dP(self._checked(g))
+
+
+def pullback(dV_of, dP_of, n_points) -> OccupancyVJP:
+    """A model's :class:`OccupancyVJP` from its two pull-backs."""
+    return OccupancyVJP(dV_of, dP_of, n_points)
 
 
 def check_strategy(model) -> None:

@@ -8,8 +8,11 @@ one place) -> the optimiser (:mod:`.optimize`: nlopt L-BFGS / MMA, scipy) -> out
 (:mod:`meshrecon.outputs`).
 
 Derivative vocabulary, everywhere: maps have ``f(x)`` and ``f_vjp(x, cotangent)`` (or,
-where the forward is costly, ``forward(x) -> (y, vjp)``); scalar functions return
-``value, grad``; terms return ``value, {name: cotangent}``; constraints are ``c(x) <= 0``.
+where the forward is costly, ``forward(x) -> (y, vjp)``: an occupancy's ``vjp(g)`` is the
+vertices' cotangent and ``vjp.to_points(g)`` the points'); scalar functions return
+``value, grad``; blocks ``forward(x, input) -> output`` and ``pullback(x, input, G) -> (g_x,
+G_input)``; terms (the cycle's coupling terms too) return ``value, {name: cotangent}``;
+constraints are ``c(x) <= 0``.
 """
 
 from . import terms

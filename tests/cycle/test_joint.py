@@ -46,12 +46,21 @@ def test_second_difference_and_its_adjoint(periodic):
     assert np.abs(second_difference(line, False)).max() == 0.0
 
 
+def _of_vertices(term):
+    """A coupling term as a function of the frames' vertices: ``value, (T, n, 3) cotangent``."""
+    def f(Vs):
+        v, cot = term({"Vs": Vs})
+        return v, cot["Vs"]
+
+    return f
+
+
 @pytest.mark.parametrize("periodic", [False, True])
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
 def test_temporal_smoothness_gradient(periodic, scale):
     Vs, _ = _trajectories()
     term = TemporalSmoothnessTerm(1e-2, periodic)
-    check_gradient(lambda x: term(x), Vs * scale, name="smoothness").raise_if_failed()
+    check_gradient(_of_vertices(term), Vs * scale, name="smoothness").raise_if_failed()
 
 
 def test_temporal_smoothness_costs_a_motion_the_same_at_any_frame_count():
@@ -61,7 +70,7 @@ def test_temporal_smoothness_costs_a_motion_the_same_at_any_frame_count():
 
     def cost(T):
         Vs = np.stack([V * (1.0 + 0.2 * np.sin(2 * np.pi * k / T)) for k in range(T)])
-        return TemporalSmoothnessTerm(1.0, periodic=True)(Vs)[0]
+        return TemporalSmoothnessTerm(1.0, periodic=True)({"Vs": Vs})[0]
 
     assert cost(50) == pytest.approx(cost(REFERENCE_FRAMES), rel=0.02)
     assert cost(100) == pytest.approx(cost(REFERENCE_FRAMES), rel=0.02)
@@ -71,12 +80,12 @@ def test_temporal_smoothness_costs_a_motion_the_same_at_any_frame_count():
 def test_cycle_incompressibility_gradient(scale):
     Vs, F = _trajectories()
     term = CycleIncompressibilityTerm(F, 20.0)
-    check_gradient(lambda x: term(x), Vs * scale, name="cycle incompressibility").raise_if_failed()
+    check_gradient(_of_vertices(term), Vs * scale, name="cycle incompressibility").raise_if_failed()
     same = np.stack([Vs[0]] * 4)  # equal volumes: no penalty, no gradient
-    v, g = term(same)
+    v, g = _of_vertices(term)(same)
     assert v == 0.0 and np.abs(g).max() < 1e-12
     vols = np.array([enclosed_volume(V, F) for V in Vs])
-    assert term(Vs)[0] == pytest.approx(20.0 * np.sum((vols / vols.mean() - 1) ** 2))
+    assert term({"Vs": Vs})[0] == pytest.approx(20.0 * np.sum((vols / vols.mean() - 1) ** 2))
 
 
 @pytest.fixture(scope="module")

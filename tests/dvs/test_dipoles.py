@@ -90,7 +90,7 @@ def test_auto_crossover(monkeypatch):
         dipole_sum(np.zeros((2, 3)), np.ones((2, 3)), np.ones((1, 3)), "compiled")
 
 
-def test_bad_inputs(rng):
+def test_the_sums_refuse_bad_methods_shapes_points_and_precisions(rng):
     X, M, Q = rng.standard_normal((4, 3)), rng.standard_normal((4, 3)), rng.standard_normal((5, 3))
     with pytest.raises(ValueError, match="method"):
         dipole_sum(X, M, Q, "gpu")

@@ -54,15 +54,15 @@ def test_occupancy_vjp(model, mesh, points):
 @pytest.mark.parametrize("model", MODELS + [SoftOccupancy(FaceQuadrature(method="compiled"), beta=8.0)],
                          ids=lambda m: repr(m))
 def test_occupancy_vjp_to_the_query_points(model, mesh, points):
-    """``vjp(g, points=True)``: the pull-back to the sample points (what slice shifts move)."""
+    """``vjp.to_points(g)``: the pull-back to the sample points (what slice shifts move)."""
     V, F = mesh
-    rep = check_vjp(lambda P: model.forward(V, F, P)[0], lambda P, w: model.forward(V, F, P)[1](w, points=True)[1],
+    rep = check_vjp(lambda P: model.forward(V, F, P)[0], lambda P, w: model.forward(V, F, P)[1].to_points(w),
                     points, **FD)
     rep.raise_if_failed()
     assert rep.max_rel_error <= 1e-6
     o, vjp = model.forward(V, F, points)
     g = np.random.default_rng(0).standard_normal(o.shape)
-    np.testing.assert_allclose(vjp(g, points=True)[0], vjp(g))  # the vertex part is the same either way
+    assert vjp(g).shape == V.shape and vjp.to_points(g).shape == points.shape  # one array each, always
 
 
 @pytest.mark.parametrize("kind", ["tanh", "sigmoid", "none"])
@@ -102,7 +102,7 @@ def test_the_narrow_band_gives_exactly_a_fresh_evaluation(template_2000, sign):
         o1, vjp1 = SignedDistance(0.4, sign=sign, profile="band").forward(V, t.F, Q)
         np.testing.assert_array_equal(o, o1)
         g = rng.standard_normal(P.shape[0])
-        for a, b in zip(vjp(g, points=True), vjp1(g, points=True)):
+        for a, b in ((vjp(g), vjp1(g)), (vjp.to_points(g), vjp1.to_points(g))):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
     assert np.any(o == 0.0) and np.any(o == 1.0)  # saturated points: exactly 0 or 1
 

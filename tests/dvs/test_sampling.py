@@ -101,7 +101,7 @@ def test_slice_axis_rules():
     assert slice_axis(LabelVolume(np.zeros((4, 4, 4), int), np.diag([9.0, 1.0, 1.0, 1.0]))) == 0
 
 
-def test_bad_inputs(lv_phantom):
+def test_sampling_refuses_absent_labels_volumes_that_do_not_overlap_and_no_volume(lv_phantom):
     vols, _ = lv_phantom
     with pytest.raises(ValueError, match=r"target: label value\(s\) 7 not present in any input; values found: .*: 0, 1, 2"):
         sample_labels(vols, target=7)

@@ -37,7 +37,7 @@ def test_sparse_marching_cubes_is_a_poor_staircase_that_smoothing_improves(ed):
     assert enclosed_volume(V, F) > 0
 
 
-def test_bad_inputs():
+def test_a_baseline_refuses_an_empty_or_flat_input_and_a_missing_label():
     with pytest.raises(ValueError, match="nothing is inside"):
         mask_surface(np.zeros((3, 3, 3)), np.eye(4))
     with pytest.raises(ValueError, match="3-D"):

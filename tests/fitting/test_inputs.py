@@ -7,7 +7,7 @@ from meshrecon.io.volumes import LabelVolume
 from meshrecon.lv.phantoms import lax_slice, sax_stack
 
 
-def test_bad_inputs(ed):
+def test_the_fit_refuses_an_absent_label_one_slice_a_wall_at_the_border_and_disjoint_inputs(ed):
     sax = sax_stack(ed, n_slices=5)
     with pytest.raises(ValueError, match=r"--myo: label value 7 not present in any input; values found: .*0, 1, 2, 3"):
         fit_labels([sax], FitOptions(myo=7))

@@ -61,7 +61,7 @@ def test_symmetric_normalisation_has_unit_diagonal():
     assert abs(Ln - Ln.T).max() < 1e-12
 
 
-def test_bad_inputs():
+def test_the_laplacians_refuse_bad_weights_indices_and_degenerate_meshes():
     V, F = _meshes.tetrahedron()
     with pytest.raises(ValueError, match="lambda_norm"):
         lap.mixed_laplacian(V, F, lambda_norm=-1.0)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def shell():
     """The analytic shell's surface, its tetrahedral mesh (1.5 mm, one gmsh thread) and its coordinates."""
     pytest.importorskip("gmsh", reason="the volume extra (gmsh) is not installed")

@@ -37,7 +37,7 @@ def _soft_dice(occupancy, V, F, samples: SampleSet, labels, state):
     o, vjp = occupancy.trusted_forward(V, F, samples.points if P is None else P)
     value, g = soft_dice_loss(o, labels, samples.weights)
     if P is not None and "P" in state.get("varying", ("P",)):
-        dV, dP = vjp(g, points=True)
+        dV, dP = vjp(g), vjp.to_points(g)
         return value, dV, dP
     return value, vjp(g), None
 

@@ -25,7 +25,7 @@ def test_gradients_at_every_scale(deformed, template_small, scale):
         check_gradient(fn, V * scale, name=name, **FD).raise_if_failed()
 
 
-def test_analytic_values(template_small):
+def test_values_on_known_displacements_edges_and_spheres(template_small):
     t = template_small
     # Laplacian of a displacement: blind to translations, quadratic in the displacement
     D = _meshes.deformed_template(t, amplitude=1.0)[0] - t.V
