@@ -27,6 +27,7 @@ from .template import BivTemplate, biv_template
 
 __all__ = ["BivCycleResult", "fit_biv_cycle"]
 
+
 @dataclass
 class BivCycleResult:
     """The fitted biventricular sequence: the LV cycle and every frame's RV cavity."""

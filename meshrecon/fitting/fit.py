@@ -68,6 +68,7 @@ def _template(options: FitOptions) -> Template:
         return lv_template(options.faces)
     return load_template(options.template)
 
+
 @dataclass
 class FitSetup:
     """What a fit builds once from its inputs: validated volumes, samples, frame, template precompute.

@@ -78,6 +78,7 @@ def chain_order(blocks) -> list:
         done.add(id(ready[0]))
     return out
 
+
 class Objective:
     """``f(x), df/dx`` of blocks and terms (see the module notes); what the optimiser sees.
 

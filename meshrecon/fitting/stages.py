@@ -18,7 +18,8 @@ reading the stage's :class:`StageContext`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -57,6 +58,7 @@ def dipole_spacing(V, F, kind: str) -> float:
     area = float(np.linalg.norm(face_area_vectors(V, F), axis=1).sum())
     return float(np.sqrt(area / (V.shape[0] if kind == "vertex" else F.shape[0])))
 
+
 def occupancy_model(kind: str, softness: float, spacing: float | None = None):
     """The occupancy of a stage: signed distance with band ``softness`` mm, or a sharpened quadrature.
 
@@ -79,6 +81,7 @@ def occupancy_model(kind: str, softness: float, spacing: float | None = None):
     model = (VertexQuadrature(method=method, core=core) if kind == "vertex"
              else FaceQuadrature(method=method, core=core))
     return SoftOccupancy(model, beta=max(QUADRATURE_BETA_MIN, QUADRATURE_BETA_MM / softness))
+
 
 def stage_budget(options: FitOptions, stage: Stage) -> int:
     """Evaluations a stage may use: its ``maxeval``, times ``QUADRATURE_BUDGET`` for a quadrature."""
@@ -104,8 +107,6 @@ class StageContext:
         The stage's slice shifts (:mod:`meshrecon.fitting.shifts`).
     base_prior, rim_prior : term or None
         The fit's priors about the basal rim (:mod:`meshrecon.fitting.base_plane`).
-    spacing : float or None
-        A quadrature's dipole spacing on the stage's starting mesh.
     """
 
     pre: object
@@ -118,8 +119,6 @@ class StageContext:
     shifts: object = None
     base_prior: object = None
     rim_prior: object = None
-    spacing: float | None = None
-    _trial: object = field(default=None, repr=False)
 
     @property
     def is_ghd(self) -> bool:
@@ -144,15 +143,38 @@ class StageContext:
         """``options.cavity_volume_ml`` where the template has a cavity, else None."""
         return self.options.cavity_volume_ml if self.pre.cavity is not None else None
 
+    @cached_property
+    def start(self) -> Objective:
+        """The stage's blocks as they start, without terms: where a quadrature's dipole spacing and the
+        constraints' feasibility are measured."""
+        return Objective(self.shape, self.pose, [], base=self.base)
+
+    @cached_property
+    def spacing(self) -> float | None:
+        """A quadrature's dipole spacing (mm) on the stage's starting mesh; None for the signed distance."""
+        if self.options.occupancy == "sdf":
+            return None
+        return dipole_spacing(self.start.state(self.start.x0())["V"], self.pre.F, self.options.occupancy)
+
     def occupancy(self):
         """A new occupancy model of the stage (each data term gets its own)."""
         return occupancy_model(self.options.occupancy, self.stage.softness, self.spacing)
 
     def feasible(self, constraint) -> bool:
         """Whether ``constraint`` holds where the stage starts (MMA needs a feasible start)."""
-        if self._trial is None:
-            self._trial = Objective(self.shape, self.pose, [], base=self.base)
-        return bool(self._trial.constraint(constraint)(self._trial.x0())[0] <= 0)
+        return bool(self.start.constraint(constraint)(self.start.x0())[0] <= 0)
+
+    def bound(self, constraints, penalty) -> tuple[list, list]:
+        """A bound's terms and constraints, one rule for every bound: with L-BFGS the ``penalty``; with MMA
+        the ``constraints`` in a stage with free modes that starts inside them all, the ``penalty`` in one
+        that does not (it brings the start inside first), and neither in the similarity's stage."""
+        if not self.mma:
+            return [penalty], []
+        if not self.has_modes:
+            return [], []
+        if all(self.feasible(c) for c in constraints):
+            return [], list(constraints)
+        return [penalty], []
 
 
 def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose, shape, shifts=None, base=None,
@@ -169,11 +191,7 @@ def stage_objective(pre, samples, options: FitOptions, stage: Stage, pose, shape
         constraints, so MMA runs L-BFGS there).
     """
     pose = pose if isinstance(shape, ModesBlock) else None
-    spacing = None
-    if options.occupancy != "sdf":  # the dipoles' spacing on the stage's starting mesh
-        start = Objective(shape, pose, [], base=base)
-        spacing = dipole_spacing(start.state(start.x0())["V"], pre.F, options.occupancy)
-    ctx = StageContext(pre, samples, options, stage, shape, pose, base, shifts, base_prior, rim_prior, spacing)
+    ctx = StageContext(pre, samples, options, stage, shape, pose, base, shifts, base_prior, rim_prior)
     terms, cons = stage_terms(ctx)
     objective = Objective(shape, pose, terms, shifts.block if shifts is not None else None, base=base)
     constraints = [Constraint(objective.constraint(c), c.name, tol=1e-4 if isinstance(c, MinThicknessConstraint)

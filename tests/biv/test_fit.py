@@ -14,8 +14,7 @@ from meshrecon.geometry.topology import mesh_report
 from meshrecon.testing import check_gradient
 
 from _biv import phantom_inputs
-
-STAGE_FD = dict(rel_step=1e-6, taylor_rel_step=1e-3, full=False, n_directions=6)
+from _terms import STAGE_FD
 
 
 @pytest.mark.slow

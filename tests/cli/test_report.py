@@ -10,6 +10,7 @@ from _cli import LABELS, SAMPLES, one_line_error, run
 
 FAST = json.dumps({"faces": 800, "modes": 25})
 
+
 def test_meshrecon_report_rebuilds_and_refuses(tmp_path, capsys):
     rc, _, err = run(["fit", SAMPLES["ed_sax"], *LABELS, "--out", tmp_path / "fit"], capsys)
     assert rc == 0, err

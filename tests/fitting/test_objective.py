@@ -8,7 +8,7 @@ from meshrecon.fitting.precompute import template_precompute
 from meshrecon.fitting.terms import ModePriorTerm, ThicknessTerm
 from meshrecon.testing import check_gradient
 
-STAGE_FD = dict(rel_step=1e-6, taylor_rel_step=1e-3, full=False, n_directions=6)
+from _terms import STAGE_FD
 
 
 @pytest.fixture(scope="module")

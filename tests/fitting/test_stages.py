@@ -11,7 +11,7 @@ from meshrecon.io.volumes import read_labels
 from meshrecon.lv.sample_data import sample_paths
 from meshrecon.testing import check_gradient
 
-STAGE_FD = dict(rel_step=1e-6, taylor_rel_step=1e-3, full=False, n_directions=6)
+from _terms import STAGE_FD
 
 
 # "perturb": the start is moved by that many mm (random, seeded) before the check. At the exact

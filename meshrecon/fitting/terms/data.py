@@ -30,6 +30,7 @@ class DataTerm:
         value, dV, dP = _soft_dice(self.occupancy, state["V"], self.F, self.samples, self.samples.labels, state)
         return value, ({"V": dV} if dP is None else {"V": dV, "P": dP})
 
+
 def _soft_dice(occupancy, V, F, samples: SampleSet, labels, state):
     """Soft Dice of ``occupancy`` of the mesh ``(V, F)`` at the state's points (``state["P"]``, else the
     samples') against ``labels``, and its cotangents ``dV`` and ``dP`` (None unless the points vary)."""
@@ -40,6 +41,7 @@ def _soft_dice(occupancy, V, F, samples: SampleSet, labels, state):
         dV, dP = vjp(g), vjp.to_points(g)
         return value, dV, dP
     return value, vjp(g), None
+
 
 @dataclass(frozen=True)
 class CavityDataTerm:
@@ -73,6 +75,7 @@ class CavityDataTerm:
         if dP is not None:
             cot["P"] = w * dP
         return w * value, cot
+
 
 def cavity_labels(samples: SampleSet, value: int) -> np.ndarray:
     """1.0 where a sample point's label value is the cavity's ``value``, else 0.0 (needs ``samples.values``)."""

@@ -28,6 +28,7 @@ class ModePriorTerm:
         mask[:3] = 0.0  # mode 0 (the constant vector) is a translation: no prior
         return self.weight * float(np.sum(mask * x * x)), {"modes": 2.0 * self.weight * mask * x}
 
+
 @dataclass(frozen=True)
 class ShiftPriorTerm:
     """Gaussian prior on the slice shifts: ``weight * sum_j (x_j - c_j)^2 / sigma_j^2`` (mm).
@@ -49,6 +50,7 @@ class ShiftPriorTerm:
         k = self.weight / np.asarray(self.sigma_mm, float) ** 2
         return float(np.sum(k * d * d)), {"shifts": 2.0 * k * d}
 
+
 @dataclass(frozen=True)
 class BasePriorTerm:
     """Gaussian prior on the basal rim's lift: ``weight * |x_base - centre|^2 / sigma^2`` (mm).
@@ -66,6 +68,7 @@ class BasePriorTerm:
         d = state["base"] - self.centre
         k = self.weight / self.sigma_mm**2
         return k * float(d @ d), {"base": 2.0 * k * d}
+
 
 @dataclass(frozen=True)
 class RimHeightTerm:

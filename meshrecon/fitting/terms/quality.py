@@ -15,6 +15,7 @@ __all__ = ["QUALITY_RANGE_DEG", "angle_quality_penalty", "AngleQualityTerm"]
 #: ratio's [30, 120] so that the penalty acts before a triangle turns bad.
 QUALITY_RANGE_DEG = (35.0, 110.0)
 
+
 def angle_quality_penalty(V, F, range_deg=QUALITY_RANGE_DEG, weight: float = 1.0):
     """Triangle quality: ``weight / m * sum over corners of hinge(lo - theta)^2 + hinge(theta - hi)^2``.
 

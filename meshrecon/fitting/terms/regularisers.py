@@ -30,6 +30,7 @@ def chamfer_term(V, F, target_points, target_V, target_F):
     g += scatter_barycentric(to_mesh, -2.0 * (Y - to_mesh.points) / Y.shape[0], V.shape[0])  # d |y - c|^2 / dc
     return float(np.mean(to_target.distance**2) + np.mean(to_mesh.distance**2)), g
 
+
 def laplacian_term(V, F, V0=None, weight: float = 1.0, L=None):
     """``weight * |L (V - V0)|^2 / n`` with the unweighted graph Laplacian: smoothness of a
     displacement field (the vertex-wise baseline's regulariser). ``L`` is that Laplacian
@@ -40,6 +41,7 @@ def laplacian_term(V, F, V0=None, weight: float = 1.0, L=None):
     LD = L @ D
     n = V.shape[0]
     return float(weight * np.sum(LD * LD) / n), (2.0 * weight / n) * (L.T @ LD)
+
 
 def edge_term(V, F, rest_lengths, weight: float = 1.0):
     """``weight * mean(((l - l0) / l0)^2)`` over the mesh edges."""

@@ -33,6 +33,7 @@ class ThicknessPre:
     query: np.ndarray  # endocardial vertex indices
     faces: np.ndarray  # epicardial faces (indices into V)
 
+
 def thickness_precompute(template: Template) -> ThicknessPre:
     """Thickness is measured from each endocardial vertex to the epicardial surface."""
     if template.vertex_regions is None or template.face_regions is None:
@@ -49,6 +50,7 @@ THICKNESS_TEMPERATURE_MM = 0.1
 #: Faces farther than the nearest by more than this many temperatures carry weights below
 #: exp(-30) ~ 1e-13 and are left out.
 _SOFTMIN_CUTOFF = 30.0
+
 
 def wall_thickness(V, pre: ThicknessPre, temperature_mm: float = THICKNESS_TEMPERATURE_MM):
     """Wall thickness at the endocardial vertices and its VJP (paper eq. 6), smooth.
@@ -121,12 +123,14 @@ def wall_thickness(V, pre: ThicknessPre, temperature_mm: float = THICKNESS_TEMPE
 
     return t, vjp
 
+
 def _smooth_hinge(z):
     """``0`` for ``z <= -1``, ``(z + 1)^2 / 4`` between, ``z`` for ``z >= 1``: a hinge with a continuous
     slope, and exactly zero (value and slope) below ``-1``. Returns the value and the slope."""
     value = np.where(z <= -1.0, 0.0, np.where(z >= 1.0, z, 0.25 * (z + 1.0) ** 2))
     slope = np.where(z <= -1.0, 0.0, np.where(z >= 1.0, 1.0, 0.5 * (z + 1.0)))
     return value, slope
+
 
 def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: float = 0.5,
                       temperature_mm: float = THICKNESS_TEMPERATURE_MM, d_near=None):
@@ -149,10 +153,12 @@ def thickness_penalty(V, pre: ThicknessPre, min_mm: float = 4.0, softness_mm: fl
         d_near = closest_thickness(V, pre)
     return _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near)
 
+
 def closest_thickness(V, pre: ThicknessPre) -> np.ndarray:
     """Distance (mm) of every endocardial vertex to the closest epicardial face: a lower bound of the
     soft :func:`wall_thickness`."""
     return closest_points(V[pre.query], V, pre.faces).distance
+
 
 def _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near):
     k = pre.query.size
@@ -162,6 +168,7 @@ def _thickness_penalty(V, pre, min_mm, s, temperature_mm, d_near):
     t, vjp = wall_thickness(V, ThicknessPre(pre.query[active], pre.faces), temperature_mm)
     h, dh = _smooth_hinge((min_mm - t) / s)
     return float(s * np.sum(h) / k), vjp(-dh / k)
+
 
 def min_thickness_constraint(V, pre: ThicknessPre, min_mm: float = 4.0, sharpness_mm: float = 0.25,
                              temperature_mm: float = THICKNESS_TEMPERATURE_MM):
@@ -210,6 +217,7 @@ class ThicknessTerm:
         v, g = thickness_penalty(V, self.pre.thickness, self.min_mm, THICKNESS_SOFTNESS_MM, d_near=d_near)
         return self.weight * v, {"V": self.weight * g}
 
+
 @dataclass(frozen=True)
 class MinThicknessConstraint:
     """``t_min - softmin(thickness) <= 0`` (:func:`meshrecon.fitting.terms.min_thickness_constraint`)."""
@@ -228,16 +236,10 @@ class MinThicknessConstraint:
 
 
 def thickness_terms(ctx):
-    """The stage's minimum-thickness term or constraint (see the module notes); none without a
-    thickness precompute or with ``thickness_mm`` 0."""
+    """The stage's minimum-thickness penalty or constraint (:meth:`~meshrecon.fitting.stages.StageContext.bound`);
+    none without a thickness precompute or with ``thickness_mm`` 0."""
     pre, options = ctx.pre, ctx.options
     if pre.thickness is None or options.thickness_mm <= 0:
         return [], []
-    if ctx.mma:
-        if not ctx.has_modes:  # MMA's stages without modes (the similarity's) hold the wall by neither
-            return [], []
-        c = MinThicknessConstraint(pre, options.thickness_mm)
-        if ctx.feasible(c):
-            return [], [c]
-        # MMA needs a feasible start: the penalty brings the wall there first
-    return [ThicknessTerm(pre, options.thickness_mm, options.thickness_weight)], []
+    return ctx.bound([MinThicknessConstraint(pre, options.thickness_mm)],
+                     ThicknessTerm(pre, options.thickness_mm, options.thickness_weight))

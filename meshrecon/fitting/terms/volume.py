@@ -27,6 +27,7 @@ def volume_term(V, F, target_ml: float, weight: float = 1.0):
     r = (vol - target) / target
     return float(weight * r * r), enclosed_volume_vjp(V, F, 2.0 * weight * r / target)
 
+
 def cavity_volume(V, template: Template, pre: CavityPre | None = None):
     """Cavity volume (mm^3) of a fit with the template's connectivity, and its gradient.
 
@@ -37,6 +38,7 @@ def cavity_volume(V, template: Template, pre: CavityPre | None = None):
     Vc = pre.vertices(np.asarray(V, float))
     vol = enclosed_volume(Vc, pre.faces)
     return vol, pre.vertices_vjp(enclosed_volume_vjp(Vc, pre.faces), np.shape(V)[0])
+
 
 def cavity_volume_penalty(V, template: Template, bounds_ml, weight: float = 1.0, pre: CavityPre | None = None):
     """``weight * e^2`` with ``e`` the relative excess of the cavity volume outside ``bounds_ml``.
@@ -66,6 +68,7 @@ class CavityVolumeTerm:
         v, g = cavity_volume_penalty(state["V"], self.pre.template, self.bounds_ml, self.weight, self.pre.cavity)
         return v, {"V": g}
 
+
 @dataclass(frozen=True)
 class CavityBoundConstraint:
     """``sign * (vol - bound) / bound <= 0``: the cavity at least (sign -1) or at most (+1) ``bound_ml``."""
@@ -84,6 +87,7 @@ class CavityBoundConstraint:
         v, g = cavity_volume(state["V"], self.pre.template, self.pre.cavity)
         return self.sign * (v - b) / b, {"V": (self.sign / b) * g}
 
+
 @dataclass(frozen=True)
 class IncompressibilityTerm:
     """Weak incompressibility: the wall volume held to a target (paper eq. 9,
@@ -100,18 +104,14 @@ class IncompressibilityTerm:
 
 
 def cavity_bound_terms(ctx):
-    """The cavity's bounds ``options.cavity_volume_ml``: two constraints, or the penalty (module notes)."""
+    """The cavity's bounds ``options.cavity_volume_ml``: two constraints or the penalty
+    (:meth:`~meshrecon.fitting.stages.StageContext.bound`)."""
     bounds = ctx.cavity_bounds
     if bounds is None:
         return [], []
-    if ctx.mma:
-        if not ctx.has_modes:  # MMA's stages without modes (the similarity's) bound the cavity by neither
-            return [], []
-        cb = [CavityBoundConstraint(ctx.pre, float(bounds[0]), -1.0), CavityBoundConstraint(ctx.pre, float(bounds[1]), 1.0)]
-        if all(ctx.feasible(c) for c in cb):
-            return [], cb
-        # infeasible start: the penalty brings it inside first
-    return [CavityVolumeTerm(ctx.pre, tuple(bounds), ctx.options.volume_weight)], []
+    return ctx.bound([CavityBoundConstraint(ctx.pre, float(bounds[0]), -1.0),
+                      CavityBoundConstraint(ctx.pre, float(bounds[1]), 1.0)],
+                     CavityVolumeTerm(ctx.pre, tuple(bounds), ctx.options.volume_weight))
 
 
 def incompressibility_terms(ctx):

@@ -23,6 +23,7 @@ def test_data_term_to_vertices_and_points(template_small, occupancy):
     check_term(term, {"V": V}, "data/V")
     check_term(term, {"V": V, "P": P}, "data/P", key="P")
 
+
 def test_cavity_data_term_to_vertices_and_points(template_small):
     """The closed cavity (endocardium + cap centre) against cavity-labelled points: both cotangents."""
     from meshrecon.dvs.sampling import SampleSet

@@ -7,9 +7,7 @@ import _meshes
 from meshrecon.fitting.terms import BasePriorTerm, ModePriorTerm, RimHeightTerm, ShiftPriorTerm, plane_height_penalty
 from meshrecon.testing import check_gradient
 
-from _terms import check_term
-
-FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False)
+from _terms import FUNCTION_FD, check_term
 
 
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
@@ -18,7 +16,7 @@ def test_plane_height_gradient_at_every_scale(deformed, scale):
     # the rim's mean height above a tilted plane, off its centre (the prior of an unseen base)
     check_gradient(lambda x: plane_height_penalty(x, np.arange(0, len(x), 7), scale * np.array([1.0, -2.0, 3.0]),
                                                   np.array([0.2, -0.1, 1.0]), 4.0 * scale, weight=0.3),
-                   V * scale, name="plane_height", **FD).raise_if_failed()
+                   V * scale, name="plane_height", **FUNCTION_FD).raise_if_failed()
 
 
 def test_plane_height_is_the_mean_height_of_the_chosen_vertices():

@@ -7,9 +7,7 @@ import _meshes
 from meshrecon.fitting.terms import AngleQualityTerm, angle_quality_penalty
 from meshrecon.testing import check_gradient
 
-from _terms import check_term
-
-FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False)
+from _terms import FUNCTION_FD, check_term
 
 
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
@@ -17,7 +15,7 @@ def test_gradient_at_every_scale(deformed, scale):
     V, F = deformed
     # a narrow range, so that many corners of the deformed template are outside it
     check_gradient(lambda x: angle_quality_penalty(x, F, (55.0, 65.0), weight=3.0), V * scale, name="angle_quality",
-                   **FD).raise_if_failed()
+                   **FUNCTION_FD).raise_if_failed()
 
 
 def test_angle_quality_is_zero_on_good_triangles_and_pushes_bad_ones_back(template_small):

@@ -12,6 +12,8 @@ from meshrecon.io.volumes import read_labels
 from meshrecon.lv.sample_data import sample_paths
 from meshrecon.testing import check_gradient
 
+from _terms import STAGE_FD
+
 
 @pytest.fixture(scope="module")
 def setup():
@@ -59,8 +61,7 @@ def test_a_new_term_joins_every_stage_it_applies_to_by_one_registry_entry(setup,
     prob = stage_problem(setup, 0, setup.options.stages[0], state)
     assert _names(prob)[-1] == "_PosePrior"  # the pose is free in the similarity's stage
     x = prob.objective.x0() + 0.05 * np.random.default_rng(0).standard_normal(prob.objective.size)
-    check_gradient(prob.objective, x, name="with the pose prior", scale=1.0, rel_step=1e-6, taylor_rel_step=1e-3,
-                   full=False, n_directions=4).raise_if_failed()
+    check_gradient(prob.objective, x, name="with the pose prior", scale=1.0, **STAGE_FD).raise_if_failed()
     assert "_PosePrior" not in _names(stage_problem(setup, 1, setup.options.stages[1], state))  # pose held there
     stages = run_stages(setup, initial_state(setup), setup.options.stages[:1])
     assert stages[0]["n_evals"] > 1

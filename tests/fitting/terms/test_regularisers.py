@@ -7,9 +7,7 @@ from meshrecon.fitting.terms import SmoothnessTerm, chamfer_term, edge_term, lap
 from meshrecon.geometry import edge_lengths
 from meshrecon.testing import check_gradient
 
-from _terms import check_term
-
-FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False)
+from _terms import FUNCTION_FD, check_term
 
 
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
@@ -22,7 +20,7 @@ def test_gradients_at_every_scale(deformed, template_small, scale):
         "edges": lambda x: edge_term(x, F, scale * edge_lengths(t.V, t.F)),
     }
     for name, fn in terms.items():
-        check_gradient(fn, V * scale, name=name, **FD).raise_if_failed()
+        check_gradient(fn, V * scale, name=name, **FUNCTION_FD).raise_if_failed()
 
 
 def test_values_on_known_displacements_edges_and_spheres(template_small):

@@ -7,9 +7,7 @@ from meshrecon.fitting.terms import (MinThicknessConstraint, ThicknessTerm, min_
                                      thickness_precompute, wall_thickness)
 from meshrecon.testing import check_gradient
 
-from _terms import check_term
-
-FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False)
+from _terms import FUNCTION_FD, check_term
 
 
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
@@ -17,9 +15,9 @@ def test_penalty_and_constraint_gradients_at_every_scale(deformed, template_smal
     V, _ = deformed
     pre = thickness_precompute(template_small)
     check_gradient(lambda x: thickness_penalty(x, pre, min_mm=7.0 * scale, softness_mm=0.5 * scale), V * scale,
-                   name="thickness_penalty", **FD).raise_if_failed()
+                   name="thickness_penalty", **FUNCTION_FD).raise_if_failed()
     check_gradient(lambda x: min_thickness_constraint(x, pre, 4.0 * scale, 0.25 * scale), V * scale,
-                   name="min_thickness", **FD).raise_if_failed()
+                   name="min_thickness", **FUNCTION_FD).raise_if_failed()
 
 
 def test_bad_inputs_are_refused(template_small):
@@ -41,6 +39,7 @@ def test_thickness_of_the_template_matches_its_shape(template_2000):
     eq = np.abs(t.V[thickness_precompute(t).query, 2] + sh.base_height) < 2.0
     assert np.median(th[eq]) == pytest.approx(sh.epi_radius - sh.endo_radius, abs=0.3)
 
+
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
 def test_wall_thickness_vjp_at_the_undeformed_template(template_small, scale):
     """The soft-minimum thickness is differentiable where fits start (ties between faces included)."""
@@ -49,12 +48,13 @@ def test_wall_thickness_vjp_at_the_undeformed_template(template_small, scale):
     pre = thickness_precompute(template_small)
     V = template_small.V * scale
     rep = check_vjp(lambda x: wall_thickness(x, pre, 0.1 * scale)[0], lambda x, w: wall_thickness(x, pre, 0.1 * scale)[1](w),
-                    V, name="wall_thickness", **FD)
+                    V, name="wall_thickness", **FUNCTION_FD)
     rep.raise_if_failed()
     rep = check_gradient(lambda x: thickness_penalty(x, pre, min_mm=7.0 * scale, softness_mm=0.5 * scale,
-                                                     temperature_mm=0.1 * scale), V, name="penalty@template", **FD)
+                                                     temperature_mm=0.1 * scale), V, name="penalty@template", **FUNCTION_FD)
     rep.raise_if_failed()
     assert np.median(rep.taylor_slopes) > 1.9
+
 
 @pytest.mark.parametrize("min_mm", [2.0, 6.0, 7.0, 12.0])
 def test_thickness_penalty_skips_exactly_the_vertices_that_cannot_count(deformed, template_small, min_mm):
@@ -70,6 +70,7 @@ def test_thickness_penalty_skips_exactly_the_vertices_that_cannot_count(deformed
     if min_mm == 2.0:  # a wall of 4-9 mm: nothing below 2.5 mm, the term is exactly zero
         assert value == 0.0 and not grad.any()
 
+
 def test_smooth_hinge_has_a_continuous_slope():
     from meshrecon.fitting.terms.thickness import _smooth_hinge
 
@@ -78,6 +79,7 @@ def test_smooth_hinge_has_a_continuous_slope():
     np.testing.assert_allclose(h[:4], [0.0, 0.0, 1.0, 1.0], atol=1e-8)
     np.testing.assert_allclose(dh[:4], [0.0, 0.0, 1.0, 1.0], atol=1e-8)
     np.testing.assert_allclose(h[4:], [0.0, 0.25, 3.0]) and np.testing.assert_allclose(dh[4:], [0.0, 0.5, 1.0])
+
 
 def test_soft_thickness_stays_a_thickness_in_mm(template_2000):
     """Between the closest-face distance and that plus a few temperatures."""
@@ -100,6 +102,7 @@ def test_thickness_term_is_smooth_at_the_template_and_its_similarity_copies(pre,
     for name, V in copies.items():
         rep = check_term(term, {"V": V}, f"thickness/{name}")
         assert rep.max_rel_error < 1e-6 and np.median(rep.taylor_slopes) > 1.9, (name, rep)
+
 
 def test_thickness_term_skips_its_search_only_when_the_bound_says_zero(pre, template_small, rng):
     from meshrecon.fitting.terms import THICKNESS_SOFTNESS_MM

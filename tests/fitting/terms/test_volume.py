@@ -8,16 +8,14 @@ from meshrecon.geometry import enclosed_volume
 from meshrecon.lv.cavity import cavity_mesh
 from meshrecon.testing import check_gradient
 
-from _terms import check_term
-
-FD = dict(rel_step=1e-7, taylor_rel_step=1e-4, full=False)
+from _terms import FUNCTION_FD, check_term
 
 
 @pytest.mark.parametrize("scale", [0.01, 1.0, 100.0])
 def test_volume_gradients_at_every_scale(deformed, template_small, scale):
     V, F = deformed
-    check_gradient(lambda x: volume_term(x, F, 120.0 * scale**3), V * scale, name="volume", **FD).raise_if_failed()
-    check_gradient(lambda x: cavity_volume(x, template_small), V * scale, name="cavity_volume", **FD).raise_if_failed()
+    check_gradient(lambda x: volume_term(x, F, 120.0 * scale**3), V * scale, name="volume", **FUNCTION_FD).raise_if_failed()
+    check_gradient(lambda x: cavity_volume(x, template_small), V * scale, name="cavity_volume", **FUNCTION_FD).raise_if_failed()
 
 
 def test_the_wall_volume_term_is_zero_on_target_and_refuses_a_zero_target(template_small):
