@@ -3,10 +3,14 @@
 Every frame of a ``meshrecon cycle`` fit is the same template in a new position, so the same
 midpoint subdivision (:func:`meshrecon.volume.tetmesh.subdivide`) gives every frame's surface
 nodes in the order of the reference frame's tetrahedral mesh. The interior nodes follow by a
-harmonic extension of the surface displacement ``d``: ``-lap d = 0`` on the reference
-tetrahedra (P1, the stiffness of :func:`meshrecon.volume.laplace.stiffness`), ``d`` given on
-every boundary node. The interior block of the stiffness matrix is factorised once (SuperLU)
-and reused for the three components of every frame.
+harmonic extension of the surface displacement ``d``: ``-div(k grad d) = 0`` on the reference
+tetrahedra (P1), ``d`` given on every boundary node, with each element's coefficient
+``k_e = mean(vol) / vol_e`` (:func:`stiffened_laplacian`): the "Jacobian-based stiffening" of
+ALE mesh motion (Tezduyar et al.), so that the small tetrahedra where the wall is thin move
+nearly rigidly and the large ones absorb the deformation. On the real patient's 25-frame cine
+the plain extension (``k = 1``) turned a tetrahedron inside out in 9 frames, the stiffened one in
+1. The interior block of the matrix is factorised once (SuperLU) and reused for the three
+components of every frame.
 
 A harmonic map of a convex-ish wall is usually one-to-one, but nothing guarantees it; every
 tetrahedron of every frame is therefore checked, and a frame where one would turn inside out is
@@ -25,10 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .laplace import stiffness
 from .tetmesh import TetMesh, dihedral_angles, subdivide, tet_volumes
 
-__all__ = ["MovingTetMesh", "move_with_surface", "deformation_gradients", "push_forward"]
+__all__ = ["MovingTetMesh", "move_with_surface", "stiffened_laplacian", "deformation_gradients", "push_forward"]
 
 #: Sub-steps tried, at most, for a frame whose single harmonic extension inverts a tetrahedron.
 MAX_SUBSTEPS = 8
@@ -62,10 +65,35 @@ class MovingTetMesh:
         return float(min(r["min_tet_volume_mm3"] for r in self.per_frame))
 
 
+def stiffened_laplacian(X, T, exponent: float = 1.0):
+    """The P1 matrix ``K_ij = sum_e k_e int_e grad phi_i . grad phi_j``, ``k_e = (mean(vol) / vol_e)^exponent``
+    (scipy CSR, ``(n, n)``; ``exponent`` 0 is the plain stiffness of
+    :func:`meshrecon.volume.laplace.stiffness`).
+
+    Notes
+    -----
+    On a tetrahedron with edge matrix ``D = [x1 - x0, x2 - x0, x3 - x0]`` the barycentric gradients
+    are the columns of ``D^-1`` (for ``lambda_1..3``) and minus their sum (``lambda_0``); the element
+    matrix is ``k_e vol_e G^T G``.
+    """
+    import scipy.sparse as sp
+
+    X, T = np.asarray(X, float), np.asarray(T, np.int64)
+    D = np.transpose(X[T[:, 1:]] - X[T[:, :1]], (0, 2, 1))  # columns are the edges from node 0
+    vol = np.abs(np.linalg.det(D)) / 6.0
+    Dinv = np.linalg.inv(D)  # row i: the gradient of lambda_{i+1}
+    G = np.concatenate([-Dinv.sum(axis=1, keepdims=True), Dinv], axis=1)  # (m, 4, 3)
+    k = (vol.mean() / vol) ** float(exponent)
+    Ke = (k * vol)[:, None, None] * np.einsum("mik,mjk->mij", G, G)
+    rows = np.repeat(T, 4, axis=1).ravel()
+    cols = np.tile(T, (1, 4)).ravel()
+    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(X.shape[0], X.shape[0]))
+
+
 def _interior_solver(X, T, boundary):
     import scipy.sparse.linalg as spla
 
-    K = stiffness(X, T)
+    K = stiffened_laplacian(X, T)
     free = np.setdiff1d(np.arange(X.shape[0]), boundary)
     lu = spla.splu(K[free][:, free].tocsc())
     coupling = K[free][:, boundary]

@@ -66,3 +66,39 @@ def test_meshrecon_volume_of_a_cycle_keeps_one_connectivity(tmp_path, capsys):
                         "--exclude-frames", "2"], capsys)
     assert rc == 0 and "2 frames with one connectivity" in out, err
     assert not (tmp_path / "vol2" / "frames" / "myocardium_002.vtu").exists()
+
+
+def _tets(seed=0, n=40):
+    from scipy.spatial import Delaunay
+
+    X = np.random.default_rng(seed).normal(size=(n, 3)) * 10.0
+    return X, Delaunay(X).simplices.astype(np.int64)
+
+
+def test_the_stiffened_laplacian_is_the_plain_stiffness_at_exponent_zero():
+    from meshrecon.volume.laplace import stiffness
+    from meshrecon.volume.motion import stiffened_laplacian
+
+    X, T = _tets()
+    K0 = stiffened_laplacian(X, T, 0.0).toarray()
+    assert np.allclose(K0, stiffness(X, T).toarray(), rtol=1e-10, atol=1e-10 * np.abs(K0).max())
+
+
+def test_the_stiffened_laplacian_weights_each_element_by_its_inverse_volume():
+    """Symmetric, zero on constants; its energy of a field is the sum of the elements' plain energies, each
+    weighted by ``mean(vol) / vol_e``."""
+    from meshrecon.volume.motion import stiffened_laplacian
+    from meshrecon.volume.tetmesh import tet_volumes
+
+    X, T = _tets(1)
+    K = stiffened_laplacian(X, T).toarray()
+    assert np.allclose(K, K.T) and np.allclose(K @ np.ones(len(X)), 0.0, atol=1e-9 * np.abs(K).max())
+    u = np.random.default_rng(2).normal(size=len(X))
+    vol = np.abs(tet_volumes(X, T))
+    energy = 0.0
+    for e, t in enumerate(T):
+        D = (X[t[1:]] - X[t[0]]).T
+        G = np.vstack([-np.linalg.inv(D).sum(axis=0), np.linalg.inv(D)])
+        grad = G.T @ u[t]
+        energy += vol.mean() / vol[e] * vol[e] * grad @ grad
+    assert u @ K @ u == pytest.approx(energy, rel=1e-9)
