@@ -41,6 +41,8 @@ ABLATIONS = {
     "capacity_fixed": {"modes": 49, "max_points": 16000},
     "thickness_off": {"thickness_mm": 0.0},
     "quality_off": {"quality_weight": 0.0},
+    "cavity_off": {"cavity_weight": 0.0},
+    "rim_guard_off": {"rim_guard_weight": 0.0},
 }
 #: A default may fall below an ablation by at most this much Dice on any unshifted real case.
 NO_HARM_TOLERANCE = 0.003

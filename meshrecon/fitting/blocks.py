@@ -129,7 +129,7 @@ class BaseBlock:
         self.B = np.asarray(field, float)
         self.lift = np.asarray(lift, float).copy()
         self.free = free
-        self.size = 3 if free else 0
+        self.size = self.B.shape[0] if free else 0
 
     def x0(self) -> np.ndarray:
         return self.lift.copy()

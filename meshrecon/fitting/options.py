@@ -130,7 +130,10 @@ class FitOptions:
     thickness_weight: float = _opt(0.05, "terms", None, "weight of the minimum-thickness penalty")
     shape_prior: float = _opt(3e-4, "terms", None, "weight of the modes' Tikhonov prior (per mm^2 of RMS displacement)")
     quality_weight: float = _opt(1.0, "terms", None, "weight of the triangles' angle-quality penalty")
-    cavity_weight: float = _opt(0.0, "terms", None, "weight of the cavity label's soft Dice (0: off)")
+    cavity_weight: float = _opt(0.3, "terms", None, "weight of the cavity label's soft Dice (0: off; used where the "
+                                "inputs have a cavity label)")
+    rim_guard_weight: float = _opt(0.01, "terms", None, "weight of the basal rim's guard, per mm^2 of an endocardial "
+                                   "vertex past a rim face (0: off)")
     cavity_volume_ml: tuple | None = _opt(None, "terms", "--cavity-volume", "bounds of the LV cavity's volume in ml: MMA "
                                           "constraints (--optimizer mma), a penalty otherwise", type=float,
                                           metavar=("LO", "HI"), nargs=2)
@@ -176,6 +179,7 @@ class FitOptions:
         as_positive_float(self.thickness_mm, "thickness_mm", allow_zero=True)
         as_positive_float(self.quality_weight, "quality_weight", allow_zero=True)
         as_positive_float(self.cavity_weight, "cavity_weight", allow_zero=True)
+        as_positive_float(self.rim_guard_weight, "rim_guard_weight", allow_zero=True)
         as_positive_float(self.margin_mm, "margin_mm", allow_zero=True)
         for v, name in ((self.myo, "myo"), (self.cavity, "cavity"), (self.rv, "rv"), (self.rv_myo, "rv_myo")):
             if v is not None and (isinstance(v, bool) or not float(v).is_integer()):

@@ -17,7 +17,7 @@ from ..ghd.harmonics import HarmonicBasis, harmonic_basis
 from ..ghd.laplacian import unweighted_laplacian
 from ..lv.cavity import CavityPre, cavity_precompute
 from ..lv.template import Template
-from .terms import ThicknessPre, thickness_precompute
+from .terms import RimGuardPre, ThicknessPre, rim_guard_precompute, thickness_precompute
 
 __all__ = ["TemplatePre", "template_precompute"]
 
@@ -37,6 +37,8 @@ class TemplatePre:
         Endocardial map, basal ring and cap of the cavity (templates with regions).
     laplacian : (n, n) sparse matrix
         The unweighted graph Laplacian (the vertex-wise model's regulariser).
+    rim_guard : RimGuardPre or None
+        The basal rim's guard pairs (templates with regions, a frame and a rim).
     """
 
     template: Template
@@ -44,6 +46,7 @@ class TemplatePre:
     thickness: ThicknessPre | None
     cavity: CavityPre | None
     laplacian: sp.csr_matrix
+    rim_guard: RimGuardPre | None = None
 
     @property
     def F(self) -> np.ndarray:
@@ -73,4 +76,5 @@ def template_precompute(template: Template, n_modes: int) -> TemplatePre:
         thickness=thickness_precompute(template) if regions else None,
         cavity=cavity_precompute(template) if template.face_regions is not None else None,
         laplacian=unweighted_laplacian(template.F, template.n_vertices).tocsr(),
+        rim_guard=rim_guard_precompute(template) if regions else None,
     )

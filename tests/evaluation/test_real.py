@@ -26,8 +26,8 @@ def test_shift_correction_does_no_harm_with_long_axis_planes():
     summary = next(r for r in rows if r["name"].endswith("/ablation"))
     assert fit["default"]["dice_3d"] >= fit["shifts_none"]["dice_3d"] - NO_HARM_TOLERANCE, fit
     assert summary["no_harm"]
-    assert fit["default"]["dice_3d"] > 0.918, fit["default"]  # 0.9234 measured (81 modes from 11 planes)
-    assert fit["default"]["gar"] > 0.98  # 0.987 (the quality term; 0.91 without it at 81 modes)
+    assert fit["default"]["dice_3d"] > 0.922, fit["default"]  # 0.9269 measured (81 modes from 11 planes)
+    assert fit["default"]["gar"] > 0.98  # 0.984 (the quality term; 0.91 without it at 81 modes)
     assert fit["default"]["shift_rms_mm"] < 0.35  # 0.23: the crossings' pixel noise, not anatomy
 
 
@@ -40,7 +40,7 @@ def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     fit = {r["setting"]: r for r in rows if r["name"] == "real/ukbb_ED_10mm"}
     assert fit["default"]["dice_3d"] == fit["shifts_none"]["dice_3d"] and fit["default"]["shift_rms_mm"] is None
-    assert fit["default"]["dice_3d"] > 0.958, fit  # 0.9626 (81 modes from 10 planes; 49 gave 0.9564)
+    assert fit["default"]["dice_3d"] > 0.9595, fit  # 0.9644 (81 modes from 10 planes; 49 gave 0.9587)
     assert fit["default"]["gar"] > 0.99 and fit["default"]["hd95_mm"] < 1.5
 
 
@@ -49,8 +49,8 @@ def test_an_unseen_base_is_placed_above_the_last_slice_and_held_there():
     unseen. Before, the similarity left the rim 1-2 mm above that slice: cavity -5.4 %, HD95 2.2 mm, 0.926."""
     rows = _rows(["ukbb_ED_sax5"], ablations=False, shift_rms=())
     fit = next(r for r in rows if r["setting"] == "default")
-    assert fit["dice_3d"] > 0.9227, fit  # 0.9277
-    assert abs(fit["cavity_error_pct"]) < 2.5 and fit["hd95_mm"] < 1.8, fit  # -1.93 %, 1.53 mm
+    assert fit["dice_3d"] > 0.9225, fit  # 0.9273
+    assert abs(fit["cavity_error_pct"]) < 2.5 and fit["hd95_mm"] < 1.8, fit  # -1.84 %, 1.58 mm
 
 
 @pytest.mark.slow
@@ -65,9 +65,9 @@ def test_the_base_block_does_no_harm_on_a_stack_that_stops_below_the_base():
     truths = _Truths()
     fit = score_fit(fit_case(vols, case)[0], case, truths)
     flat = score_fit(fit_case(vols, case, base="none")[0], case, truths)
-    assert fit["dice_3d"] >= flat["dice_3d"] - NO_HARM_TOLERANCE, (fit, flat)  # 0.9796 against 0.9805
-    assert fit["dice_3d"] > 0.9746, fit  # 0.9796
-    assert abs(fit["cavity_error_pct"]) < 1.5, fit  # +0.53 % (was -1.2)
+    assert fit["dice_3d"] >= flat["dice_3d"] - NO_HARM_TOLERANCE, (fit, flat)  # 0.9793 against 0.9769
+    assert fit["dice_3d"] > 0.9745, fit  # 0.9793
+    assert abs(fit["cavity_error_pct"]) < 1.7, fit  # +1.20 % (-1.2 before the base block)
 
 
 @pytest.mark.slow
@@ -76,7 +76,7 @@ def test_a_real_dense_label_gets_the_modes_it_needs():
     reached 0.9866, 49 with 16 000 points 0.9794."""
     rows = _rows(["ukbb_ES_dense"], ablations=False, shift_rms=())
     fit = next(r for r in rows if r["setting"] == "default")
-    assert fit["dice_3d"] > 0.9853 and fit["gar"] > 0.99 and fit["hd95_mm"] < 0.8, fit  # 0.9903, 1.000, 0.52 mm
+    assert fit["dice_3d"] > 0.9853 and fit["gar"] > 0.99 and fit["hd95_mm"] < 0.8, fit  # 0.9902, 1.000, 0.52 mm
 
 
 @pytest.mark.slow
@@ -112,7 +112,7 @@ def test_a_cycle_of_two_frames_far_apart_reaches_both(tmp_path, capsys):
     assert "frames far apart in the motion); fitted again from the template: kept" in err
     rep = json.loads((out / "report.json").read_text())
     truth_ef = 100 * (1 - 56.1 / 156.29)
-    assert abs(rep["ef_pct"] - truth_ef) < 2.0, rep["ef_pct"]  # 64.6
+    assert abs(rep["ef_pct"] - truth_ef) < 2.0, rep["ef_pct"]  # 65.2
     assert abs(rep["esv_ml"] - 56.1) / 56.1 < 0.07, rep["esv_ml"]  # 53.0 (-5.5 %)
 
 

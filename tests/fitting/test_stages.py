@@ -72,6 +72,9 @@ def test_every_stage_objective_handed_to_the_optimiser(case):
 #: phi = 0 (the first stage with modes starts undeformed), the shift and base priors at their
 #: centres (shifts start at the crossings' measurement, the rim at its start).
 _AT_THEIR_CENTRE = {"ModePriorTerm", "ShiftPriorTerm", "BasePriorTerm"}
+#: Hinges that are exactly zero in a fit that does not fold: the rim's guard (checked where it bites, on a
+#: real frame that folds without it, in ``tests/fitting/terms/test_rim_guard.py``).
+_AT_REST = {"RimGuardTerm"}
 
 
 @pytest.mark.slow
@@ -110,13 +113,15 @@ def test_every_stage_where_the_fit_really_is(optimizer):
             g = obj.gradient(x0, s, cot)
             name = type(term).__name__
             seen.setdefault(name, []).append(float(np.linalg.norm(g)))
-            if not np.any(g):
+            if not np.any(g) and name in _AT_REST:
+                assert v == 0.0
+            elif not np.any(g):
                 assert name in _AT_THEIR_CENTRE and v == 0.0, f"{st.name}: {name} contributes nothing ({v})"
                 assert k < 2, f"{st.name}: {name} still at its centre"
         names = {type(t).__name__ for t in obj.terms}
         if st.modes != 0:
             want = {"DataTerm", "CavityDataTerm", "IncompressibilityTerm", "ModePriorTerm", "AngleQualityTerm",
-                    "ShiftPriorTerm", "BasePriorTerm"}
+                    "RimGuardTerm", "ShiftPriorTerm", "BasePriorTerm"}
             # MMA holds the thickness and the cavity band by constraints once the start is feasible
             want |= {"ThicknessTerm", "CavityVolumeTerm"} if optimizer == "lbfgs" else set()
             assert want <= names, want - names
@@ -125,7 +130,8 @@ def test_every_stage_where_the_fit_really_is(optimizer):
 
     state = initial_state(setup)
     run_stages(setup, state, options.stages, before=check)
-    assert all(max(v) > 0 for v in seen.values()), seen  # every term pulls somewhere in the fit
+    # every term pulls somewhere in the fit (the rim's guard where the fit folds: test_rim_guard)
+    assert all(max(v) > 0 for name, v in seen.items() if name not in _AT_REST), seen
 
 
 def test_every_stage_of_a_stack_alone_whose_base_is_unseen():

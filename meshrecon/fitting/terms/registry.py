@@ -14,6 +14,7 @@ from .data import cavity_data_terms, data_terms
 from .priors import base_prior_terms, mode_prior_terms, rim_height_terms, shift_prior_terms
 from .quality import quality_terms
 from .regularisers import smoothness_terms
+from .rim_guard import rim_guard_terms
 from .thickness import thickness_terms
 from .volume import cavity_bound_terms, incompressibility_terms
 
@@ -28,6 +29,7 @@ STAGE_TERMS = [
     incompressibility_terms,
     mode_prior_terms,
     quality_terms,
+    rim_guard_terms,
     smoothness_terms,
     shift_prior_terms,
     base_prior_terms,

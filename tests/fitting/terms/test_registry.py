@@ -34,7 +34,7 @@ def test_each_stage_gets_the_terms_that_apply_in_the_registry_order(setup):
     assert _names(pose) == ["DataTerm", "ThicknessTerm", "BasePriorTerm"]
     modes = stage_problem(setup, 1, setup.options.stages[1], state)
     assert _names(modes) == ["DataTerm", "CavityDataTerm", "ThicknessTerm", "IncompressibilityTerm", "ModePriorTerm",
-                             "AngleQualityTerm", "ShiftPriorTerm", "BasePriorTerm"]
+                             "AngleQualityTerm", "RimGuardTerm", "ShiftPriorTerm", "BasePriorTerm"]
     order = [e.__name__ for e in registry.STAGE_TERMS]
     assert order.index("data_terms") == 0 and order.index("rim_height_terms") == len(order) - 1
 
