@@ -26,18 +26,15 @@ from ..geometry import (
 )
 from .occupancy_model import OccupancyModel, check_strategy, pullback
 
-__all__ = ["VertexQuadrature", "FaceQuadrature", "WindingNumber"]
+__all__ = ["DipoleQuadrature", "VertexQuadrature", "FaceQuadrature", "WindingNumber"]
 
 
 @dataclass(frozen=True)
-class VertexQuadrature(OccupancyModel):
-    """Paper eq. 3: dipoles ``A*_v n_v`` at the vertices.
+class DipoleQuadrature(OccupancyModel):
+    """What both quadratures share: how their dipole sum is evaluated.
 
     Parameters
     ----------
-    areas : {"voronoi", "barycentric"}
-        Dual areas ``A*_v``: mixed Voronoi (Meyer et al. 2003, the paper's choice) or a
-        third of the incident face areas.
     method : {"auto", "dense", "compiled", "fmm", "tree"}
         Evaluation strategy of the dipole sum (see :mod:`meshrecon.dvs.dipoles`).
     eps : float
@@ -48,16 +45,34 @@ class VertexQuadrature(OccupancyModel):
         Core radius of the kernel in mm (0: the paper's Gauss kernel).
     """
 
-    areas: str = "voronoi"
     method: str = "auto"
     eps: float = DEFAULT_EPS
     theta: float = DEFAULT_THETA
     core: float = 0.0
+
+    def __post_init__(self):
+        check_strategy(self)
+
+
+@dataclass(frozen=True)
+class VertexQuadrature(DipoleQuadrature):
+    """Paper eq. 3: dipoles ``A*_v n_v`` at the vertices.
+
+    Parameters
+    ----------
+    areas : {"voronoi", "barycentric"}
+        Dual areas ``A*_v``: mixed Voronoi (Meyer et al. 2003, the paper's choice) or a
+        third of the incident face areas.
+    method, eps, theta, core
+        As :class:`DipoleQuadrature`.
+    """
+
+    areas: str = "voronoi"
     name = "vertex"
 
     def __post_init__(self):
         as_choice(self.areas, "areas", ("voronoi", "barycentric"))
-        check_strategy(self)
+        super().__post_init__()
 
     def trusted_forward(self, V, F, P):
         area, area_vjp = (
@@ -80,20 +95,13 @@ class VertexQuadrature(OccupancyModel):
 
 
 @dataclass(frozen=True)
-class FaceQuadrature(OccupancyModel):
+class FaceQuadrature(DipoleQuadrature):
     """Paper eq. 4: dipoles ``N_f = A_f n_f`` (face area vectors) at the face centroids.
 
-    Parameters as :class:`VertexQuadrature` (without ``areas``).
+    Parameters as :class:`DipoleQuadrature`.
     """
 
-    method: str = "auto"
-    eps: float = DEFAULT_EPS
-    theta: float = DEFAULT_THETA
-    core: float = 0.0
     name = "face"
-
-    def __post_init__(self):
-        check_strategy(self)
 
     def trusted_forward(self, V, F, P):
         X = face_centroids(V, F)

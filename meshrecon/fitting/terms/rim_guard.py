@@ -21,26 +21,27 @@ from ...geometry.faces import face_centroids, face_centroids_vjp, face_normals, 
 from ...lv.regions import REGION_BASE, REGION_ENDO
 from ..base_rim import template_axes
 
-__all__ = ["GUARD_DEPTH_MM", "GUARD_MARGIN_MM", "RIM_GUARD_WEIGHT", "RimGuardPre", "rim_guard_precompute",
+__all__ = ["GUARD_DEPTH_MM", "GUARD_MARGIN_MM", "RimGuardPre", "rim_guard_precompute",
            "rim_guard_penalty", "RimGuardTerm"]
 
 #: Depth below the rim (template mm) of the endocardial vertices guarded: the two rings below the
 #: endocardial circle at the default 2 000 faces (5.3 mm apart), three at 4 000.
 GUARD_DEPTH_MM = 11.0
-#: How far below a rim face's plane a guarded vertex is held (mm): the hinge starts there.
+#: How far below a rim face's plane a guarded vertex is held (mm): the hinge starts there. (The weight is
+#: ``FitOptions.rim_guard_weight``: 0.01 per mm^2, so 1 mm past the margin costs a Dice point.)
 GUARD_MARGIN_MM = 1.0
-#: Weight per mm^2 of a pair's violation: 1 mm past the margin costs 0.01 (a Dice point); the default of
-#: ``FitOptions.rim_guard_weight``.
-RIM_GUARD_WEIGHT = 0.01
 
 
 @dataclass(frozen=True)
 class RimGuardPre:
     """The guard's pairs: ``vertices[p]`` (guarded endocardial vertex) and ``faces[p]`` (row of ``F``, a rim
-    face at its angle)."""
+    face at its angle); ``rim_faces`` the distinct faces of the pairs and ``pair_face[p]`` the index of
+    ``faces[p]`` among them (each face's normal is computed once per evaluation)."""
 
     vertices: np.ndarray
     faces: np.ndarray
+    rim_faces: np.ndarray
+    pair_face: np.ndarray
 
 
 def rim_guard_precompute(template, depth_mm: float = GUARD_DEPTH_MM) -> RimGuardPre | None:
@@ -71,10 +72,12 @@ def rim_guard_precompute(template, depth_mm: float = GUARD_DEPTH_MM) -> RimGuard
     window = 2.0 * np.pi / circle.size
     diff = np.abs(np.angle(np.exp(1j * (angle[guarded][:, None] - face_angle[None, :]))))
     p, q = np.nonzero(diff < window)
-    return RimGuardPre(vertices=guarded[p].astype(np.int64), faces=rim_faces[q].astype(np.int64))
+    faces = rim_faces[q].astype(np.int64)
+    used, pair_face = np.unique(faces, return_inverse=True)
+    return RimGuardPre(vertices=guarded[p].astype(np.int64), faces=faces, rim_faces=used, pair_face=pair_face)
 
 
-def rim_guard_penalty(V, F, pre: RimGuardPre, margin_mm: float = GUARD_MARGIN_MM, weight: float = RIM_GUARD_WEIGHT):
+def rim_guard_penalty(V, F, pre: RimGuardPre, margin_mm: float = GUARD_MARGIN_MM, weight: float = 1.0):
     """``weight * sum_p hinge(d_p + margin)^2``, ``d_p = (v_p - c_p) . n_p``, and its gradient ``(n, 3)``.
 
     ``v_p`` a guarded endocardial vertex, ``c_p`` and ``n_p`` the centroid and unit outward normal of its
@@ -87,8 +90,8 @@ def rim_guard_penalty(V, F, pre: RimGuardPre, margin_mm: float = GUARD_MARGIN_MM
     :func:`~meshrecon.geometry.faces.face_normals_vjp`.
     """
     V = np.asarray(V, float)
-    faces, inverse = np.unique(pre.faces, return_inverse=True)
-    Fr = F[faces]
+    inverse = pre.pair_face
+    Fr = F[pre.rim_faces]
     C, N = face_centroids(V, Fr), face_normals(V, Fr)
     R = V[pre.vertices] - C[inverse]
     n = N[inverse]
@@ -112,7 +115,7 @@ class RimGuardTerm:
 
     F: np.ndarray
     pre: RimGuardPre
-    weight: float = RIM_GUARD_WEIGHT
+    weight: float
     reads = ("V",)
 
     def __call__(self, state):
