@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import subprocess
@@ -16,6 +17,9 @@ from meshrecon.lv.sample_data import sample_paths
 
 SAMPLES = sample_paths()
 LABELS = ["--myo", "2", "--cavity", "1", "--rv", "3", "--quiet"]
+#: A manifest's options for tests of the cohort machinery (workers, resume, pages), not of accuracy: a smaller
+#: template, fewer modes and points, no cavity term (a subject's two fits in about a third of the time).
+FAST_SUBJECT = json.dumps({"faces": 800, "modes": 25, "max_points": 2000, "cavity_weight": 0.0})
 
 
 def run(argv, capsys):

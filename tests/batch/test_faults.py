@@ -13,10 +13,7 @@ from meshrecon.batch import read_manifest, run_batch, scan_folder, write_manifes
 from meshrecon.batch.subject import _clear_leftovers, completed_row, temporaries
 from meshrecon.cli import main
 
-from _cli import cli_process, entries, one_line_error
-
-
-FAST = json.dumps({"faces": 800, "modes": 25})
+from _cli import FAST_SUBJECT, cli_process, entries, one_line_error
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +25,7 @@ def look_alikes(tmp_path_factory):
     write_phantom_cohort(str(folder / "data"), 1, seed=3)
     df, _ = scan_folder(folder / "data", "ukbb")
     row = df.iloc[0].to_dict()
-    rows = [{**row, "subject": s, "options": FAST} for s in ("x.1", "x")]
+    rows = [{**row, "subject": s, "options": FAST_SUBJECT} for s in ("x.1", "x")]
     write_manifest(pd.DataFrame(rows), folder / "m.csv")
     return folder
 

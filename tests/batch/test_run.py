@@ -1,6 +1,5 @@
 """Cohorts on a real Dask LocalCluster: failures as rows, lost workers, interrupts, resume."""
 
-import json
 import os
 import signal
 import time
@@ -11,17 +10,14 @@ import pytest
 from meshrecon.batch import run_batch
 from meshrecon.cli import main
 
-from _cli import cli_process
-
-
-FAST = json.dumps({"faces": 800, "modes": 25})
+from _cli import FAST_SUBJECT, cli_process
 
 
 @pytest.mark.slow
-def test_run_failures_become_rows_and_rerun_reuses(cohort, capsys):
-    folder, truth = cohort
-    out = folder / "out"
-    rc = main(["batch", "run", str(folder / "manifest.csv"), "--out", str(out), "--workers", "2", "--quiet"])
+def test_run_failures_become_rows_and_rerun_reuses(cohort, tmp_path, capsys):
+    _, truth = cohort
+    manifest, out = _fast_manifest(cohort, tmp_path)
+    rc = main(["batch", "run", str(manifest), "--out", str(out), "--workers", "2", "--quiet"])
     assert rc == 1  # not every subject succeeded
     cap = capsys.readouterr()
     assert "Dask dashboard at http://" in cap.out and "2 of 4 subjects ok (4 computed, 0 already done)" in cap.out
@@ -38,17 +34,23 @@ def test_run_failures_become_rows_and_rerun_reuses(cohort, capsys):
     assert sorted(os.listdir(out / "ID0001")) == ["clinical.json", "done.json", "ed", "es", "thumb.png"]
     assert (out / "ID0001" / "ed" / "report.html").is_file() and (out / "index.html").is_file()
     assert not (out / "ID0003").exists() and not any(n.startswith(".") for n in os.listdir(out))
-    res = run_batch(folder / "manifest.csv", out, workers=1, progress=False)
+    res = run_batch(manifest, out, workers=1, progress=False)
     assert (res.computed, res.reused) == (2, 2)  # the done subjects are not recomputed
     assert list(res.summary["status"]) == ["ok", "ok", "failed", "failed"]
 
 
-def _two_subjects(cohort, tmp_path):
+def _fast_manifest(cohort, tmp_path, subjects=None):
+    """The cohort's manifest (its first ``subjects`` rows) with the fast options: these tests are about the
+    machinery, not accuracy."""
     folder, _ = cohort
-    df = pd.read_csv(folder / "manifest.csv", keep_default_na=False).iloc[:2]
-    df["options"] = FAST  # a smaller template: these tests are about the machinery
+    df = pd.read_csv(folder / "manifest.csv", keep_default_na=False).iloc[:subjects]
+    df["options"] = FAST_SUBJECT
     df.to_csv(tmp_path / "m.csv", index=False)
     return tmp_path / "m.csv", tmp_path / "out"
+
+
+def _two_subjects(cohort, tmp_path):
+    return _fast_manifest(cohort, tmp_path, 2)
 
 
 def _run_and_act(argv, act, seconds=180):

@@ -4,11 +4,7 @@ import json
 import shutil
 
 
-
 from _cli import LABELS, SAMPLES, one_line_error, run
-
-
-FAST = json.dumps({"faces": 800, "modes": 25})
 
 
 def test_meshrecon_report_rebuilds_and_refuses(tmp_path, capsys):

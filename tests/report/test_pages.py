@@ -16,10 +16,7 @@ import pytest
 
 
 from _browser import browser, console_errors, full_screenshot, open_page, rendered
-from _cli import LABELS, SAMPLES, run
-
-
-FAST = json.dumps({"faces": 800, "modes": 25})
+from _cli import FAST_SUBJECT, LABELS, SAMPLES, run
 
 
 def _ok_row(**kw):
@@ -105,7 +102,7 @@ def qc_batch(tmp_path_factory):
     i = df.index[df.subject == "ID0004"][0]
     for a, b in (("ed_sax", "es_sax"), ("ed_lax", "es_lax")):
         df.loc[i, a], df.loc[i, b] = df.loc[i, b], df.loc[i, a]
-    df["options"] = FAST
+    df["options"] = FAST_SUBJECT
     df.to_csv(folder / "manifest.csv", index=False)
     result = run_batch(folder / "manifest.csv", folder / "out", workers=2, progress=False)
     return folder / "out", result
