@@ -357,9 +357,11 @@ def base_plane(volumes, frame: AnatomicalFrame, myo: int, samples: np.ndarray | 
     if unseen:
         # the wall reaches the stack's last slice nearly all round: the base lies above it, somewhere in the
         # next step, at a tilt nothing shows: a plane square to the frame's axis at the censored tops' mean
-        # height, moved from their half step to UNSEEN_RISE. (Parallel to the slices instead: the real stacks
-        # 0.0006-0.0032 Dice higher, the 5-slice phantom, whose base is square to its axis and stack tilted
-        # 4 degrees, 0.004 lower.)
+        # height, moved from their half step to UNSEEN_RISE. (Parallel to the slices instead, measured again with
+        # every default term on: the four real UK Biobank-style stacks 0.0006-0.0040 Dice higher with the signed
+        # distance, but with the face quadrature the 5-slice ED and ES stacks 0.0053 and 0.0009 lower, and the
+        # 5-slice phantom, whose base is square to its axis and stack tilted 4 degrees, 0.0015 and 0.0065 lower;
+        # the real truths' bases are 7-8 degrees from both planes. Neither guess is the better one.)
         used = C[C[:, 5] == 0]
         h, step = float(np.mean(used[:, 2])), float(np.median(used[:, 3]))
         rms = float(np.sqrt(np.mean((used[:, 2] - h) ** 2)))  # how far the last slice is from square to the axis

@@ -18,10 +18,26 @@ def _rows(names, **kw):
     return list(run_real_benchmark(REAL, names, **kw))
 
 
-def test_shift_correction_does_no_harm_with_long_axis_planes():
+def _default_row(name, **overrides):
+    """The benchmark's score of one case fitted once, with the defaults and ``overrides``."""
+    from meshrecon.evaluation.real import _Truths, fit_case, score_fit
+
+    case = next(c for c in read_cases(REAL) if c["name"] == name)
+    return score_fit(fit_case([read_labels(p) for p in case["inputs"]], case, **overrides)[0], case, _Truths())
+
+
+@pytest.fixture(scope="module")
+def patient_planes():
+    """The real patient's ED 6 + 5 planes as the benchmark fits them: the defaults, ``--shifts none``, and
+    2 mm RMS of breath-hold shifts (seed 2) corrected and not (four fits shared by two tests)."""
+    return _rows(["bivme_patient1_ED_sax6_lax5"], ablations=False, shift_rms=(2.0,), seeds=(2,))
+
+
+@pytest.mark.slow
+def test_shift_correction_does_no_harm_with_long_axis_planes(patient_planes):
     """The real patient's 6 short-axis + 5 long-axis planes: the crossings hold the slices where they are
     (before: the shape fit moved them 0.67 mm RMS to suit the template, -0.005 Dice)."""
-    rows = _rows(["bivme_patient1_ED_sax6_lax5"], ablations=False, shift_rms=())
+    rows = patient_planes
     fit = {r["setting"]: r for r in rows if r["name"].endswith("lax5")}
     summary = next(r for r in rows if r["name"].endswith("/ablation"))
     assert fit["default"]["dice_3d"] >= fit["shifts_none"]["dice_3d"] - NO_HARM_TOLERANCE, fit
@@ -47,8 +63,7 @@ def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
 def test_an_unseen_base_is_placed_above_the_last_slice_and_held_there():
     """The UK Biobank-style 5-slice ED stack holds the wall all round in its last slice: the base is above it,
     unseen. Before, the similarity left the rim 1-2 mm above that slice: cavity -5.4 %, HD95 2.2 mm, 0.926."""
-    rows = _rows(["ukbb_ED_sax5"], ablations=False, shift_rms=())
-    fit = next(r for r in rows if r["setting"] == "default")
+    fit = _default_row("ukbb_ED_sax5")
     assert fit["dice_3d"] > 0.9225, fit  # 0.9273
     assert abs(fit["cavity_error_pct"]) < 2.5 and fit["hd95_mm"] < 1.8, fit  # -1.84 %, 1.58 mm
 
@@ -58,13 +73,7 @@ def test_the_base_block_does_no_harm_on_a_stack_that_stops_below_the_base():
     """The UK Biobank-style ES 10 mm stack: 3 of 24 sectors end below its last slice (the outflow tract's notch).
     Before, the censored fit read them as a 16-degree tilt and the base block cost 0.0037 (0.9769 against
     0.9806 with --base none)."""
-    from meshrecon.evaluation.real import _Truths, fit_case, score_fit
-
-    case = next(c for c in read_cases(REAL) if c["name"] == "ukbb_ES_10mm")
-    vols = [read_labels(p) for p in case["inputs"]]
-    truths = _Truths()
-    fit = score_fit(fit_case(vols, case)[0], case, truths)
-    flat = score_fit(fit_case(vols, case, base="none")[0], case, truths)
+    fit, flat = _default_row("ukbb_ES_10mm"), _default_row("ukbb_ES_10mm", base="none")
     assert fit["dice_3d"] >= flat["dice_3d"] - NO_HARM_TOLERANCE, (fit, flat)  # 0.9793 against 0.9769
     assert fit["dice_3d"] > 0.9745, fit  # 0.9793
     assert abs(fit["cavity_error_pct"]) < 1.7, fit  # +1.20 % (-1.2 before the base block)
@@ -74,15 +83,13 @@ def test_the_base_block_does_no_harm_on_a_stack_that_stops_below_the_base():
 def test_a_real_dense_label_gets_the_modes_it_needs():
     """The UK Biobank-style ES label itself (1.25 x 1.25 x 2 mm): 225 modes on 4 000 faces reach 0.9903; 81 on 2 000
     reached 0.9866, 49 with 16 000 points 0.9794."""
-    rows = _rows(["ukbb_ES_dense"], ablations=False, shift_rms=())
-    fit = next(r for r in rows if r["setting"] == "default")
+    fit = _default_row("ukbb_ES_dense")
     assert fit["dice_3d"] > 0.9853 and fit["gar"] > 0.99 and fit["hd95_mm"] < 0.8, fit  # 0.9902, 1.000, 0.52 mm
 
 
 @pytest.mark.slow
-def test_a_real_stack_with_breath_hold_shifts_is_corrected_through_the_long_axis_planes():
-    rows = _rows(["bivme_patient1_ED_sax6_lax5"], ablations=False, shift_rms=(2.0,), seeds=(2,))
-    row = next(r for r in rows if r["name"].endswith("/shifted"))
+def test_a_real_stack_with_breath_hold_shifts_is_corrected_through_the_long_axis_planes(patient_planes):
+    row = next(r for r in patient_planes if r["name"].endswith("/shifted"))
     assert row["dice_uncorrected"] < row["dice_clean"] - 0.05  # 0.841 against 0.916
     assert row["recovered_pct"] > 90 and row["shift_error_mm"] < 0.45, row  # 99.9 %, 0.33 mm
 
