@@ -65,6 +65,12 @@ class MovingTetMesh:
         return float(min(r["min_tet_volume_mm3"] for r in self.per_frame))
 
 
+def _edge_matrices(X, T) -> np.ndarray:
+    """``(m, 3, 3)``: each tetrahedron's edges from its node 0, as columns."""
+    P = np.asarray(X, float)[np.asarray(T)]
+    return np.transpose(P[:, 1:] - P[:, :1], (0, 2, 1))
+
+
 def stiffened_laplacian(X, T, exponent: float = 1.0):
     """The P1 matrix ``K_ij = sum_e k_e int_e grad phi_i . grad phi_j``, ``k_e = (mean(vol) / vol_e)^exponent``
     (scipy CSR, ``(n, n)``; ``exponent`` 0 is the plain stiffness of
@@ -79,7 +85,7 @@ def stiffened_laplacian(X, T, exponent: float = 1.0):
     import scipy.sparse as sp
 
     X, T = np.asarray(X, float), np.asarray(T, np.int64)
-    D = np.transpose(X[T[:, 1:]] - X[T[:, :1]], (0, 2, 1))  # columns are the edges from node 0
+    D = _edge_matrices(X, T)
     vol = np.abs(np.linalg.det(D)) / 6.0
     Dinv = np.linalg.inv(D)  # row i: the gradient of lambda_{i+1}
     G = np.concatenate([-Dinv.sum(axis=1, keepdims=True), Dinv], axis=1)  # (m, 4, 3)
@@ -172,12 +178,7 @@ def move_with_surface(reference: TetMesh, surfaces, F, frames, reference_index: 
 
 def deformation_gradients(X0, X1, T) -> np.ndarray:
     """The constant deformation gradient ``F_e`` of each tetrahedron from ``X0`` to ``X1``, ``(m, 3, 3)``."""
-    def edges(X):
-        P = np.asarray(X, float)[T]
-        return np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 0], P[:, 3] - P[:, 0]], axis=2)  # columns
-
-    D0, D1 = edges(X0), edges(X1)
-    return D1 @ np.linalg.inv(D0)
+    return _edge_matrices(X1, T) @ np.linalg.inv(_edge_matrices(X0, T))
 
 
 def push_forward(Fe, f) -> np.ndarray:
