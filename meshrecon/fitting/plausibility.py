@@ -8,9 +8,13 @@ says what looks wrong and how to override it:
 * a myocardium whose world extent is outside :data:`HEART_EXTENT_MM`;
 * several inputs of which one has no spatial information (no sform/qform): it cannot
   be placed relative to the others;
-* label geometry that contradicts the label roles: in a short-axis stack the cavity lies
-  inside the myocardial ring and the right ventricle beside it. When the cavity lies
-  outside and the "RV" inside, the labels are swapped (a wrong ``--preset``).
+* label geometry that contradicts the label roles: in every plane of a stack the cavity
+  lies inside the myocardium's convex hull and the right ventricle beside it. When the
+  cavity lies outside and the "RV" inside, the labels are swapped (a wrong ``--preset``).
+  The hull, not the ring's filled holes: a plane oblique to the long axis (a dense CT or
+  resampled volume in scanner axes) cuts the wall near the base and apex as an open C, whose
+  holes do not fill; on the real patient's 1 mm truth volumes filled holes held 37-55 % of
+  the cavity (the end-systolic one was refused), the hull 100 % (the RV 9-11 %).
 
 Each check costs O(labelled voxels): it never builds a mask of the whole grid.
 """
@@ -100,8 +104,8 @@ def check_heart_extent(volumes, myo: int, allowed=HEART_EXTENT_MM) -> float:
 
 
 def _inside_fraction(volume: LabelVolume, myo: int, others: dict) -> dict:
-    """Per label in ``others``: (pixels inside the filled myocardial ring, pixels) over the stack's planes."""
-    from scipy.ndimage import binary_fill_holes
+    """Per label in ``others``: (pixels inside the myocardium's convex hull, pixels) over the stack's planes."""
+    from skimage.morphology import convex_hull_image
 
     ax = slice_axis(volume)
     M = volume.indices_of(myo)
@@ -115,7 +119,7 @@ def _inside_fraction(volume: LabelVolume, myo: int, others: dict) -> dict:
         lo, hi = m2.min(axis=0), m2.max(axis=0)
         grid = np.zeros(hi - lo + 1, bool)
         grid[tuple((m2 - lo).T)] = True
-        filled = binary_fill_holes(grid) & ~grid
+        filled = (convex_hull_image(grid) if m2.shape[0] >= 3 else np.zeros_like(grid)) & ~grid
         for name, P in O.items():
             p2 = P[P[:, ax] == k][:, inplane]
             if p2.shape[0] == 0:
@@ -132,9 +136,9 @@ def _inside_fraction(volume: LabelVolume, myo: int, others: dict) -> dict:
 def check_label_geometry(volumes, myo: int, cavity: int | None, rv: int | None) -> None:
     """Refuse labels whose geometry contradicts their roles (see the module notes).
 
-    Only short-axis-like stacks (two or more planes with myocardium) are examined; in them
-    at least half the cavity pixels must lie inside the myocardial ring, and at most half
-    the right-ventricle pixels.
+    Only stacks (two or more planes with myocardium) are examined; in them at least half the
+    cavity pixels must lie inside the myocardium's convex hull, plane by plane, and at most
+    half the right-ventricle pixels.
     """
     if cavity is None and rv is None:
         return
@@ -155,7 +159,7 @@ def check_label_geometry(volumes, myo: int, cavity: int | None, rv: int | None) 
         return
     parts = []
     if cav_out:
-        parts.append(f"label {cavity} (given as the cavity) lies mostly outside the myocardial ring "
+        parts.append(f"label {cavity} (given as the cavity) lies mostly outside the myocardium's convex hull "
                      f"({100 * frac['cavity']:.0f} % inside)")
     if rv_in:
         parts.append(f"label {rv} (given as the right ventricle) lies mostly inside it ({100 * frac['rv']:.0f} % inside)")

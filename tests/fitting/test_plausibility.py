@@ -25,3 +25,19 @@ def test_label_check_passes_the_right_preset_and_can_be_skipped(tmp_path):
     check_label_geometry(v, 2, 1, 3)  # right: no error
     with pytest.raises(ValueError, match="look wrong: label 3 \\(given as the cavity\\)"):
         check_label_geometry(v, 2, 3, None)
+
+
+def test_label_check_passes_a_dense_volume_oblique_to_the_heart():
+    # the real patient's 1 mm truth labels lie on scanner axes, oblique to its long axis: near
+    # the base and apex a plane cuts the wall as an open C, whose holes do not fill (they held
+    # 55 % of this cavity, 37 % of the end-systolic one, which was refused); the hull holds it all
+    from meshrecon.fitting.plausibility import _inside_fraction, check_label_geometry
+
+    from _real import REAL
+
+    v = read_labels(REAL / "bivme_patient1" / "truth_F24.nii.gz")
+    frac = {k: a / b for k, (a, b) in _inside_fraction(v, 2, {"cavity": 1, "rv": 3}).items()}
+    assert frac["cavity"] > 0.99 and frac["rv"] < 0.15, frac
+    check_label_geometry([v], 2, 1, 3)
+    with pytest.raises(ValueError, match="look swapped"):
+        check_label_geometry([v], 2, 3, 1)
