@@ -6,7 +6,8 @@ frame starts from the previous frame's pose and GHD coefficients and runs the sh
 :data:`WARM_STAGES` schedule: the pose with the shape held, then all modes at the two finest
 occupancy bands. Every frame shares the template, its harmonic basis and the mode count,
 so the meshes have one connectivity and vertex ``i`` is the same template point in every
-frame.
+frame. A frame whose mesh does not reach an input plane's wall (:mod:`meshrecon.fitting.lost_planes`)
+is reported in its warnings, not refitted (a single frame's fit is).
 
 With ``incompressibility`` (default) every later frame's fit also holds the myocardial
 volume to the first frame's (the paper's weak incompressibility term for 4-D motion).
@@ -31,6 +32,7 @@ import numpy as np
 
 from .._validate import as_positive_float
 from ..fitting.fit import fit_result, fit_setup, initial_state, run_stages, state_vertices
+from ..fitting.lost_planes import describe_lost, lost_planes
 from ..fitting.options import FitOptions
 from ..fitting.terms import cavity_volume
 from ..geometry import enclosed_volume
@@ -177,6 +179,9 @@ def fit_frames(views, options: FitOptions, frames, incompressibility: bool = Tru
         if starts is not None:
             setup, state, stages = reach_far_frame(setup, state, stages, fits[-1], [v[f] for v in views], options,
                                                     f, frames[k - 1])
+        lost = lost_planes(state_vertices(setup, state), setup.template.F, setup.volumes, options.myo)
+        if lost:  # a cycle's frames are not refitted (module notes of meshrecon.fitting.lost_planes)
+            setup.warnings.append(f"planes lost: frame {f}: the mesh did not reach {describe_lost(lost, setup.volumes)}")
         fits.append([setup, state, stages, time.perf_counter() - t_frame])
         pose = state["pose"]
         history.append((GHDParams(state["modes"].phi.copy(), pose.q.copy(), pose.s, pose.t.copy()),

@@ -17,6 +17,9 @@ points. Everything is deterministic for a given seed.
 Each stage's problem (:func:`stage_problem`) sets which blocks are free and asks
 :func:`meshrecon.fitting.stages.stage_objective` for its terms and constraints (the registry of
 :mod:`meshrecon.fitting.terms`); the fit's state is the blocks by name (:class:`FitState`).
+
+A fit whose mesh ends without reaching a whole input plane's wall (:mod:`meshrecon.fitting.lost_planes`)
+is refitted with the next seeds of the point sampling, and the fit that loses the least wall is kept.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from .capacity import Capacity, choose_capacity, choose_faces, is_dense
 from .blocks import BaseBlock, ModesBlock, PoseBlock, VerticesBlock
 from .inputs import check_inputs
 from .objective import Objective
+from .lost_planes import LOST_PLANE_RETRIES, describe_lost, lost_planes, missing_wall
 from .optimize import minimize
 from .options import FTOL_REL, FitOptions, Stage
 from .plausibility import reader_warnings
@@ -233,12 +237,39 @@ def fit_labels(volumes, options: FitOptions, start: GHDParams | None = None) -> 
     Returns
     -------
     FitResult
+        Where the mesh does not reach the wall of an input plane, the best of that fit and its refits
+        with the next :data:`~meshrecon.fitting.lost_planes.LOST_PLANE_RETRIES` sampling seeds (a warm
+        start is not refitted), with a warning.
     """
+    t_start = time.perf_counter()
+    result, lost, checked = _fit_once(volumes, options, start)
+    if not lost:
+        return result
+    tried = [(result, lost)]
+    if start is None:
+        for k in range(1, LOST_PLANE_RETRIES + 1):
+            tried.append(_fit_once(volumes, replace(options, seed=options.seed + k), None)[:2])
+            if not tried[-1][1]:
+                break
+    best, best_lost = min(tried, key=lambda fit: missing_wall(fit[1]))
+    message = f"planes lost: with sampling seed {options.seed} the mesh did not reach {describe_lost(lost, checked)}"
+    if len(tried) > 1:
+        seeds = ", ".join(str(r.options.seed) for r, _ in tried[1:])
+        kept = f"which still misses {describe_lost(best_lost, checked)}" if best_lost else "which reaches every plane"
+        message += f"; refitted with seed{'s' if len(tried) > 2 else ''} {seeds}: kept seed {best.options.seed}, {kept}"
+    best.warnings.append(message)
+    best.seconds = time.perf_counter() - t_start
+    return best
+
+
+def _fit_once(volumes, options: FitOptions, start):
+    """One fit: ``(result, lost planes, checked volumes)``."""
     t_start = time.perf_counter()
     setup = fit_setup(volumes, options)
     state = initial_state(setup, start)
     stages = run_stages(setup, state, setup.options.stages)
-    return fit_result(setup, state, stages, time.perf_counter() - t_start)
+    result = fit_result(setup, state, stages, time.perf_counter() - t_start)
+    return result, lost_planes(result.V, result.F, setup.volumes, setup.options.myo), setup.volumes
 
 
 def stage_record(setup: FitSetup, st: Stage, prob: StageProblem, res) -> dict:
