@@ -104,7 +104,8 @@ def _cmd_benchmark(args) -> int:
         from ..evaluation.real import run_real_benchmark
 
         for row in run_real_benchmark(args.real, args.real_cases, ablations=not args.no_ablations,
-                                      shift_rms=tuple(args.shift_rms), seeds=tuple(args.seeds)):
+                                      shift_rms=tuple(args.shift_rms), seeds=tuple(args.seeds),
+                                      sample_seeds=tuple(args.sample_seeds), ceiling=not args.no_ceiling):
             print(json.dumps(row), flush=True)
         return 0
 
@@ -174,10 +175,14 @@ def register_benchmark(sub) -> None:
     m.add_argument("--quiet", action="store_true")
     m.add_argument("--real", metavar="DIR", default=None,
                    help="instead, the real-anatomy benchmark of DIR/cases.json (as benchmarks/bench_real.py): one JSON "
-                        "line per fit, ablation, ED/ES pair and shifted stack")
+                        "line per fit, ablation, ED/ES pair, shifted stack, sampling-seed spread and dense truth")
     m.add_argument("--real-cases", nargs="+", default=None, metavar="NAME", help="with --real: these cases only")
     m.add_argument("--no-ablations", action="store_true", help="with --real: the defaults and --shifts none only")
     m.add_argument("--shift-rms", nargs="*", type=float, default=[1.0, 2.0, 4.0], metavar="MM",
                    help="with --real: RMS of the synthetic breath-hold shifts (none given: no shifted stacks)")
     m.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="with --real: seeds of the shifts")
+    m.add_argument("--sample-seeds", nargs="*", type=int, default=[1, 2], metavar="SEED",
+                   help="with --real: other seeds of the point sampling for every case's default fit (none given: skip)")
+    m.add_argument("--no-ceiling", action="store_true",
+                   help="with --real: skip the fits of the dense truths themselves (the sparse cases' ceiling)")
     m.set_defaults(func=_cmd_benchmark)

@@ -11,6 +11,11 @@ and the truth volumes. :func:`run_real_benchmark` fits every single-frame case
   of the shift is exact), fitted with the defaults and uncorrected (``shifts="none"``): the
   share of the Dice the shifts cost that the correction recovers, and the shift error;
 
+* with the defaults and other seeds of the point sampling (``sample_seeds``): how far a fit moves
+  with nothing but the sampling changed (``real/CASE/seeds``);
+* the dense truth itself, fitted with the defaults where no case already is it (``real/TRUTH/ceiling``):
+  what the template and its modes can reach with every voxel shown, the ceiling of the sparse cases;
+
 and yields one JSON-safe row per fit: 3-D Dice of the myocardium against the dense truth,
 HD95 (mm) against the truth's marching-cubes surface, GAR, cavity error (%), seconds, the
 stages that ran out of evaluations; then one row per ED/ES pair (EF error, points) and per
@@ -121,7 +126,8 @@ def score_fit(r, case, truths: _Truths) -> dict:
             "gar": round(good_angle_ratio(r.V, r.F), 4), "cavity_ml": round(cav, 2),
             "cavity_error_pct": round(100.0 * (cav - truth_cav) / truth_cav, 2) if truth_cav else None,
             "stages_at_budget": [s["name"] for s in r.stages if not s["converged"]],
-            "shift_rms_mm": r.shifts["rms_mm"] if r.shifts else None}
+            "shift_rms_mm": r.shifts["rms_mm"] if r.shifts else None,
+            "sampling_seed": int(r.options.seed)}  # another than asked: a refit after a lost plane
 
 
 def _shift_error(r, true: dict, stack_index: int, gauge: bool):
@@ -141,11 +147,13 @@ def _shift_error(r, true: dict, stack_index: int, gauge: bool):
     return round(float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), 3)
 
 
-def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.0), seeds=(0, 1, 2)):
+def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.0), seeds=(0, 1, 2),
+                       sample_seeds=(), ceiling=False):
     """Yield the benchmark's rows (module notes) for the cases of ``root`` (``names``: a subset).
 
     ``ablations`` False fits the defaults and ``shifts="none"`` only; ``shift_rms`` empty skips the
-    shifted stacks.
+    shifted stacks; ``sample_seeds`` (e.g. ``(1, 2)``) refits every case's defaults with those seeds of
+    the point sampling (``FitOptions.seed``); ``ceiling`` fits the cases' dense truths themselves.
     """
     from ..fitting.misregistration import random_slice_shifts, shift_slices
 
@@ -173,6 +181,16 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
                "best_ablation": best["setting"], "best_ablation_dice": best["dice_3d"],
                "no_harm": bool(default["dice_3d"] >= best["dice_3d"] - NO_HARM_TOLERANCE)}
     yield from _ef_rows(cases, results, settings)
+    if sample_seeds:
+        for case in cases:
+            dice = [results[(case["name"], "default")]["dice_3d"]]
+            for sd in sample_seeds:
+                r, sec = fit_case(inputs[case["name"]], case, seed=int(sd))
+                dice.append(score_fit(r, case, truths)["dice_3d"])
+            yield {"name": f"real/{case['name']}/seeds", "case": case["name"], "seeds": [0, *map(int, sample_seeds)],
+                   "dice_3d": dice, "min": min(dice), "max": max(dice), "mean": round(float(np.mean(dice)), 4)}
+    if ceiling:
+        yield from _ceiling_rows(cases, truths)
     for case in cases:
         vols = inputs[case["name"]]
         stack = next((i for i, v in enumerate(vols) if is_stack(v)), None)
@@ -199,7 +217,23 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
                        "recovered_pct": round(100.0 * gained / lost, 1) if lost > 0.002 else None,
                        "shift_error_mm": _shift_error(rows["default"][0], true, stack, gauge=not lax),
                        "estimated_rms_mm": rows["default"][1]["shift_rms_mm"],
+                       "sampling_seeds": {k: v[1]["sampling_seed"] for k, v in rows.items()},
                        "seconds": rows["default"][1]["seconds"]}
+
+
+def _ceiling_rows(cases, truths):
+    """Each truth of ``cases`` fitted with the defaults (once, and not where a case's one input is that truth)."""
+    done = {c["inputs"][0] for c in cases if len(c["inputs"]) == 1}
+    for case in cases:
+        path = case.get("truth")
+        if path is None or path in done:
+            continue
+        done.add(path)
+        r, sec = fit_case([truths.volume(path)], case)
+        stem = os.path.relpath(path, os.path.dirname(os.path.dirname(path))).split(".nii")[0]
+        yield {"name": f"real/{stem}/ceiling",
+               "truth": os.path.basename(path), "like": case["name"], **score_fit(r, case, truths),
+               "seconds": round(sec, 2)}
 
 
 def _ef_rows(cases, results, settings):

@@ -52,9 +52,13 @@ def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
     misregistration; "auto" reads no stray beyond a smooth curve and leaves the correction off (before:
     1.97 mm RMS of shifts read into an aligned stack, 0.889 Dice)."""
     assert main(["benchmark", "--real", str(REAL), "--real-cases", "ukbb_ED_10mm", "--no-ablations",
-                 "--shift-rms"]) == 0
+                 "--shift-rms", "--sample-seeds", "1", "--no-ceiling"]) == 0
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     fit = {r["setting"]: r for r in rows if r["name"] == "real/ukbb_ED_10mm"}
+    seeds = next(r for r in rows if r["name"] == "real/ukbb_ED_10mm/seeds")
+    assert seeds["seeds"] == [0, 1] and seeds["dice_3d"][0] == fit["default"]["dice_3d"]
+    assert seeds["max"] - seeds["min"] < 0.004, seeds  # 0.9644 and 0.9640: the sampling hardly matters here
+    assert not any(r["name"].endswith("/ceiling") for r in rows)
     assert fit["default"]["dice_3d"] == fit["shifts_none"]["dice_3d"] and fit["default"]["shift_rms_mm"] is None
     assert fit["default"]["dice_3d"] > 0.9595, fit  # 0.9644 (81 modes from 10 planes; 49 gave 0.9587)
     assert fit["default"]["gar"] > 0.99 and fit["default"]["hd95_mm"] < 1.5
@@ -121,6 +125,33 @@ def test_a_cycle_of_two_frames_far_apart_reaches_both(tmp_path, capsys):
     truth_ef = 100 * (1 - 56.1 / 156.29)
     assert abs(rep["ef_pct"] - truth_ef) < 2.0, rep["ef_pct"]  # 65.2
     assert abs(rep["esv_ml"] - 56.1) / 56.1 < 0.07, rep["esv_ml"]  # 53.0 (-5.5 %)
+
+
+@pytest.mark.slow
+def test_a_fit_that_loses_a_plane_is_refitted_with_the_next_seed():
+    """The patient's 6-plane ED stack alone, sampling seed 1: the 9-mode stage drops the mesh below the top
+    plane and no later stage brings it back (before: that plane's Dice 0, 3-D Dice 0.870, cavity -9 %,
+    every stage converged, no warning); seed 2 reaches it."""
+    from meshrecon.evaluation.real import _Truths, fit_case, score_fit
+    from meshrecon.fitting.lost_planes import lost_planes
+
+    case = next(c for c in read_cases(REAL) if c["name"] == "bivme_patient1_ED_sax6_lax5")
+    vols = [read_labels(case["inputs"][0])]
+    r, _ = fit_case(vols, case, seed=1)
+    assert r.options.seed == 2, r.warnings
+    warning = next(w for w in r.warnings if w.startswith("planes lost: with sampling seed 1"))
+    assert "plane 0 (" in warning and "kept seed 2, which reaches every plane" in warning, warning
+    assert lost_planes(r.V, r.F, vols, 2) == []
+    row = score_fit(r, case, _Truths())
+    assert row["dice_3d"] > 0.892 and abs(row["cavity_error_pct"]) < 4.0, row  # 0.8970, -3.3 %
+
+
+def test_a_truth_that_is_a_cases_input_is_not_fitted_again_as_the_ceiling():
+    from meshrecon.evaluation.real import _ceiling_rows, _Truths
+
+    dense = [c for c in read_cases(REAL) if len(c["inputs"]) == 1 and c["inputs"][0] == c.get("truth")]
+    assert dense, "the shipped cases include a dense truth fitted as it is"
+    assert list(_ceiling_rows(dense, _Truths())) == []
 
 
 def test_cases_are_checked_before_any_fit(tmp_path):
