@@ -187,7 +187,8 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
             for sd in sample_seeds:
                 r, sec = fit_case(inputs[case["name"]], case, seed=int(sd))
                 dice.append(score_fit(r, case, truths)["dice_3d"])
-            yield {"name": f"real/{case['name']}/seeds", "case": case["name"], "seeds": [0, *map(int, sample_seeds)],
+            yield {"name": f"real/{case['name']}/seeds", "case": case["name"],
+                   "seeds": [_options(case).seed, *map(int, sample_seeds)],
                    "dice_3d": dice, "min": min(dice), "max": max(dice), "mean": round(float(np.mean(dice)), 4)}
     if ceiling:
         yield from _ceiling_rows(cases, truths)

@@ -242,13 +242,14 @@ def fit_labels(volumes, options: FitOptions, start: GHDParams | None = None) -> 
         start is not refitted), with a warning.
     """
     t_start = time.perf_counter()
-    result, lost, checked = _fit_once(volumes, options, start)
+    result, lost, setup = _fit_once(volumes, options, start)
     if not lost:
         return result
+    checked = setup.volumes
     tried = [(result, lost)]
     if start is None:
-        for k in range(1, LOST_PLANE_RETRIES + 1):
-            tried.append(_fit_once(volumes, replace(options, seed=options.seed + k), None)[:2])
+        for k in range(1, LOST_PLANE_RETRIES + 1):  # the same template precompute, other sample points
+            tried.append(_fit_once(volumes, replace(options, seed=options.seed + k), None, setup.pre)[:2])
             if not tried[-1][1]:
                 break
     best, best_lost = min(tried, key=lambda fit: missing_wall(fit[1]))
@@ -262,14 +263,14 @@ def fit_labels(volumes, options: FitOptions, start: GHDParams | None = None) -> 
     return best
 
 
-def _fit_once(volumes, options: FitOptions, start):
-    """One fit: ``(result, lost planes, checked volumes)``."""
+def _fit_once(volumes, options: FitOptions, start, pre=None):
+    """One fit: ``(result, lost planes, setup)``."""
     t_start = time.perf_counter()
-    setup = fit_setup(volumes, options)
+    setup = fit_setup(volumes, options, pre=pre)
     state = initial_state(setup, start)
     stages = run_stages(setup, state, setup.options.stages)
     result = fit_result(setup, state, stages, time.perf_counter() - t_start)
-    return result, lost_planes(result.V, result.F, setup.volumes, setup.options.myo), setup.volumes
+    return result, lost_planes(result.V, result.F, setup.volumes, setup.options.myo), setup
 
 
 def stage_record(setup: FitSetup, st: Stage, prob: StageProblem, res) -> dict:

@@ -119,7 +119,7 @@ def _inside_fraction(volume: LabelVolume, myo: int, others: dict) -> dict:
         lo, hi = m2.min(axis=0), m2.max(axis=0)
         grid = np.zeros(hi - lo + 1, bool)
         grid[tuple((m2 - lo).T)] = True
-        filled = (convex_hull_image(grid) if m2.shape[0] >= 3 else np.zeros_like(grid)) & ~grid
+        filled = convex_hull_image(grid) & ~grid
         for name, P in O.items():
             p2 = P[P[:, ax] == k][:, inplane]
             if p2.shape[0] == 0:
