@@ -39,3 +39,6 @@ nb_execution_timeout = 600
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
 myst_heading_anchors = 3
 suppress_warnings = ["myst.header"]
+# the navigation holds the pages and their headings, not every documented function: furo builds that tree
+# for every page (and every highlighted source page), which with the objects in it took half the build
+toc_object_entries = False

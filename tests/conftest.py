@@ -101,7 +101,61 @@ def lv_phantom(template_small):
     return lv_label_volumes(template_small)
 
 
-# --- both ventricles: the biventricular phantom's fit, made once per session (it takes seconds) ---
+# --- fits several test files use: made once per run, shared by the test processes ---
+
+
+@pytest.fixture(scope="session")
+def shared(tmp_path_factory):
+    """``shared(name, build)``: ``build()``'s value, computed once per test run and shared by pytest-xdist's
+    test processes (pickled under the run's common temporary folder, one process building while the others
+    wait on its lock); every call returns a fresh copy, so no test sees what another changed."""
+    import fcntl
+    import pickle
+
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    memo = {}
+
+    def get(name, build):
+        if name not in memo:
+            path = root / f"shared-{name}.pickle"
+            with open(root / f"shared-{name}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                if not path.exists():
+                    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                    tmp.write_bytes(pickle.dumps(build()))
+                    os.replace(tmp, path)
+                memo[name] = path.read_bytes()
+        return pickle.loads(memo[name])
+
+    return get
+
+
+def phantom_inputs(ed, name):
+    """The end-diastole phantom's inputs that several files fit with ``FitOptions(myo=2, cavity=1, rv=3)``:
+    ``"sax5"`` (5 short-axis slices), ``"dense"`` (the dense label) or ``"sax5+lax"`` (and the 4ch and 2ch planes)."""
+    from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
+
+    if name == "dense":
+        return [dense_stack(ed)]
+    sax = [sax_stack(ed, n_slices=5)]
+    return sax if name == "sax5" else [*sax, lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
+
+
+@pytest.fixture(scope="session")
+def phantom_fit(ed, shared):
+    """``phantom_fit(name)``: ``(result, volumes)``, the default fit (``FitOptions(myo=2, cavity=1, rv=3)``) of
+    :func:`phantom_inputs` ``(ed, name)``, made once per run."""
+    from meshrecon.fitting import FitOptions, fit_labels
+
+    def get(name):
+        vols = phantom_inputs(ed, name)
+        return shared(f"phantom-{name}", lambda: fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))), vols
+
+    return get
+
+
+# --- both ventricles: the biventricular phantom's fit, made once per run (it takes seconds) ---
 
 
 @pytest.fixture(scope="session")
@@ -119,11 +173,11 @@ def biv_options():
 
 
 @pytest.fixture(scope="session")
-def biv_fit_ed(biv_ed, biv_options):
+def biv_fit_ed(biv_ed, biv_options, shared):
     """``(result, volumes)``: both ventricles fitted to the phantom's 10 mm stack and 4ch and 2ch planes."""
     from meshrecon.biv import fit_biv
 
     from _biv import phantom_inputs
 
     vols = phantom_inputs(biv_ed)
-    return fit_biv(vols, biv_options), vols
+    return shared("biv-phantom-ed", lambda: fit_biv(vols, biv_options)), vols

@@ -5,7 +5,8 @@ in ``cases.json``: input files (relative to the folder), the truth label map, th
 and the truth volumes. :func:`run_real_benchmark` fits every single-frame case
 
 * with the defaults, and with every default-on feature turned off in turn (:data:`ABLATIONS`):
-  a default is kept only if no ablation beats it on any real case (``no_harm``);
+  a default is kept only if no ablation beats it on any real case (``no_harm``); where "auto" left
+  the slice-shift correction off, ``shifts_none`` is the default's own fit (``same_fit_as``), not a refit;
 * for every sparse stack, with seeded synthetic breath-hold shifts of the short-axis slices
   (:func:`meshrecon.fitting.misregistration.random_slice_shifts`, whole pixels, so the truth
   of the shift is exact), fitted with the defaults and uncorrected (``shifts="none"``): the
@@ -112,6 +113,12 @@ def fit_case(volumes, case, **overrides):
     return r, time.perf_counter() - t0
 
 
+def _same_as_default(setting, fitted) -> bool:
+    """Whether ``setting`` is ``shifts_none`` and the default fit (``fitted["default"]``, a result) had no
+    slice shifts: "auto" left the correction off, so the uncorrected fit is the same computation."""
+    return setting == "shifts_none" and "default" in fitted and fitted["default"].shifts is None
+
+
 def score_fit(r, case, truths: _Truths) -> dict:
     """Dice, HD95, GAR and cavity error of a fit of ``case`` against its truth."""
     from ..fitting.terms import cavity_volume
@@ -168,10 +175,14 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
     results, inputs = {}, {}
     for case in cases:
         vols = inputs[case["name"]] = [read_labels(p) for p in case["inputs"]]
+        fitted = {}
         for setting, over in settings.items():
-            r, sec = fit_case(vols, case, **over)
-            row = {"name": f"real/{case['name']}", "case": case["name"], "setting": setting,
-                   "inputs": len(vols), **score_fit(r, case, truths), "seconds": round(sec, 2)}
+            if _same_as_default(setting, fitted):
+                row = {**results[(case["name"], "default")], "setting": setting, "same_fit_as": "default"}
+            else:
+                fitted[setting], sec = fit_case(vols, case, **over)
+                row = {"name": f"real/{case['name']}", "case": case["name"], "setting": setting,
+                       "inputs": len(vols), **score_fit(fitted[setting], case, truths), "seconds": round(sec, 2)}
             results[(case["name"], setting)] = row
             yield row
         best = max((results[(case["name"], s)] for s in settings if s != "default"), key=lambda x: x["dice_3d"])
@@ -207,7 +218,10 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
                 applied = float(np.sqrt(np.mean([float(d @ d) for d in true.values()])))
                 rows = {}
                 for setting in ("default", "shifts_none"):
-                    r, sec = fit_case(moved, case, **settings.get(setting, {}))
+                    if _same_as_default(setting, {k: v[0] for k, v in rows.items()}):
+                        rows[setting] = rows["default"]
+                        continue
+                    r, sec = fit_case(moved, case, **settings[setting])
                     rows[setting] = (r, {**score_fit(r, case, truths), "seconds": round(sec, 2)})
                 lost = clean - rows["shifts_none"][1]["dice_3d"]
                 gained = rows["default"][1]["dice_3d"] - rows["shifts_none"][1]["dice_3d"]

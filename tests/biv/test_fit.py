@@ -34,11 +34,11 @@ def test_the_rv_cavity_of_the_phantom(biv_fit_ed, biv_ed, biv_options):
 
 
 @pytest.mark.slow
-def test_every_rv_stage_where_the_fit_really_is(biv_ed, biv_options):
+def test_every_rv_stage_where_the_fit_really_is(biv_fit_ed):
     """Each RV stage's objective at the state it starts from in a real fit (the earlier stages run first):
     the data term, the separation from the LV (with vertices inside it), the triangle quality."""
-    vols = phantom_inputs(biv_ed)
-    lv = fit_labels(vols, replace(biv_options, template="lv"))
+    r, vols = biv_fit_ed
+    lv = r.lv  # the LV-only fit's (test_the_rv_cavity_of_the_phantom)
     template = biv_template(rv_faces=1000, lv=lv.template)
     samples = rv_samples(vols, lv, 3)
     seen = []

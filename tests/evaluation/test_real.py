@@ -59,7 +59,9 @@ def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
     assert seeds["seeds"] == [0, 1] and seeds["dice_3d"][0] == fit["default"]["dice_3d"]
     assert seeds["max"] - seeds["min"] < 0.004, seeds  # 0.9649 and 0.9645: the sampling hardly matters here
     assert not any(r["name"].endswith("/ceiling") for r in rows)
-    assert fit["default"]["dice_3d"] == fit["shifts_none"]["dice_3d"] and fit["default"]["shift_rms_mm"] is None
+    # "auto" left the correction off, so the uncorrected fit is the default's own, not fitted again
+    assert fit["default"]["shift_rms_mm"] is None and fit["shifts_none"]["same_fit_as"] == "default"
+    assert "same_fit_as" not in fit["default"] and fit["default"]["dice_3d"] == fit["shifts_none"]["dice_3d"]
     assert fit["default"]["dice_3d"] > 0.960, fit  # 0.9644-0.9649 (81 modes from 10 planes; 49 gave 0.9587)
     assert fit["default"]["gar"] > 0.99 and fit["default"]["hd95_mm"] < 1.5
 

@@ -100,16 +100,14 @@ def test_bad_capacity_and_base_options_name_themselves():
 
 
 @pytest.mark.slow
-def test_the_capacity_rule_gains_what_it_claims_on_the_dense_phantom(ed, truth):
+def test_the_capacity_rule_gains_what_it_claims_on_the_dense_phantom(phantom_fit, truth):
     """The dense phantom with the chosen capacity (225 modes on 4 000 faces, 48 000 points) against 49 modes and
     16 000 points: 0.9868 against 0.9838 (2 mm truth). The points pay here; the modes pay on the real dense labels
     (``tests/evaluation/test_real.py``), and past 121 modes the smooth phantom loses a little (81 modes: 0.9891)."""
     from meshrecon.evaluation.metrics import mesh_dice
     from meshrecon.fitting import fit_labels
-    from meshrecon.lv.phantoms import dense_stack
 
-    vol = [dense_stack(ed)]
-    chosen = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3))
+    chosen, vol = phantom_fit("dense")
     fixed = fit_labels(vol, FitOptions(myo=2, cavity=1, rv=3, modes=SPARSE_MODES, max_points=16000))
     assert fit_report(chosen)["capacity"]["modes"] == DENSE_MODES
     d_chosen, d_fixed = mesh_dice(chosen.V, chosen.F, truth, 2), mesh_dice(fixed.V, fixed.F, truth, 2)

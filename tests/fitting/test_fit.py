@@ -5,7 +5,7 @@ import pytest
 
 from meshrecon.fitting import DEFAULT_STAGES, FitOptions, Stage, fit_labels
 from meshrecon.evaluation.metrics import mesh_dice
-from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
+from meshrecon.lv.phantoms import sax_stack
 from meshrecon.outputs import fit_report
 
 
@@ -13,8 +13,8 @@ FAST = (Stage("pose", 0, 4.0, 2000, 30), Stage("ghd-9", 9, 2.0, 3000, 30))
 
 
 @pytest.fixture(scope="module")
-def sparse_fit(ed):
-    return fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3))
+def sparse_fit(phantom_fit):
+    return phantom_fit("sax5")[0]
 
 
 # Floors sit just under what these fits measure on the reference machine (AVX2), so that a
@@ -33,15 +33,14 @@ def test_five_short_axis_slices(sparse_fit, truth, ed):
     assert rep["converged"]
 
 
-def test_dense_stack(ed, truth):
-    r = fit_labels([dense_stack(ed)], FitOptions(myo=2, cavity=1, rv=3))
+def test_dense_stack(phantom_fit, truth):
+    r = phantom_fit("dense")[0]
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.984
     assert fit_report(r)["gar"] >= 0.99
 
 
-def test_short_and_long_axis_inputs_together(ed, truth):
-    vols = [sax_stack(ed, n_slices=5), lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
-    r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
+def test_short_and_long_axis_inputs_together(phantom_fit, truth):
+    r, vols = phantom_fit("sax5+lax")
     assert mesh_dice(r.V, r.F, truth, 2) >= 0.976
     assert len(fit_report(r)["dice"]["per_input"]) == 3
 
@@ -75,8 +74,8 @@ def test_other_models_optimisers_and_occupancies_fit(ed, truth, kw, request):
         assert any("constraints" in s for s in rep["stages"][1:])
 
 
-def test_cavity_volume_bounds_pull_the_cavity_into_range(ed):
-    free = fit_report(fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3)))["volumes"]["cavity_ml"]
+def test_cavity_volume_bounds_pull_the_cavity_into_range(ed, sparse_fit):
+    free = fit_report(sparse_fit)["volumes"]["cavity_ml"]
     lo = free + 6.0
     r = fit_labels([sax_stack(ed, n_slices=5)], FitOptions(myo=2, cavity=1, rv=3, cavity_volume_ml=(lo, lo + 5.0)))
     bounded = fit_report(r)["volumes"]["cavity_ml"]

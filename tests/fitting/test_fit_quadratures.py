@@ -56,13 +56,12 @@ def test_a_quadrature_fit_records_its_schedule(ed):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("occupancy", ["vertex", "face"])
-def test_the_paper_quadratures_converge_and_reach_the_signed_distance_dice(ed, truth, occupancy):
-    vols = [sax_stack(ed, n_slices=5)]
+def test_the_paper_quadratures_converge_and_reach_the_signed_distance_dice(phantom_fit, truth, occupancy):
+    sdf, vols = phantom_fit("sax5")
     r = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3, occupancy=occupancy))
     rep = fit_report(r)
     assert [s["converged"] for s in rep["stages"]] == [True] * len(DEFAULT_STAGES), rep["stages_at_budget"]
     assert not rep["stages_at_budget"] and rep["converged"]
-    sdf = fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))
     # bench_fit.py measured the gap at -0.0008 (vertex) and +0.0005 (face) on this phantom
     assert mesh_dice(r.V, r.F, truth, 2) >= mesh_dice(sdf.V, sdf.F, truth, 2) - 0.003
     assert rep["gar"] >= 0.95 and rep["mesh"]["self_intersections"] == 0
