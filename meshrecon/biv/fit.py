@@ -22,7 +22,7 @@ epicardium is the endocardium moved out by :data:`RV_WALL_MM` (a prior,
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -248,7 +248,7 @@ def rv_faces_for(lv_faces: int) -> int:
     return max(RV_MIN_FACES, int(round(RV_FACES * lv_faces)))
 
 
-def fit_biv(volumes, options: FitOptions, rv_faces: int | None = None) -> BivResult:
+def fit_biv(volumes, options: FitOptions, rv_faces: int | None = None, lv=None) -> BivResult:
     """Fit both ventricles to label volumes with an LV myocardium, LV cavity and RV cavity label.
 
     Parameters
@@ -259,6 +259,10 @@ def fit_biv(volumes, options: FitOptions, rv_faces: int | None = None) -> BivRes
         ``"lv"``); the LV part runs with these options as the LV-only fit would, on the canonical LV.
     rv_faces : int, optional
         The RV template's face count (default: :func:`rv_faces_for` the LV template's).
+    lv : FitResult, optional
+        The LV-only fit of these volumes with these options (``fit_labels(volumes, options)``,
+        ``template="lv"``), when it exists already: the RV is fitted around it instead of
+        fitting the LV again (the biventricular fit's LV is that fit exactly).
 
     Returns
     -------
@@ -276,7 +280,10 @@ def fit_biv(volumes, options: FitOptions, rv_faces: int | None = None) -> BivRes
     if options.template not in ("lv", "biv"):
         raise ValueError(f"template: the biventricular fit uses the canonical LV beside its RV ('biv'); got "
                          f"{options.template!r}")
-    lv = fit_labels(volumes, replace(options, template="lv"))
+    if lv is None:
+        lv = fit_labels(volumes, replace(options, template="lv"))
+    else:
+        _check_lv_fit(lv, volumes, replace(options, template="lv"))
     template = biv_template(rv_faces=rv_faces or rv_faces_for(lv.template.n_faces), lv=lv.template)
     rv = fit_rv(template, lv, rv_samples(volumes, lv, options.rv), lv.options)
     if options.rv_myo is not None:
@@ -284,6 +291,23 @@ def fit_biv(volumes, options: FitOptions, rv_faces: int | None = None) -> BivRes
     return BivResult(lv=lv, rv=rv, template=template, rv_label=int(options.rv), warnings=list(lv.warnings),
                      rv_wall_mm=float(np.mean(options.rv_wall_mm)),
                      rv_myo_label=None if options.rv_myo is None else int(options.rv_myo))
+
+
+def _check_lv_fit(lv, volumes, options: FitOptions) -> None:
+    """Refuse an ``lv`` that is not an LV-only fit with ``options`` of as many inputs as ``volumes``."""
+    from ..fitting.result import FitResult
+
+    if not isinstance(lv, FitResult):
+        raise TypeError(f"lv: expected the LV-only fit (a FitResult from fit_labels), got {type(lv).__name__}")
+    # the fit records what it chose where these options leave the choice to it (None), and the sampling
+    # seed a lost-plane refit kept
+    diff = sorted(f.name for f in fields(options) if f.name != "seed" and getattr(options, f.name) is not None
+                  and getattr(lv.options, f.name) != getattr(options, f.name))
+    if diff:
+        raise ValueError(f"lv: that fit was made with other options than these ({', '.join(diff)} differ); "
+                         "fit the LV with the same options, or pass no lv")
+    if len(lv.inputs) != len(volumes):
+        raise ValueError(f"lv: that fit read {len(lv.inputs)} input(s), these are {len(volumes)}")
 
 
 #: The free wall's stages (with an RV myocardium label): its soft Dice at a band of 1 mm, then 0.4 mm.

@@ -2,13 +2,15 @@
 
 For every single-frame case of a real-anatomy folder whose subject has biv-me's surfaces
 (``SUBJECT/surfaces/rv_endo_FNN.ply``, :mod:`meshrecon.evaluation.real`'s ``cases.json``) it
-fits the LV-only fit and the biventricular fit of the same inputs, timed, and scores:
+fits the LV-only fit and the RV around it (``fit_biv(..., lv=)``: the biventricular fit, whose LV is
+the LV-only fit's exactly, without fitting the LV twice), timed, and scores:
 
 * the RV cavity's 3-D Dice against the truth label (the case's ``rv`` value), its volume against
   the truth (``truth.json``'s ``rv_ml`` of the frame) and its mean distance (the symmetric mean of
   the two surfaces' point-to-surface distances) and HD95 to biv-me's RV endocardium;
-* the LV myocardium's 3-D Dice in both fits (the biventricular fit's LV is the LV-only fit's);
-* GAR and watertightness of every surface; the time of both fits and their ratio.
+* the LV myocardium's 3-D Dice;
+* GAR and watertightness of every surface; the time of the LV-only fit, of the whole biventricular fit
+  (the LV-only fit's time and the RV's) and their ratio.
 
 :func:`biv_phantom_row` does the same on the biventricular phantom (10 mm short-axis stack, 4ch
 and 2ch planes) against its analytic RV volume; :func:`biv_cycle_row` fits a cine with both
@@ -67,14 +69,14 @@ def biv_case_row(case: dict, root: str, repeat: int = 1) -> dict:
     vols = [read_labels(p) for p in case["inputs"]]
     options = _options(case)
     lv, t_lv = _timed(lambda: fit_labels(vols, options), repeat)
-    biv, t_biv = _timed(lambda: fit_biv(vols, replace(options, template="biv")), repeat)
+    biv, t_rv = _timed(lambda: fit_biv(vols, replace(options, template="biv"), lv=lv), repeat)  # the RV around it
+    t_biv = t_lv + t_rv
     truth = read_labels(case["truth"])
     labels = case["labels"]
     frame = case.get("frame")
     row = {"name": f"biv/{case['name']}", "frames": frame, "lv_only_seconds": round(t_lv, 2),
            "biv_seconds": round(t_biv, 2), "time_ratio": round(t_biv / t_lv, 3),
-           "lv_dice_3d_lv_only": round(mesh_dice(lv.V, lv.F, truth, labels["myo"]), 4),
-           "lv_dice_3d_biv": round(mesh_dice(biv.lv.V, biv.lv.F, truth, labels["myo"]), 4),
+           "lv_dice_3d": round(mesh_dice(biv.lv.V, biv.lv.F, truth, labels["myo"]), 4),
            "rv_dice_3d": round(mesh_dice(biv.rv.V, biv.rv.F, truth, labels["rv"]), 4)}
     rv_ml = enclosed_volume(biv.rv.V, biv.rv.F) / 1000.0
     row["rv_ml"] = round(rv_ml, 2)

@@ -94,6 +94,20 @@ def test_biv_fit_errors_name_the_input(biv_ed, biv_options):
         fit_labels(vols, biv_options)
 
 
+def test_the_rv_is_fitted_around_a_given_lv_fit(biv_fit_ed, biv_options):
+    """``fit_biv(..., lv=)``: the LV-only fit that exists already is not made again; the result is the same."""
+    r, vols = biv_fit_ed
+    again = fit_biv(vols, biv_options, lv=r.lv)
+    assert again.lv is r.lv
+    np.testing.assert_array_equal(again.rv.V, r.rv.V)
+    with pytest.raises(ValueError, match=r"lv: that fit was made with other options than these \(thickness_mm differ\)"):
+        fit_biv(vols, replace(biv_options, thickness_mm=3.0), lv=r.lv)
+    with pytest.raises(ValueError, match=r"lv: that fit read 3 input\(s\), these are 2"):
+        fit_biv(vols[:2], biv_options, lv=r.lv)
+    with pytest.raises(TypeError, match="lv: expected the LV-only fit"):
+        fit_biv(vols, biv_options, lv=r)
+
+
 def test_rv_basis_and_budget():
     b = biv_template(2000, 1000)
     basis = rv_basis(b, 49)

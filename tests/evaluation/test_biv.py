@@ -18,9 +18,10 @@ def test_bench_biv_on_the_real_patient_at_end_diastole():
     rows = [json.loads(line) for line in out.splitlines() if line.strip()]
     assert [r["name"] for r in rows] == ["biv/bivme_patient1_ED_sax6_lax5"]
     r = rows[0]
-    # measured (bench_biv.py on ../shared/real): RV Dice 0.9447, volume -0.65 %, mean distance 0.98 mm, HD95 3.1 mm
+    # measured (bench_biv.py, one thread): RV Dice 0.9428, volume -0.52 %, mean distance 1.00 mm, HD95 3.23 mm
     assert r["rv_dice_3d"] > 0.940, r
     assert abs(r["rv_error_pct"]) < 1.5, r
     assert r["rv_mean_distance_mm"] < 1.05 and r["rv_hd95_mm"] < 3.5, r
-    assert r["lv_dice_3d_biv"] == r["lv_dice_3d_lv_only"] > 0.918, r  # the LV is the LV-only fit's: 0.9227
+    assert r["lv_dice_3d"] > 0.918, r  # 0.9227: the LV-only fit's, the RV fitted around it
+    assert r["biv_seconds"] > r["lv_only_seconds"] and r["time_ratio"] > 1.0, r
     assert r["watertight"] and r["gar_rv"] >= 0.99 and r["gar_min"] >= 0.95, r
