@@ -14,7 +14,8 @@ from _real import REAL
 @pytest.mark.slow
 def test_bench_biv_on_the_real_patient_at_end_diastole():
     out = subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", "bench_biv.py"), "--root", str(REAL),
-                          "--no-phantom"], capture_output=True, text=True, check=True, timeout=600).stdout
+                          "--cases", "bivme_patient1_ED_sax6_lax5", "--no-phantom"], capture_output=True, text=True,
+                         check=True, timeout=600).stdout
     rows = [json.loads(line) for line in out.splitlines() if line.strip()]
     assert [r["name"] for r in rows] == ["biv/bivme_patient1_ED_sax6_lax5"]
     r = rows[0]

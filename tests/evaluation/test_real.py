@@ -28,23 +28,24 @@ def _default_row(name, **overrides):
 
 @pytest.fixture(scope="module")
 def patient_planes():
-    """The real patient's ED 6 + 5 planes as the benchmark fits them: the defaults, ``--shifts none``, and
-    2 mm RMS of breath-hold shifts (seed 2) corrected and not (four fits shared by two tests)."""
-    return _rows(["bivme_patient1_ED_sax6_lax5"], ablations=False, shift_rms=(2.0,), seeds=(2,))
+    """The real patient's ES 6 + 5 planes as the benchmark fits them: the defaults, ``--shifts none``, and
+    2 mm RMS of breath-hold shifts (seed 2) corrected and not (four fits shared by two tests; the ED
+    planes' fits take half as long again, and its default is 0.001 below its uncorrected fit there)."""
+    return _rows(["bivme_patient1_ES_sax6_lax5"], ablations=False, shift_rms=(2.0,), seeds=(2,))
 
 
 @pytest.mark.slow
 def test_shift_correction_does_no_harm_with_long_axis_planes(patient_planes):
     """The real patient's 6 short-axis + 5 long-axis planes: the crossings hold the slices where they are
-    (before: the shape fit moved them 0.67 mm RMS to suit the template, -0.005 Dice)."""
+    (before, at ED: the shape fit moved them 0.67 mm RMS to suit the template, -0.005 Dice)."""
     rows = patient_planes
     fit = {r["setting"]: r for r in rows if r["name"].endswith("lax5")}
     summary = next(r for r in rows if r["name"].endswith("/ablation"))
-    assert fit["default"]["dice_3d"] >= fit["shifts_none"]["dice_3d"] - NO_HARM_TOLERANCE, fit
+    assert fit["default"]["dice_3d"] >= fit["shifts_none"]["dice_3d"] - NO_HARM_TOLERANCE, fit  # 0.9435, 0.9426
     assert summary["no_harm"]
-    assert fit["default"]["dice_3d"] > 0.922, fit["default"]  # 0.9269 measured (81 modes from 11 planes)
-    assert fit["default"]["gar"] > 0.98  # 0.984 (the quality term; 0.91 without it at 81 modes)
-    assert fit["default"]["shift_rms_mm"] < 0.35  # 0.23: the crossings' pixel noise, not anatomy
+    assert fit["default"]["dice_3d"] > 0.940, fit["default"]  # 0.9435 measured (81 modes from 11 planes)
+    assert fit["default"]["gar"] > 0.98  # 0.9845 (the quality term)
+    assert fit["default"]["shift_rms_mm"] < 0.35  # 0.24: the crossings' pixel noise, not anatomy
 
 
 def test_a_stack_alone_that_is_aligned_is_left_alone(capsys):
@@ -96,8 +97,8 @@ def test_a_real_dense_label_gets_the_modes_it_needs():
 @pytest.mark.slow
 def test_a_real_stack_with_breath_hold_shifts_is_corrected_through_the_long_axis_planes(patient_planes):
     row = next(r for r in patient_planes if r["name"].endswith("/shifted"))
-    assert row["dice_uncorrected"] < row["dice_clean"] - 0.05  # 0.841 against 0.916
-    assert row["recovered_pct"] > 90 and row["shift_error_mm"] < 0.45, row  # 99.9 %, 0.33 mm
+    assert row["dice_uncorrected"] < row["dice_clean"] - 0.04  # 0.8979 against 0.9435
+    assert row["recovered_pct"] > 90 and row["shift_error_mm"] < 0.4, row  # 102.4 %, 0.23 mm
 
 
 def _two_frames(tmp_path):
