@@ -131,25 +131,16 @@ def shared(tmp_path_factory):
     return get
 
 
-def phantom_inputs(ed, name):
-    """The end-diastole phantom's inputs that several files fit with ``FitOptions(myo=2, cavity=1, rv=3)``:
-    ``"sax5"`` (5 short-axis slices), ``"dense"`` (the dense label) or ``"sax5+lax"`` (and the 4ch and 2ch planes)."""
-    from meshrecon.lv.phantoms import dense_stack, lax_slice, sax_stack
-
-    if name == "dense":
-        return [dense_stack(ed)]
-    sax = [sax_stack(ed, n_slices=5)]
-    return sax if name == "sax5" else [*sax, lax_slice(ed, "4ch"), lax_slice(ed, "2ch")]
-
-
 @pytest.fixture(scope="session")
 def phantom_fit(ed, shared):
     """``phantom_fit(name)``: ``(result, volumes)``, the default fit (``FitOptions(myo=2, cavity=1, rv=3)``) of
-    :func:`phantom_inputs` ``(ed, name)``, made once per run."""
+    ``_phantoms.lv_inputs(ed, name)``, made once per run."""
     from meshrecon.fitting import FitOptions, fit_labels
 
+    from _phantoms import lv_inputs
+
     def get(name):
-        vols = phantom_inputs(ed, name)
+        vols = lv_inputs(ed, name)
         return shared(f"phantom-{name}", lambda: fit_labels(vols, FitOptions(myo=2, cavity=1, rv=3))), vols
 
     return get

@@ -113,10 +113,10 @@ def fit_case(volumes, case, **overrides):
     return r, time.perf_counter() - t0
 
 
-def _same_as_default(setting, fitted) -> bool:
-    """Whether ``setting`` is ``shifts_none`` and the default fit (``fitted["default"]``, a result) had no
+def _same_as_default(setting, default) -> bool:
+    """Whether ``setting`` is ``shifts_none`` and the ``default`` fit (a result, or None before it) had no
     slice shifts: "auto" left the correction off, so the uncorrected fit is the same computation."""
-    return setting == "shifts_none" and "default" in fitted and fitted["default"].shifts is None
+    return setting == "shifts_none" and default is not None and default.shifts is None
 
 
 def score_fit(r, case, truths: _Truths) -> dict:
@@ -177,7 +177,7 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
         vols = inputs[case["name"]] = [read_labels(p) for p in case["inputs"]]
         fitted = {}
         for setting, over in settings.items():
-            if _same_as_default(setting, fitted):
+            if _same_as_default(setting, fitted.get("default")):
                 row = {**results[(case["name"], "default")], "setting": setting, "same_fit_as": "default"}
             else:
                 fitted[setting], sec = fit_case(vols, case, **over)
@@ -218,7 +218,7 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
                 applied = float(np.sqrt(np.mean([float(d @ d) for d in true.values()])))
                 rows = {}
                 for setting in ("default", "shifts_none"):
-                    if _same_as_default(setting, {k: v[0] for k, v in rows.items()}):
+                    if _same_as_default(setting, rows.get("default", (None,))[0]):
                         rows[setting] = rows["default"]
                         continue
                     r, sec = fit_case(moved, case, **settings[setting])

@@ -3,7 +3,9 @@ import pytest
 
 from meshrecon.lv.clinical import clinical_measures, face_regions_from_vertices, strains, volumes
 from meshrecon.fitting import FitOptions, fit_labels
-from meshrecon.lv.phantoms import cycle_strains, dense_stack, end_systole, lax_slice, sax_stack
+from meshrecon.lv.phantoms import cycle_strains, end_systole
+
+from _phantoms import lv_inputs
 
 
 def test_face_regions_are_recovered_from_vertex_regions(template_2000):
@@ -33,14 +35,8 @@ def test_strains_of_a_known_deformation(template_2000):
 @pytest.mark.parametrize("case", ["sax+lax", "dense"])
 def test_ef_volumes_and_strains_on_phantoms(case, ed, phantom_fit):
     es = end_systole(ed)
-
-    def inputs(p):
-        if case == "dense":
-            return [dense_stack(p)]
-        return [sax_stack(p, n_slices=5), lax_slice(p, "4ch"), lax_slice(p, "2ch")]
-
-    o = FitOptions(myo=2, cavity=1, rv=3)
-    a, b = phantom_fit("dense" if case == "dense" else "sax5+lax")[0], fit_labels(inputs(es), o)
+    name = "dense" if case == "dense" else "sax5+lax"
+    a, b = phantom_fit(name)[0], fit_labels(lv_inputs(es, name), FitOptions(myo=2, cavity=1, rv=3))
     t = a.template
     m = clinical_measures(a.V, b.V, t.F, t.vertex_regions, t.frames, t.V)
     true_ef = 100 * (1 - es.cavity_volume_ml / ed.cavity_volume_ml)
