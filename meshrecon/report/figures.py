@@ -82,8 +82,9 @@ def _draw_panel(ax, plane, values, contours, before, title, scale_bar=True):
         ax.plot([x0, x0 + bar_mm / du], [y0, y0], color="white", lw=2.5, solid_capstyle="butt")
         ax.text(x0 + 0.5 * bar_mm / du, y0 + 0.03 * (j1 - j0), f"{bar_mm:g} mm", color="white", fontsize=7,
                 ha="center", va="bottom")
-    if title:
-        ax.set_title(title, fontsize=8)
+    if title:  # a plain text, not ax.set_title: placing a title measures the (hidden) tick labels
+        ax.annotate(title, (0.5, 1.0), xycoords="axes fraction", xytext=(0, 6), textcoords="offset points",
+                    fontsize=8, ha="center", va="baseline")
 
 
 def slice_panels(V, F, volumes, shifts=None, max_panels: int = 24, size_in: float = 2.4, dpi: int = 80):
@@ -97,18 +98,22 @@ def slice_panels(V, F, volumes, shifts=None, max_panels: int = 24, size_in: floa
     panels = overlay_panels(volumes, max_panels)
     planes = {(i, k): slice_plane(volumes[i], k) for i, k in panels}
     values = np.unique(np.concatenate([np.unique(pl.labels) for pl in planes.values()] + [[0]]))
+    # one figure and one axes for every panel, emptied between them: a new axes builds its tick
+    # machinery (about 25 ms) even with its axis off, and the panels of a page are all the same size
+    fig = agg_figure((size_in, size_in))
+    ax = fig.add_axes([0.0, 0.0, 1.0, 0.9])
     out = []
     for i, k in panels:
         pl = planes[(i, k)]
         d = (shifts or {}).get((i, k))
         contours = slice_contours(V if d is None else V + d, F, pl)
         before = slice_contours(V, F, pl) if d is not None else []
-        fig = agg_figure((size_in, size_in))
-        ax = fig.add_axes([0.0, 0.0, 1.0, 0.9])
         _draw_panel(ax, pl, values, contours, before, f"{volumes[i].name} [{k}]" + (" (shifted)" if d is not None
                                                                                       else ""))
         out.append({"input": volumes[i].name, "input_index": i, "slice": k, "shifted": d is not None,
                     "png": png_bytes(fig, dpi)})
+        for artist in [*ax.images, *ax.lines, *ax.texts]:
+            artist.remove()
     return out
 
 

@@ -29,6 +29,17 @@ def test_every_slice_gets_a_cropped_panel_and_a_shifted_one_says_so(ed):
     assert all(p["png"][:8] == PNG and len(p["png"]) > 2000 for p in panels)
 
 
+def test_a_panel_drawn_after_others_is_the_panel_drawn_alone(ed):
+    """The panels share one figure, emptied between them: nothing of a slice (its contours, the shifted
+    contour, its scale bar, its title) is left on the next one's picture."""
+    V, F = _mesh(ed)
+    sax, lax = sax_stack(ed, n_slices=4), lax_slice(ed, "4ch")
+    after = slice_panels(V, F, [sax, lax], shifts={(0, 3): np.array([2.0, 0.0, 0.0])})[-1]
+    alone = slice_panels(V, F, [lax])[0]
+    assert np.array_equal(np.unique(sax.labels), np.unique(lax.labels))  # so the colours are the same
+    assert after["png"] == alone["png"]
+
+
 def test_the_crop_holds_the_labels_with_a_margin_or_the_whole_plane(ed):
     vol = sax_stack(ed, n_slices=4)
     pl = slice_plane(vol, 1)
