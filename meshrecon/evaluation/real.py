@@ -175,14 +175,15 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
     results, inputs = {}, {}
     for case in cases:
         vols = inputs[case["name"]] = [read_labels(p) for p in case["inputs"]]
-        fitted = {}
+        default_fit = None  # settings begin with "default"
         for setting, over in settings.items():
-            if _same_as_default(setting, fitted.get("default")):
+            if _same_as_default(setting, default_fit):
                 row = {**results[(case["name"], "default")], "setting": setting, "same_fit_as": "default"}
             else:
-                fitted[setting], sec = fit_case(vols, case, **over)
+                r, sec = fit_case(vols, case, **over)
+                default_fit = r if setting == "default" else default_fit
                 row = {"name": f"real/{case['name']}", "case": case["name"], "setting": setting,
-                       "inputs": len(vols), **score_fit(fitted[setting], case, truths), "seconds": round(sec, 2)}
+                       "inputs": len(vols), **score_fit(r, case, truths), "seconds": round(sec, 2)}
             results[(case["name"], setting)] = row
             yield row
         best = max((results[(case["name"], s)] for s in settings if s != "default"), key=lambda x: x["dice_3d"])
@@ -220,9 +221,9 @@ def run_real_benchmark(root, names=None, ablations=True, shift_rms=(1.0, 2.0, 4.
                 for setting in ("default", "shifts_none"):
                     if _same_as_default(setting, rows.get("default", (None,))[0]):
                         rows[setting] = rows["default"]
-                        continue
-                    r, sec = fit_case(moved, case, **settings[setting])
-                    rows[setting] = (r, {**score_fit(r, case, truths), "seconds": round(sec, 2)})
+                    else:
+                        r, sec = fit_case(moved, case, **settings[setting])
+                        rows[setting] = (r, {**score_fit(r, case, truths), "seconds": round(sec, 2)})
                 lost = clean - rows["shifts_none"][1]["dice_3d"]
                 gained = rows["default"][1]["dice_3d"] - rows["shifts_none"][1]["dice_3d"]
                 yield {"name": f"real/{case['name']}/shifted", "case": case["name"], "shift_rms_mm": rms,
