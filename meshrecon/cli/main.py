@@ -14,6 +14,7 @@ from .render import register_render
 from .volume import register_volume
 from .report import register_report
 from .batch import register_batch
+from ..io.interrupts import RECEIVED, Interrupted, raise_if_received
 
 __all__ = ["main", "build_parser", "Interrupted", "COMMANDS"]
 
@@ -22,22 +23,11 @@ COMMANDS = (register_template, register_fit, register_cycle, register_demo, regi
             register_baseline, register_clinical, register_volume, register_report, register_batch, register_benchmark)
 
 
-class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM received: unwinds like Ctrl-C, so every clean-up path runs."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-_RECEIVED: list = []
-
-
 def _on_signal(signum, frame):
     # the first signal unwinds; further ones are ignored so the clean-up itself is not cut short
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, signal.SIG_IGN)
-    _RECEIVED.append(signum)
+    RECEIVED.append(signum)
     raise Interrupted(signum)
 
 
@@ -63,15 +53,17 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    _RECEIVED.clear()
+    RECEIVED.clear()
     try:
         try:
-            return int(args.func(args) or 0)
+            rc = int(args.func(args) or 0)
+            raise_if_received()  # a signal whose exception a library swallowed (io.interrupts)
+            return rc
         except Exception as exc:
             # a signal's KeyboardInterrupt that a compiled extension turned into another error
             # (pybind11 makes it "ImportError: initialization failed" during an import)
-            if _RECEIVED:
-                raise Interrupted(_RECEIVED[0]) from exc
+            if RECEIVED:
+                raise Interrupted(RECEIVED[0]) from exc
             raise
     except (ValueError, TypeError, OSError, RuntimeError, FloatingPointError) as exc:
         print(f"meshrecon {args.command}: error: {_one_line(exc)}", file=sys.stderr)
@@ -84,7 +76,7 @@ def main(argv=None) -> int:
         signum = getattr(exc, "signum", signal.SIGINT)
         written = getattr(exc, "written", None) or "nothing was written"
         print(f"meshrecon {args.command}: interrupted ({signal.Signals(signum).name}); {written}", file=sys.stderr)
-        if _RECEIVED:
+        if RECEIVED:
             # a real signal: everything is cleaned up; leave now, before the interpreter's shutdown
             # runs the exit handlers of half-initialised extensions (Open3D's sets exit code 1)
             sys.stdout.flush()
@@ -94,6 +86,7 @@ def main(argv=None) -> int:
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+        RECEIVED.clear()  # so later writes in this process (a notebook's, a test's) are not refused
 
 
 def _one_line(exc) -> str:

@@ -11,6 +11,8 @@ import tempfile
 
 import numpy as np
 
+from .interrupts import raise_if_received
+
 __all__ = ["atomic_path", "check_writable", "check_output", "replace_path", "json_safe", "output_folder", "write_report"]
 
 
@@ -105,6 +107,7 @@ def atomic_path(path: str, force: bool = True):
     os.close(fd)
     try:
         yield tmp
+        raise_if_received()  # a signal whose exception was lost: nothing is written
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
@@ -165,6 +168,7 @@ def output_folder(out_dir, force: bool = False):
     tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=os.path.dirname(out_dir))
     try:
         yield tmp
+        raise_if_received()  # a signal whose exception was lost: nothing is written
         os.chmod(tmp, 0o755)
         replace_path(tmp, out_dir)
     except BaseException:
